@@ -1,0 +1,17 @@
+# Port contract of the EPS controller/observer block (spec sections 2-3).
+block: EpsEcu
+description: LQR oscillation damping driven by measured states, a known-input observer or the extended torque observer.
+inputs:
+  - {name: omega_s_meas, unit: rad/s, required: true, description: "Measured motor-shaft speed d(theta_s)/dt"}
+  - {name: tau_torsion_meas, unit: N.m, required: true, description: "Measured torsion-bar torque k (theta_v - theta_s)"}
+  - {name: omega_sw_meas, unit: rad/s, required: false, description: "Measured steering-wheel speed (mode state_feedback)"}
+  - {name: torsion_meas, unit: rad, required: false, description: "Measured torsion theta_v - theta_s (mode state_feedback)"}
+  - {name: tau_driver_known, unit: N.m, required: false, description: "Driver torque, known (mode observer_known_inputs)"}
+  - {name: tau_load_known, unit: N.m, required: false, description: "Load torque, known (mode observer_known_inputs)"}
+outputs:
+  - {name: tau_motor, unit: N.m, description: "Assist motor torque command u = -K x_hat"}
+  - {name: omega_sw_hat, unit: rad/s, description: "Estimated steering-wheel speed"}
+  - {name: omega_s_hat, unit: rad/s, description: "Estimated motor-shaft speed"}
+  - {name: torsion_hat, unit: rad, description: "Estimated torsion theta_v - theta_s"}
+  - {name: tau_driver_hat, unit: N.m, description: "Estimated driver torque"}
+  - {name: tau_load_hat, unit: N.m, description: "Estimated load torque"}

@@ -1,0 +1,111 @@
+"""Steering column, paper eqs. (1)-(2) (spec section 1).
+
+Simulation state s = [theta_v, theta_s, omega_v, omega_s] (absolute angles kept);
+paper state x = [omega_v, omega_s, theta_v - theta_s]. Inputs w_all = [tau_v, tau_a, u].
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from .params import param, validate
+
+
+@dataclass(frozen=True)
+class ColumnParams:
+    """Table I of the paper (units corrected as in the spec)."""
+    Jv: float = param(0.025, "kg.m2", "Steering-wheel inertia", "positive")
+    Jm: float = param(0.00033, "kg.m2", "Motor inertia", "positive")
+    Jc: float = param(0.0, "kg.m2", "Steering-column inertia (neglected in the paper)", "nonnegative")
+    Jw: float = param(0.0, "kg.m2", "Aggregated wheel and rack inertia (neglected in the paper)", "nonnegative")
+    k: float = param(100.0, "N.m/rad", "Torsion-bar stiffness", "positive")
+    N1: float = param(13.67, "1", "Steering ratio, road wheel to column", "positive")
+    N2: float = param(17.0, "1", "Motor-to-column gear ratio", "positive")
+    Bv: float = param(0.01, "N.m.s/rad", "Steering-wheel damping", "nonnegative")
+    Bm: float = param(0.003, "N.m.s/rad", "Motor-axis damping", "nonnegative")
+
+    def __post_init__(self):
+        validate(self)
+
+    @property
+    def JT(self):
+        """Total inertia seen on the column side, Jc + N2^2 Jm + Jw/N1^2."""
+        return self.Jc + self.N2 ** 2 * self.Jm + self.Jw / self.N1 ** 2
+
+
+def state_space(p: ColumnParams):
+    """Paper matrices (A, B, G, T): x' = A x + B u + G [tau_v, tau_a], alpha_v = T x + tau_v/Jv."""
+    JT = p.JT
+    A = np.array([[-p.Bv / p.Jv, 0.0, -p.k / p.Jv],
+                  [0.0, -p.N2 ** 2 * p.Bm / JT, p.k / JT],
+                  [1.0, -1.0, 0.0]])
+    B = np.array([[0.0], [p.N2 / JT], [0.0]])
+    G = np.array([[1.0 / p.Jv, 0.0], [0.0, 1.0 / (p.N1 * JT)], [0.0, 0.0]])
+    T = A[0:1, :].copy()
+    return A, B, G, T
+
+
+def absolute_matrices(p: ColumnParams):
+    """(Ac, Bc): s' = Ac s + Bc [tau_v, tau_a, u] for s = [theta_v, theta_s, omega_v, omega_s]."""
+    JT = p.JT
+    Ac = np.array([[0.0, 0.0, 1.0, 0.0],
+                   [0.0, 0.0, 0.0, 1.0],
+                   [-p.k / p.Jv, p.k / p.Jv, -p.Bv / p.Jv, 0.0],
+                   [p.k / JT, -p.k / JT, 0.0, -p.N2 ** 2 * p.Bm / JT]])
+    Bc = np.array([[0.0, 0.0, 0.0],
+                   [0.0, 0.0, 0.0],
+                   [1.0 / p.Jv, 0.0, 0.0],
+                   [0.0, 1.0 / (p.N1 * JT), p.N2 / JT]])
+    return Ac, Bc
+
+
+def rhs(p: ColumnParams, s, tau_v, tau_a, u):
+    """Time derivative of s = [theta_v, theta_s, omega_v, omega_s]."""
+    theta_v, theta_s, omega_v, omega_s = s
+    twist = theta_v - theta_s
+    alpha_v = (tau_v - p.k * twist - p.Bv * omega_v) / p.Jv
+    alpha_s = (p.k * twist - p.N2 ** 2 * p.Bm * omega_s + tau_a / p.N1 + p.N2 * u) / p.JT
+    return np.array([omega_v, omega_s, alpha_v, alpha_s])
+
+
+def paper_state(s):
+    """x = [omega_v, omega_s, theta_v - theta_s] from s (works on arrays of shape (4, ...))."""
+    s = np.asarray(s)
+    return np.array([s[2], s[3], s[0] - s[1]])
+
+
+def zoh_discretize(A, B, h):
+    """Exact discretization (Phi, Gamma) of x' = A x + B w with w held over [0, h]."""
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * h)
+    return E[:n, :n].copy(), E[:n, n:].copy()
+
+
+class ColumnStepper:
+    """Exact (matrix-exponential) column step for inputs held over the step; caches per h."""
+
+    def __init__(self, p: ColumnParams):
+        self.p = p
+        self.Ac, self.Bc = absolute_matrices(p)
+        self._h = None
+
+    def step(self, s, tau_v, tau_a, u, h):
+        if h != self._h:
+            self._Phi, self._Gamma = zoh_discretize(self.Ac, self.Bc, h)
+            self._h = h
+        return self._Phi @ s + self._Gamma @ np.array([tau_v, tau_a, u])
+
+    def outputs(self, s, tau_v):
+        """Every column output of the port contract as a dict, from state and current tau_v."""
+        p = self.p
+        theta_v, theta_s, omega_v, omega_s = s
+        twist = theta_v - theta_s
+        return {
+            "theta_sw": theta_v, "omega_sw": omega_v,
+            "alpha_sw": (tau_v - p.k * twist - p.Bv * omega_v) / p.Jv,
+            "theta_s": theta_s, "omega_s": omega_s, "torsion": twist,
+            "tau_torsion": p.k * twist, "delta": theta_s / p.N1, "delta_dot": omega_s / p.N1,
+        }

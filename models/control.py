@@ -1,0 +1,143 @@
+"""LQR oscillation damping and observers (spec sections 2-3)."""
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_continuous_are
+from scipy.signal import place_poles
+
+from .column import ColumnParams, state_space
+
+PAPER_WEIGHTS = (3.0, 12.0, 1.0)  # q1, q2, r
+# Observer poles [A]: the paper only asks for poles faster than the controller's.
+KNOWN_INPUT_POLES = (-300.0, -330.0, -360.0)       # faster than every LQR pole (-291.6, -15.0, -8.4)
+EXTENDED_POLES = (-200.0, -220.0, -240.0, -260.0, -280.0)  # the spec's example gain
+EXTENDED_OUTPUTS = ("omega_s", "tau_torsion")
+
+
+def lqr_weights(q1, q2):
+    """Q of the paper's cost q1 (x1 - x2)^2 + q2 x3^2."""
+    return np.array([[q1, -q1, 0.0], [-q1, q1, 0.0], [0.0, 0.0, q2]])
+
+
+def lqr(A, B, Q, R):
+    """Continuous-time LQR gain K (u = -K x) from scipy's CARE solver."""
+    R = np.atleast_2d(R)
+    P = solve_continuous_are(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ P)
+
+
+def lqr_gain(p: ColumnParams, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2]):
+    """The paper's LQR gain K (shape (3,)) for weights q1, q2, r."""
+    for name, value in (("q1", q1), ("q2", q2), ("r", r)):
+        if not np.isfinite(value) or value < 0 or (name == "r" and value == 0):
+            raise ValueError(f"LQR weight {name} = {value!r}: must be finite and "
+                             f"{'> 0' if name == 'r' else '>= 0'}")
+    A, B, _, _ = state_space(p)
+    return lqr(A, B, lqr_weights(q1, q2), r).ravel()
+
+
+def observability_rank(A, C, scaled=True):
+    """Numerical rank of the observability matrix; columns scaled to unit norm first."""
+    n = A.shape[0]
+    blocks, M = [], np.atleast_2d(C)
+    for _ in range(n):
+        blocks.append(M)
+        M = M @ A
+    O = np.vstack(blocks)
+    if scaled:
+        norms = np.linalg.norm(O, axis=0)
+        O = O / np.where(norms > 0, norms, 1.0)
+    sv = np.linalg.svd(O, compute_uv=False)
+    return int(np.sum(sv > sv[0] * max(O.shape) * np.finfo(float).eps * 1e3))
+
+
+def output_matrix(p: ColumnParams, outputs, n_states):
+    """Rows of C for named outputs: omega_v, omega_s, torsion, tau_torsion (padded to n_states)."""
+    rows = {"omega_v": [1, 0, 0], "omega_s": [0, 1, 0], "torsion": [0, 0, 1], "tau_torsion": [0, 0, p.k]}
+    unknown = [o for o in outputs if o not in rows]
+    if unknown:
+        raise ValueError(f"observer output {unknown[0]!r}: must be one of {', '.join(rows)}")
+    C = np.zeros((len(outputs), n_states))
+    for i, o in enumerate(outputs):
+        C[i, :3] = rows[o]
+    return C
+
+
+def extended_matrices(p: ColumnParams):
+    """(Ae, Be) of the extended state [omega_v, omega_s, torsion, tau_v, tau_a] with constant torques."""
+    A, B, G, _ = state_space(p)
+    Ae = np.zeros((5, 5))
+    Ae[:3, :3] = A
+    Ae[:3, 3:] = G
+    Be = np.vstack([B, np.zeros((2, 1))])
+    return Ae, Be
+
+
+def place_observer(A, C, poles):
+    """Observer gain L with eig(A - L C) = poles; ValueError if (A, C) is not observable."""
+    rank = observability_rank(A, C)
+    if rank < A.shape[0]:
+        raise ValueError(f"observer outputs give observability rank {rank} < {A.shape[0]}: "
+                         "the state is not observable, no gain places all poles")
+    poles = np.asarray(poles, dtype=float)
+    if poles.shape != (A.shape[0],) or not np.all(np.isfinite(poles)) or np.any(poles >= 0):
+        raise ValueError(f"observer poles {poles.tolist()}: need {A.shape[0]} finite values < 0")
+    with warnings.catch_warnings():  # YT's robustness iteration may stop early; placement is checked below
+        warnings.simplefilter("ignore", UserWarning)
+        L = place_poles(A.T, C.T, poles).gain_matrix.T
+    placed = np.sort(np.linalg.eigvals(A - L @ C).real)
+    if not np.allclose(placed, np.sort(poles), rtol=1e-6):
+        raise ValueError(f"observer poles {poles.tolist()}: placement failed (got {placed.tolist()})")
+    return L
+
+
+def known_input_observer_gain(p: ColumnParams, poles=KNOWN_INPUT_POLES):
+    """L (3x1) of x_hat' = A x_hat + B u + G w + L (y - C x_hat) with y = omega_s."""
+    A, _, _, _ = state_space(p)
+    return place_observer(A, output_matrix(p, ["omega_s"], 3), poles)
+
+
+def extended_observer_gain(p: ColumnParams, poles=EXTENDED_POLES, outputs=EXTENDED_OUTPUTS):
+    """Le (5 x len(outputs)) of the extended observer; rank 4 with omega_s alone raises."""
+    Ae, _ = extended_matrices(p)
+    return place_observer(Ae, output_matrix(p, list(outputs), 5), poles)
+
+
+@dataclass
+class EcuDesign:
+    """The ECU calibration: LQR gain and both observer gains."""
+    K: np.ndarray
+    L: np.ndarray
+    Le: np.ndarray
+
+
+def design_ecu(p: ColumnParams = None, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2],
+               observer_poles=KNOWN_INPUT_POLES, extended_poles=EXTENDED_POLES):
+    """K, L and Le for the given weights and poles (paper design by default)."""
+    p = p or ColumnParams()
+    return EcuDesign(K=lqr_gain(p, q1, q2, r), L=known_input_observer_gain(p, observer_poles),
+                     Le=extended_observer_gain(p, extended_poles))
+
+
+def frequency_response(p: ColumnParams, freqs_hz, K=None):
+    """Complex theta_v''/tau_v at freqs_hz: T (sI - (A - B K))^-1 G1 + 1/Jv (K=None: open loop)."""
+    A, B, G, T = state_space(p)
+    Acl = A - B @ np.atleast_2d(K) if K is not None else A
+    out = np.empty(len(freqs_hz), dtype=complex)
+    for i, f in enumerate(np.asarray(freqs_hz, dtype=float)):
+        s = 2j * np.pi * f
+        out[i] = (T @ np.linalg.solve(s * np.eye(3) - Acl, G[:, :1]))[0, 0] + 1.0 / p.Jv
+    return out
+
+
+def dc_gain_omega_v(p: ColumnParams, K=None):
+    """DC gain of omega_v/tau_v, open (K=None) or closed loop."""
+    A, B, G, _ = state_space(p)
+    Acl = A - B @ np.atleast_2d(K) if K is not None else A
+    return float(-np.linalg.solve(Acl, G[:, :1])[0, 0])
+
+
+def closed_loop_poles(p: ColumnParams, K):
+    A, B, _, _ = state_space(p)
+    return np.linalg.eigvals(A - B @ np.atleast_2d(K))
