@@ -1,0 +1,24 @@
+"""Read the block port contracts (``fmus/contracts/*.yaml``) into FMU variable declarations."""
+from pathlib import Path
+
+import yaml
+
+CONTRACTS = Path(__file__).with_name("contracts")
+
+
+def load_contract(block):
+    """The contract dict of a block: {'block', 'description', 'inputs', 'outputs'}."""
+    path = CONTRACTS / f"{block}.yaml"
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
+def contract_vars(block, depends):
+    """Vars for the contract's ports; ``depends`` gives each output's direct-feedthrough inputs."""
+    from fmus.runtime import Var
+    c = load_contract(block)
+    out = [Var(p["name"], "input", p["unit"], p["description"], 0.0, min=p.get("min"), max=p.get("max"))
+           for p in c["inputs"]]
+    out += [Var(p["name"], "output", p["unit"], p["description"], 0.0, depends_on=tuple(depends.get(p["name"], ())))
+            for p in c["outputs"]]
+    return out

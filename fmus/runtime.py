@@ -1,0 +1,171 @@
+"""Glue shared by the pythonfmu slaves: declared variables with units, input checks, full FMU state.
+
+A block subclasses ``BlockSlave`` and implements:
+- ``VARIABLES``: a list of ``Var`` (name, causality, unit, ...), the single declaration that both the
+  slave registration and ``build.py``'s modelDescription use;
+- ``setup()``: build the models from the parameters (raise ValueError naming a bad one);
+- ``advance(t, h)``: integrate over one communication step with the inputs held;
+- ``compute_outputs()``: the outputs from the internal state and the current inputs;
+- ``INTERNAL``: names of the attributes that hold internal state (saved with the FMU state).
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Integer, Real
+
+CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
+             "output": Fmi2Causality.output}
+VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
+               "continuous": Fmi2Variability.continuous}
+
+
+@dataclass
+class Var:
+    """One FMU variable. ``enum`` (item names) makes it an FMI Enumeration, values 1..n."""
+    name: str
+    causality: str
+    unit: str = "1"
+    description: str = ""
+    start: object = 0.0
+    variability: str = None
+    min: float = None
+    max: float = None
+    enum: tuple = None
+    depends_on: tuple = ()  # inputs an output depends on directly (direct feedthrough)
+    attr: str = field(default=None)
+
+    def __post_init__(self):
+        if self.variability is None:
+            self.variability = "continuous" if self.causality in ("input", "output") else "fixed"
+        if self.attr is None:
+            self.attr = self.name.replace("[", "_").replace(",", "_").replace("]", "")
+
+
+def params_vars(described, prefix=""):
+    """Parameter Vars from ``models.params.describe`` metadata."""
+    out = []
+    for name, meta in described.items():
+        desc = meta["description"]
+        low = 0.0 if meta["rule"] == "nonnegative" else None
+        out.append(Var(prefix + name, "parameter", meta["unit"], desc, float(meta["default"]), min=low))
+    return out
+
+
+class BlockSlave(Fmi2Slave):
+    """Base of every EPS slave; see the module docstring."""
+
+    VARIABLES = []
+    INTERNAL = ()
+    author = "eps-cosim"
+    license = "MIT"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.description = self.DESCRIPTION
+        self._vars_by_vr = {}
+        self._outputs_dirty = True
+        self._ready = False
+        for v in self.VARIABLES:
+            value = v.enum.index(v.start) + 1 if v.enum else v.start
+            setattr(self, v.attr, value)
+            kind = Integer if v.enum else Real
+            kw = dict(causality=CAUSALITY[v.causality], variability=VARIABILITY[v.variability],
+                      getter=self._getter(v), setter=self._setter(v))
+            var = kind(v.name, **kw)
+            self.register_variable(var, nested=False)
+            self._vars_by_vr[var.value_reference] = v
+
+    def _getter(self, v):
+        attr = v.attr
+        if v.causality == "output":
+            def get():
+                if self._outputs_dirty:
+                    self._refresh()
+                return getattr(self, attr)
+            return get
+        return lambda: getattr(self, attr)
+
+    def _setter(self, v):
+        attr = v.attr
+
+        def set_(value):
+            setattr(self, attr, value)
+            self._outputs_dirty = True
+        return set_
+
+    # --- checks on every call -----------------------------------------------------
+    def _fail(self, message):
+        self.log(message, Fmi2Status.error)
+        raise ValueError(message)
+
+    def set_real(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            v = self._vars_by_vr.get(vr)
+            if v is None:
+                self._fail(f"{self.modelName}: no Real variable with valueReference {vr}")
+            if not math.isfinite(value):
+                self._fail(f"{self.modelName}.{v.name} = {value}: must be finite")
+            if v.causality == "output":
+                self._fail(f"{self.modelName}.{v.name}: an output cannot be set")
+            if v.causality == "parameter" and v.variability == "fixed" and self._ready:
+                self._fail(f"{self.modelName}.{v.name}: fixed parameter cannot change after initialization")
+        super().set_real(vrs, values)
+
+    def set_integer(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            v = self._vars_by_vr.get(vr)
+            if v is None or not v.enum:
+                self._fail(f"{self.modelName}: no Integer variable with valueReference {vr}")
+            if not 1 <= value <= len(v.enum):
+                self._fail(f"{self.modelName}.{v.name} = {value}: must be 1..{len(v.enum)} "
+                           f"({', '.join(v.enum)})")
+            if v.variability == "fixed" and self._ready:
+                self._fail(f"{self.modelName}.{v.name}: fixed parameter cannot change after initialization")
+        super().set_integer(vrs, values)
+
+    def enum_value(self, name):
+        """Item name of an Enumeration variable."""
+        v = next(v for v in self.VARIABLES if v.name == name)
+        return v.enum[int(getattr(self, v.attr)) - 1]
+
+    # --- FMI life cycle -------------------------------------------------------------
+    def exit_initialization_mode(self):
+        try:
+            self.setup()
+        except ValueError as e:
+            self._fail(f"{self.modelName}: invalid parameter: {e}")
+        self._ready = True
+        self._outputs_dirty = True
+
+    def do_step(self, current_time, step_size):
+        if not self._ready:
+            self._fail(f"{self.modelName}: doStep before initialization")
+        if not (step_size > 0 and math.isfinite(step_size)):
+            self._fail(f"{self.modelName}: communication step {step_size}: must be > 0")
+        self.advance(current_time, step_size)
+        self._outputs_dirty = True
+        return True
+
+    def _refresh(self):
+        if self._ready:
+            for name, value in self.compute_outputs().items():
+                setattr(self, name, float(value))
+        self._outputs_dirty = False
+
+    # --- full FMU state -------------------------------------------------------------
+    def _get_fmu_state(self):
+        state = {v.attr: getattr(self, v.attr) for v in self.VARIABLES if v.causality != "output"}
+        for name in self.INTERNAL + ("_ready",):
+            value = getattr(self, name, None)
+            state[name] = value.tolist() if isinstance(value, np.ndarray) else value
+        return state
+
+    def _set_fmu_state(self, state):
+        for name, value in state.items():
+            setattr(self, name, np.array(value) if isinstance(value, list) else value)
+        if self._ready:
+            self.setup(keep_state=True)
+        self._outputs_dirty = True
