@@ -1,0 +1,129 @@
+"""Block port contracts (fmus/contracts/<Block>.yaml), built-block FMU paths and the drop-in check."""
+import os
+from pathlib import Path
+
+import yaml
+
+from .errors import ScenarioError
+from .fmu import read_fmu, type_family
+from .units import UnitMismatch, conversion
+
+REPO = Path(__file__).resolve().parent.parent
+
+# backend used for `block:` components that do not name one
+DEFAULT_BACKEND = "python"
+DEFAULT_NATIVE_FMI_VERSION = 2
+
+
+def contracts_dir():
+    """Folder of the block contracts: $EPS_CONTRACTS_DIR or <repo>/fmus/contracts."""
+    return Path(os.environ.get("EPS_CONTRACTS_DIR") or REPO / "fmus" / "contracts")
+
+
+def fmu_dir():
+    """Folder of the built block FMUs: $EPS_FMU_DIR or <repo>/build/fmus."""
+    return Path(os.environ.get("EPS_FMU_DIR") or REPO / "build" / "fmus")
+
+
+def load_contracts():
+    """{block name: contract dict} of every contracts_dir()/*.yaml."""
+    contracts = {}
+    for path in sorted(contracts_dir().glob("*.yaml")):
+        with open(path) as f:
+            data = yaml.safe_load(f) or {}
+        name = data.get("block", path.stem)
+        data.setdefault("inputs", [])
+        data.setdefault("outputs", [])
+        contracts[name] = data
+    return contracts
+
+
+def contract(block, key):
+    """The contract of `block`; unknown blocks raise a ScenarioError naming `key`."""
+    contracts = load_contracts()
+    if block not in contracts:
+        known = ", ".join(sorted(contracts)) or "none"
+        raise ScenarioError(key, f"unknown block '{block}' (blocks with a contract in {contracts_dir()}: {known})")
+    return contracts[block]
+
+
+def built_block_path(block, backend=None, fmi_version=None):
+    """Where build.py puts a block's FMU: python/<Block>.fmu or native/fmi<V>/<Block>.fmu under fmu_dir()."""
+    backend = backend or DEFAULT_BACKEND
+    if backend == "python":
+        return fmu_dir() / "python" / f"{block}.fmu"
+    return fmu_dir() / "native" / f"fmi{fmi_version or DEFAULT_NATIVE_FMI_VERSION}" / f"{block}.fmu"
+
+
+def parse_port_map(text):
+    """A port map from a YAML/JSON file name or inline 'a=b,c=d'."""
+    if not text:
+        return {}
+    path = Path(text)
+    if path.is_file():
+        with open(path) as f:
+            data = yaml.safe_load(f) or {}
+        if not isinstance(data, dict):
+            raise ScenarioError("--ports", f"{path} does not hold a mapping")
+        return {str(k): str(v) for k, v in data.items()}
+    ports = {}
+    for item in text.split(","):
+        if "=" not in item:
+            raise ScenarioError("--ports", f"expected contract_name=fmu_variable, got '{item}'")
+        a, b = item.split("=", 1)
+        ports[a.strip()] = b.strip()
+    return ports
+
+
+def check_block(block, fmu_path, ports=None):
+    """Compare an FMU against a block contract, port by port.
+
+    Returns (ok, rows); each row is a dict with port, direction, variable, present, causality, type, unit,
+    contract_unit, ok and problem.
+    """
+    spec = contract(block, "block")
+    info = read_fmu(fmu_path, "FMU")
+    ports = ports or {}
+    rows = []
+    for direction, entries in (("input", spec["inputs"]), ("output", spec["outputs"])):
+        for port in entries:
+            name = port["name"]
+            var = ports.get(name, name)
+            row = dict(port=name, direction=direction, variable=var, present=var in info.variables,
+                       causality="", type="", unit="", contract_unit=port.get("unit") or "", ok=False, problem="")
+            if row["present"]:
+                v = info.variables[var]
+                row.update(causality=v.causality, type=v.type, unit=info.unit(var) or "")
+                problems = []
+                if v.causality != direction:
+                    problems.append(f"causality {v.causality}, expected {direction}")
+                if type_family(v.type) != "float":
+                    problems.append(f"type {v.type}, expected Real/Float64")
+                try:
+                    conversion(row["unit"], row["contract_unit"], info.units)
+                except UnitMismatch as e:
+                    problems.append(f"unit [{row['unit']}] incompatible with [{row['contract_unit']}] ({e})")
+                row["problem"] = "; ".join(problems)
+                row["ok"] = not problems
+            elif direction == "input" and not port.get("required", False):
+                row.update(ok=True, problem="optional input absent")
+            else:
+                row["problem"] = "missing"
+            rows.append(row)
+    return all(r["ok"] for r in rows), rows
+
+
+def format_check(block, fmu_path, ok, rows):
+    """The check-block report as text."""
+    table = [("port", "dir", "fmu variable", "present", "causality", "type", "unit (contract)", "result")]
+    for r in rows:
+        unit = f"{r['unit'] or '-'} ({r['contract_unit'] or '-'})"
+        result = "ok" if r["ok"] else "FAIL"
+        if r["problem"]:
+            result += f": {r['problem']}"
+        table.append((r["port"], r["direction"][:3], r["variable"], "yes" if r["present"] else "no",
+                      r["causality"] or "-", r["type"] or "-", unit, result))
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]) - 1)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row[:-1], widths)) + "  " + row[-1] for row in table]
+    lines.append(f"{Path(fmu_path).name} {'is' if ok else 'is NOT'} a drop-in for block {block}")
+    return "\n".join(lines)

@@ -1,0 +1,456 @@
+"""Resolving a Scenario against its FMUs and running every check before a run.
+
+build_plan(scenario) reads the model descriptions, applies the design hook, resolves port maps and variable
+names, converts parameter values to their FMI types, works out unit conversions, drivers of each input, events,
+the recorded columns and the Gauss-Seidel order. Every problem raises ScenarioError naming the scenario key.
+"""
+import importlib
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import graph
+from .blocks import DEFAULT_BACKEND, REPO, built_block_path, contract
+from .errors import ScenarioError, close_names
+from .fmu import read_fmu, type_family
+from .scenario import DEFAULT_ALGORITHM
+from .signals import make_signal
+from .units import UnitMismatch, conversion
+
+EXCHANGEABLE = {"float", "int", "enum", "bool"}
+
+
+@dataclass
+class Component:
+    """One FMU in the scenario."""
+    name: str
+    path: Path
+    info: object                      # fmu.FmuInfo
+    block: str = None                 # block whose contract applies, if any
+    contract: dict = None
+    ports: dict = field(default_factory=dict)       # contract port -> FMU variable
+    parameters: dict = field(default_factory=dict)  # FMU variable -> typed value
+    start: dict = field(default_factory=dict)
+
+    def variable(self, port):
+        """FMU variable name for a port or variable name."""
+        return self.ports.get(port, port)
+
+    def display(self, variable):
+        """Name used in columns and messages: the contract port name when mapped, else the FMU variable."""
+        for port, var in self.ports.items():
+            if var == variable:
+                return port
+        return variable
+
+
+@dataclass
+class Link:
+    """Something that drives one input: a connection (source) or an input signal (signal)."""
+    key: str
+    to: tuple                  # (component, FMU variable)
+    source: tuple = None       # (component, FMU variable) of a connection
+    signal: object = None      # function of the time array, already in the input's unit
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
+class Event:
+    key: str
+    tick: int
+    component: str
+    variable: str
+    value: object
+    kind: str                  # 'parameter' or 'input'
+
+
+@dataclass
+class Plan:
+    """Everything the master needs, resolved and checked."""
+    scenario: object
+    components: dict
+    links: list
+    events: list
+    start: float
+    step: float
+    steps: int
+    every: int                 # record every `every` steps
+    algorithm: str
+    order: list
+    outputs: list              # [(column name, component, FMU variable)]
+    metrics: list              # metric specs with 'of'/'ref' as column names
+    init_iterations: int = 100
+    init_tolerance: float = 1e-10
+    warnings: list = field(default_factory=list)
+
+    @property
+    def stop(self):
+        return self.start + self.steps * self.step
+
+
+def build_plan(scenario):
+    """Resolve and check `scenario` (a cosim.scenario.Scenario); returns a Plan or raises ScenarioError."""
+    data = scenario.data
+    components = {name: _component(name, spec, scenario.base_dir) for name, spec in data["components"].items()}
+    designed = _design(data.get("design"), components, scenario.base_dir)
+    for name, spec in data["components"].items():
+        _values(components[name], spec.get("parameters", {}), f"components.{name}.parameters", "parameters")
+        _values(components[name], spec.get("start", {}), f"components.{name}.start", "start")
+    for (comp, var), (key, value) in designed.items():
+        _set_value(components[comp], var, value, key, "parameters")
+
+    run = data["run"]
+    start = float(run.get("start", 0.0))
+    step = float(run["step"])
+    steps = round((run["stop"] - start) / step)
+    every = round(run.get("output_interval", step) / step)
+    links, drivers = [], {}
+    for i, c in enumerate(data.get("connections", [])):
+        links.append(_connection(i, c, components, drivers))
+    for i, s in enumerate(data.get("inputs", [])):
+        links.append(_signal(i, s, components, drivers, scenario.base_dir))
+    for comp in components.values():
+        _check_contract(comp, drivers)
+    events = [_event(i, e, components, start, step, steps) for i, e in enumerate(data.get("events", []))]
+    events.sort(key=lambda e: e.tick)
+
+    algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
+    order, warnings = _order(components, links, algorithm)
+    outputs = _outputs(run.get("outputs"), components, links)
+    metrics = _metrics(data.get("metrics", []), components, outputs)
+    return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
+                steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
+                init_iterations=int(run.get("init_iterations", 100)),
+                init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings)
+
+
+# --- components ---------------------------------------------------------------------------------------------
+
+def _component(name, spec, base_dir):
+    key = f"components.{name}"
+    block = spec.get("block")
+    if "fmu" in spec:
+        for option in ("backend", "fmi_version"):
+            if option in spec:
+                raise ScenarioError(f"{key}.{option}", "only applies to built blocks (block: without fmu:)")
+        path = (Path(base_dir) / spec["fmu"]).resolve()
+        info = read_fmu(path, f"{key}.fmu")
+    else:
+        backend = spec.get("backend", DEFAULT_BACKEND)
+        if spec.get("fmi_version", 2) == 3 and backend != "native":
+            raise ScenarioError(f"{key}.fmi_version", f"FMI 3 builds exist for backend native only, got backend {backend}")
+        contract(block, f"{key}.block")
+        path = built_block_path(block, backend, spec.get("fmi_version"))
+        if not path.is_file():
+            raise ScenarioError(key, f"built block {block} not found at {path}; run `python build.py`")
+        info = read_fmu(path, key)
+    comp = Component(name=name, path=path, info=info, block=block,
+                     contract=contract(block, f"{key}.block") if block else None, ports=dict(spec.get("ports", {})))
+    for port, var in comp.ports.items():
+        if var not in info.variables:
+            raise ScenarioError(f"{key}.ports.{port}", f"no variable '{var}' in {path.name}"
+                                + close_names(var, info.variables))
+    return comp
+
+
+def _variable(comp, name, key):
+    """FMU variable for a port/variable name of `comp`, or ScenarioError with close names."""
+    var = comp.variable(name)
+    if var not in comp.info.variables:
+        raise ScenarioError(key, f"unknown variable '{name}' in component '{comp.name}'"
+                            + close_names(name, list(comp.ports) + list(comp.info.variables)))
+    return var
+
+
+def _resolve(text, key, components):
+    """'comp.var' -> (Component, FMU variable)."""
+    name, _, var = text.partition(".")
+    if name not in components:
+        hint = close_names(name, components) or f" (components: {', '.join(components)})"
+        raise ScenarioError(key, f"unknown component '{name}'{hint}")
+    comp = components[name]
+    return comp, _variable(comp, var, key)
+
+
+def _typed(comp, var, value, key):
+    """A scenario value converted to the FMI type of `var`."""
+    v = comp.info.variables[var]
+    family = type_family(v.type)
+    is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if family == "float" and is_number:
+        return float(value)
+    if family == "int" and (isinstance(value, int) and not isinstance(value, bool)
+                            or isinstance(value, float) and value.is_integer()):
+        return int(value)
+    if family == "bool" and isinstance(value, bool):
+        return value
+    if family == "string" and isinstance(value, (str, int, float)):
+        return str(value)
+    if family == "enum":
+        items = comp.info.enumeration_items(var)
+        if isinstance(value, str) and value in items:
+            return items[value]
+        if isinstance(value, int) and not isinstance(value, bool) and (value in items.values() or not items):
+            return value
+        raise ScenarioError(key, f"{value!r} is not an item of enumeration {v.declaredType.name} "
+                                 f"({', '.join(items)})")
+    expected = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string"}
+    raise ScenarioError(key, f"expected {expected.get(family, family)} for {v.type} variable '{var}', "
+                             f"got {value!r}")
+
+
+def _set_value(comp, var, value, key, kind):
+    v = comp.info.variables[var]
+    if kind == "parameters":
+        if v.causality not in ("parameter", "structuralParameter"):
+            raise ScenarioError(key, f"'{var}' is not a parameter (causality {v.causality}); "
+                                     f"use start: for start values")
+    elif v.variability == "constant" or not (v.initial in ("exact", "approx") or v.causality == "input"):
+        raise ScenarioError(key, f"cannot set a start value for '{var}' (causality {v.causality}, "
+                                 f"initial {v.initial})")
+    if v.variability == "constant":
+        raise ScenarioError(key, f"'{var}' is a constant")
+    getattr(comp, kind)[var] = _typed(comp, var, value, key)
+
+
+def _values(comp, values, key, kind):
+    for name, value in values.items():
+        var = _variable(comp, name, f"{key}.{name}")
+        _set_value(comp, var, value, f"{key}.{name}", kind)
+
+
+def _design(spec, components, base_dir):
+    """Call the design hook(s); returns {(component, FMU variable): (key, value)}."""
+    if not spec:
+        return {}
+    specs = spec if isinstance(spec, list) else [spec]
+    result = {}
+    for i, d in enumerate(specs):
+        key = "design" if not isinstance(spec, list) else f"design[{i}]"
+        if d["apply_to"] not in components:
+            raise ScenarioError(f"{key}.apply_to", f"unknown component '{d['apply_to']}'"
+                                + close_names(d["apply_to"], components))
+        comp = components[d["apply_to"]]
+        module_name, func_name = d["function"].split(":")
+        added = [p for p in (str(REPO), str(base_dir)) if p not in sys.path]
+        sys.path[:0] = added
+        try:
+            try:
+                module = importlib.import_module(module_name)
+            except Exception as e:
+                raise ScenarioError(f"{key}.function", f"cannot import '{module_name}': {e}") from None
+            function = getattr(module, func_name, None)
+            if not callable(function):
+                raise ScenarioError(f"{key}.function", f"'{module_name}' has no callable '{func_name}'")
+            try:
+                values = function(**d.get("args", {}))
+            except ScenarioError:
+                raise
+            except Exception as e:
+                raise ScenarioError(f"{key}.function", f"{d['function']} raised {type(e).__name__}: {e}") from None
+        finally:
+            for p in added:
+                sys.path.remove(p)
+        if not isinstance(values, Mapping):
+            raise ScenarioError(f"{key}.function", f"{d['function']} returned {type(values).__name__}, "
+                                                   f"expected a dict {{parameter: value}}")
+        for name, value in values.items():
+            value = value.item() if hasattr(value, "item") else value
+            where = f"{key}.function (returned '{name}')"
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ScenarioError(where, f"{value} is not a finite number")
+            var = _variable(comp, name, where)
+            result[(comp.name, var)] = (where, value)
+    return result
+
+
+# --- connections, signals, events -----------------------------------------------------------------------------
+
+def _label(comp, var, text):
+    """"'tire.delta' (FMU variable 'steer_deg')" when a port map renames the variable, else "'tire.delta'"."""
+    port = text.partition(".")[2]
+    return f"'{text}'" + (f" (FMU variable '{var}')" if port != var else "")
+
+
+def _drive(drivers, comp, var, key, text):
+    if (comp.name, var) in drivers:
+        raise ScenarioError(f"{key}.to", f"input '{text}' is already driven by {drivers[(comp.name, var)]}")
+    drivers[(comp.name, var)] = key
+
+
+def _connection(i, c, components, drivers):
+    key = f"connections[{i}]"
+    a, y = _resolve(c["from"], f"{key}.from", components)
+    b, u = _resolve(c["to"], f"{key}.to", components)
+    vy, vu = a.info.variables[y], b.info.variables[u]
+    if vy.causality != "output":
+        raise ScenarioError(f"{key}.from", f"cannot connect from '{c['from']}': it is {_causality(vy)}, not an output")
+    if vu.causality != "input":
+        raise ScenarioError(f"{key}.to", f"cannot connect to '{c['to']}': it is {_causality(vu)}, not an input")
+    fy, fu = type_family(vy.type), type_family(vu.type)
+    if fy != fu:
+        raise ScenarioError(key, f"type mismatch: '{c['from']}' is {vy.type}, '{c['to']}' is {vu.type}")
+    if fy not in EXCHANGEABLE:
+        raise ScenarioError(key, f"{vy.type} connections are not supported")
+    scale, offset = 1.0, 0.0
+    if fy == "float":
+        uy, uu = a.info.unit(y), b.info.unit(u)
+        try:
+            scale, offset = conversion(uy, uu, a.info.units, b.info.units)
+        except UnitMismatch as e:
+            raise ScenarioError(key, f"incompatible units: {_label(a, y, c['from'])} [{uy}] -> "
+                                     f"{_label(b, u, c['to'])} [{uu}] ({e})") from None
+    _drive(drivers, b, u, key, c["to"])
+    return Link(key=key, to=(b.name, u), source=(a.name, y), scale=scale, offset=offset)
+
+
+def _causality(v):
+    return {"input": "an input", "output": "an output", "parameter": "a parameter",
+            "calculatedParameter": "a calculated parameter"}.get(v.causality, f"a {v.causality} variable")
+
+
+def _signal(i, s, components, drivers, base_dir):
+    key = f"inputs[{i}]"
+    comp, var = _resolve(s["to"], f"{key}.to", components)
+    v = comp.info.variables[var]
+    if v.causality != "input":
+        raise ScenarioError(f"{key}.to", f"'{s['to']}' is {_causality(v)}, not an input")
+    if type_family(v.type) not in EXCHANGEABLE:
+        raise ScenarioError(f"{key}.to", f"signals cannot drive {v.type} inputs")
+    scale, offset = 1.0, 0.0
+    if "unit" in s:
+        target = comp.info.unit(var)
+        try:
+            scale, offset = conversion(s["unit"], target, None, comp.info.units)
+        except UnitMismatch as e:
+            raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{s['unit']}] -> "
+                                               f"{_label(comp, var, s['to'])} [{target}] ({e})") from None
+    function = make_signal(s, key, base_dir)
+    _drive(drivers, comp, var, key, s["to"])
+    if scale != 1.0 or offset != 0.0:
+        raw = function
+        function = lambda t: scale * raw(t) + offset  # noqa: E731 (converted once per chunk, not per step)
+    return Link(key=key, to=(comp.name, var), signal=function)
+
+
+def _check_contract(comp, drivers):
+    """Required inputs driven, and contract units compatible with the FMU's, for blocks with a contract."""
+    if not comp.contract:
+        return
+    key = f"components.{comp.name}"
+    for direction in ("inputs", "outputs"):
+        for port in comp.contract.get(direction, []):
+            name = port["name"]
+            var = comp.variable(name)
+            where = f"{key}.ports.{name}" if name in comp.ports else key
+            mapped = f" (FMU variable '{var}')" if var != name else ""
+            if var not in comp.info.variables:
+                if direction == "inputs" and port.get("required"):
+                    raise ScenarioError(where, f"FMU {comp.path.name} has no variable '{var}' for required input "
+                                               f"'{name}' of block {comp.block}" + close_names(var, comp.info.variables))
+                continue
+            try:
+                conversion(comp.info.unit(var), port.get("unit"), comp.info.units, None)
+            except UnitMismatch as e:
+                raise ScenarioError(where, f"port '{name}' of block {comp.block} has unit [{port.get('unit')}] but "
+                                           f"FMU variable '{var}' has [{comp.info.unit(var)}] ({e})") from None
+            if direction == "inputs" and port.get("required") and (comp.name, var) not in drivers:
+                raise ScenarioError(key, f"required input '{name}'{mapped} of block {comp.block} is not connected "
+                                         f"and has no input signal")
+
+
+def _event(i, e, components, start, step, steps):
+    key = f"events[{i}]"
+    stop = start + steps * step
+    if not start <= e["time"] <= stop + 1e-9 * step:
+        raise ScenarioError(f"{key}.time", f"{e['time']} is outside the run ({start:g} .. {stop:g})")
+    comp, var = _resolve(e["set"], f"{key}.set", components)
+    v = comp.info.variables[var]
+    if v.causality == "input":
+        kind = "input"
+        if type_family(v.type) not in EXCHANGEABLE:
+            raise ScenarioError(f"{key}.set", f"events cannot set {v.type} inputs")
+    elif v.causality in ("parameter", "structuralParameter") and v.variability == "tunable":
+        kind = "parameter"
+    elif v.causality in ("parameter", "structuralParameter"):
+        raise ScenarioError(f"{key}.set", f"cannot set '{e['set']}' after initialization: it is a {v.variability} "
+                                          f"parameter (only tunable parameters and inputs change during a run)")
+    else:
+        raise ScenarioError(f"{key}.set", f"cannot set '{e['set']}': it is {_causality(v)} "
+                                          f"(only tunable parameters and inputs change during a run)")
+    tick = max(0, math.ceil((e["time"] - start) / step - 1e-9))
+    value = _typed(comp, var, e["value"], f"{key}.value")
+    return Event(key=key, tick=tick, component=comp.name, variable=var, value=value, kind=kind)
+
+
+# --- order, outputs, metrics ----------------------------------------------------------------------------------
+
+def _order(components, links, algorithm):
+    """(component order, warnings); a direct-feedthrough loop is an error for gauss_seidel."""
+    names = list(components)
+    edges = [(l.source[0], l.source[1], l.to[0], l.to[1]) for l in links if l.source]
+    feedthrough = {c.name: {y: c.info.feedthrough(y) for y in c.info.outputs} for c in components.values()}
+    loop = graph.algebraic_loop(edges, feedthrough)
+    warnings = []
+    if loop:
+        shown = graph.format_loop(f"{n.partition('.')[0]}.{components[n.partition('.')[0]].display(n.partition('.')[2])}"
+                                  for n in loop)
+        message = f"algebraic loop through direct feedthrough: {shown}"
+        if algorithm == "gauss_seidel":
+            raise ScenarioError("connections", f"{message}; declare output dependencies in the FMUs "
+                                               f"(missing ones mean 'depends on all inputs') or use run.algorithm: jacobi")
+        warnings.append(message + " (jacobi delays every connection by one step)")
+    if algorithm == "jacobi":
+        return names, warnings
+    return graph.gauss_seidel_order(names, edges, feedthrough), warnings
+
+
+def _outputs(requested, components, links):
+    """[(column, component, FMU variable)] to record."""
+    columns = []
+    if requested is not None:
+        for i, text in enumerate(requested):
+            comp, var = _resolve(text, f"run.outputs[{i}]", components)
+            if type_family(comp.info.variables[var].type) not in EXCHANGEABLE:
+                raise ScenarioError(f"run.outputs[{i}]", f"{comp.info.variables[var].type} variables cannot be recorded")
+            columns.append((f"{comp.name}.{comp.display(var)}", comp.name, var))
+    else:
+        driven = {l.to for l in links}
+        for comp in components.values():
+            for v in comp.info.model_description.modelVariables:
+                wanted = v.causality == "output" or (comp.name, v.name) in driven
+                if wanted and type_family(v.type) in EXCHANGEABLE:
+                    columns.append((f"{comp.name}.{comp.display(v.name)}", comp.name, v.name))
+    seen, unique = set(), []
+    for c in columns:
+        if c[0] not in seen:
+            seen.add(c[0])
+            unique.append(c)
+    return unique
+
+
+def _metrics(specs, components, outputs):
+    """Metric specs with variables resolved to column names; unrecorded variables are added to `outputs`."""
+    resolved = []
+    names = set()
+    for i, m in enumerate(specs):
+        key = f"metrics[{i}]"
+        if m["name"] in names:
+            raise ScenarioError(f"{key}.name", f"duplicate metric name '{m['name']}'")
+        names.add(m["name"])
+        m = dict(m)
+        for field_name in ("of", "ref"):
+            if field_name in m:
+                comp, var = _resolve(m[field_name], f"{key}.{field_name}", components)
+                column = f"{comp.name}.{comp.display(var)}"
+                if column not in {c[0] for c in outputs}:
+                    outputs.append((column, comp.name, var))
+                m[field_name] = column
+        window = m.get("window")
+        if window and window[1] <= window[0]:
+            raise ScenarioError(f"{key}.window", f"end must be > start, got {window}")
+        resolved.append(m)
+    return resolved

@@ -1,0 +1,142 @@
+"""The Result of a run, and writing it: results.csv, metrics.json and PNG plots."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ScenarioError, close_names
+
+
+class Result:
+    """Recorded values of a run.
+
+    Attributes:
+      time      1-D array of output times
+      columns   recorded names '<component>.<variable>' (without 'time')
+      data      2-D array, one row per output time, one column per name in `columns`
+      status    'ok', 'failed' (an FMU failed; rows up to the failure are kept) or 'terminated'
+      error     one-line reason when not 'ok'
+      metrics   {metric name: value}
+      steps, simulated_time, run_time (wall s, with initialization), loop_time (wall s of the stepping loop),
+      warnings, scenario, algorithm, step
+    """
+
+    def __init__(self, columns, time, data, status="ok", error=None, steps=0, simulated_time=0.0, run_time=0.0,
+                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None):
+        self.columns = list(columns)
+        self.time = time
+        self.data = data
+        self.status = status
+        self.error = error
+        self.steps = steps
+        self.simulated_time = simulated_time
+        self.run_time = run_time
+        self.loop_time = loop_time
+        self.warnings = list(warnings)
+        self.scenario = scenario
+        self.algorithm = algorithm
+        self.step = step
+        self.metrics = metrics or {}
+
+    @property
+    def ok(self):
+        return self.status == "ok"
+
+    @property
+    def real_time_factor(self):
+        """Simulated time per wall-clock time of the whole run (inf if too fast to measure)."""
+        return self.simulated_time / self.run_time if self.run_time > 0 else math.inf
+
+    def values(self, name):
+        """The recorded values of 'comp.var' (or 'time')."""
+        if name == "time":
+            return self.time
+        if name not in self.columns:
+            raise ScenarioError(None, f"'{name}' was not recorded" + close_names(name, self.columns))
+        return self.data[:, self.columns.index(name)]
+
+    def __repr__(self):
+        return f"<Result {self.scenario}: {self.status}, {len(self.time)} rows x {len(self.columns)} columns>"
+
+
+def write_csv(result, path):
+    """results.csv: columns 'time' and '<component>.<variable>'."""
+    table = np.column_stack([result.time, result.data]) if len(result.time) else np.zeros((0, len(result.columns) + 1))
+    np.savetxt(path, table, delimiter=",", header=",".join(["time"] + result.columns), comments="", fmt="%.12g")
+
+
+def _json_number(x):
+    return None if isinstance(x, float) and not math.isfinite(x) else x
+
+
+def summary(result):
+    """The metrics.json content as a dict."""
+    return {
+        "scenario": result.scenario,
+        "status": result.status,
+        "error": result.error,
+        "warnings": result.warnings,
+        "algorithm": result.algorithm,
+        "step": result.step,
+        "steps": result.steps,
+        "simulated_time": result.simulated_time,
+        "run_time_s": result.run_time,
+        "loop_time_s": result.loop_time,
+        "real_time_factor": _json_number(result.real_time_factor),
+        "metrics": {k: _json_number(v) for k, v in result.metrics.items()},
+    }
+
+
+def write_metrics(result, path):
+    with open(path, "w") as f:
+        json.dump(summary(result), f, indent=2)
+        f.write("\n")
+
+
+MAX_POINTS = 4000
+MAX_PANELS = 8
+
+
+def plot(result, directory):
+    """One PNG per component (several if it has many variables): <component>.png; returns the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    directory = Path(directory)
+    groups = {}
+    for j, name in enumerate(result.columns):
+        groups.setdefault(name.split(".", 1)[0], []).append(j)
+    stride = max(1, math.ceil(len(result.time) / MAX_POINTS))
+    t = result.time[::stride]
+    paths = []
+    for comp, indices in groups.items():
+        for part in range(0, len(indices), MAX_PANELS):
+            chunk = indices[part:part + MAX_PANELS]
+            fig, axes = plt.subplots(len(chunk), 1, sharex=True, figsize=(8, 1.6 * len(chunk) + 0.8), squeeze=False)
+            for ax, j in zip(axes[:, 0], chunk):
+                ax.plot(t, result.data[::stride, j], lw=1.0)
+                ax.set_ylabel(result.columns[j].split(".", 1)[1], fontsize=8)
+                ax.grid(True, lw=0.3)
+                ax.tick_params(labelsize=7)
+            axes[-1, 0].set_xlabel("time [s]")
+            title = comp if result.status == "ok" else f"{comp} ({result.status})"
+            fig.suptitle(title, fontsize=10)
+            fig.tight_layout()
+            suffix = "" if part == 0 else f"_{part // MAX_PANELS + 1}"
+            path = directory / f"{comp}{suffix}.png"
+            fig.savefig(path, dpi=90)
+            plt.close(fig)
+            paths.append(path)
+    return paths
+
+
+def write_all(result, directory, plots=True):
+    """results.csv, metrics.json and (optionally) the plots into `directory`."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    write_csv(result, directory / "results.csv")
+    write_metrics(result, directory / "metrics.json")
+    if plots and len(result.time) > 1:
+        plot(result, directory)
