@@ -147,6 +147,10 @@ class BlockSlave(Fmi2Slave):
             self._fail(f"{self.modelName}: communication step {step_size}: must be > 0")
         self.advance(current_time, step_size)
         self._outputs_dirty = True
+        for name in self.INTERNAL:
+            if not np.all(np.isfinite(getattr(self, name))):
+                self._fail(f"{self.modelName}: internal state {name} became non-finite at t = "
+                           f"{current_time + step_size}")
         return True
 
     def _refresh(self):

@@ -30,7 +30,7 @@ class ReferenceResult:
 
 def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_params=None, speed=0.0,
              controller=None, design=None, driver=None, t_release=16.0, amplitude=1.0,
-             x0=None, rtol=1e-9, atol=1e-11, method="LSODA"):
+             x0=None, rtol=1e-9, atol=1e-11, method="LSODA", breakpoints=()):
     """Simulate the closed or open loop from t = 0 to t_end; sample every dt_out.
 
     column_params / tire_params: parameter sets (defaults: the paper's).
@@ -38,6 +38,7 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
     controller: None, 'state_feedback', 'observer_known_inputs' or 'extended_observer'.
     design: control.EcuDesign (default: the paper design).
     driver: callable tau_v(t); default: the spec's profile with ``amplitude`` and ``t_release``.
+    breakpoints: times where a given ``driver`` jumps; the solver restarts there.
     x0: initial column state [theta_v, theta_s, omega_v, omega_s] (default zeros).
     """
     if controller not in CONTROLLERS:
@@ -48,9 +49,8 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
     if driver is None:
         def driver(t):
             return float(profiles.driver_torque(t, amplitude, t_release))
-        breaks = [t_release] if 0 < t_release < t_end else []
-    else:
-        breaks = []
+        breakpoints = [t_release]
+    breaks = [b for b in breakpoints if 0 < b < t_end]
     v_of_t = speed if callable(speed) else (lambda t: speed)
     A, B, G, _ = column.state_space(cp)
     Ae, Be = control.extended_matrices(cp)
