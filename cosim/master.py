@@ -27,7 +27,8 @@ from .results import Result
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
-SIGNAL_CHUNK = 4096       # input signals are evaluated for this many ticks at a time
+SIGNAL_CHUNK = 4096
+LOG_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")       # input signals are evaluated for this many ticks at a time
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
                "bool": ("Boolean", c_int), "string": ("String", c_char_p)}
@@ -103,6 +104,7 @@ class Instance:
 
     # lifecycle -------------------------------------------------------------------------------------------------
     def instantiate(self):
+        """Instantiate with logging on; every log message lands in self.log (the last 200 are kept)."""
         try:
             if self.version == 2:
                 from fmpy.logging import addLoggerProxy
@@ -113,9 +115,9 @@ class Instance:
                 callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
                 addLoggerProxy(byref(callbacks))
                 self._callbacks = callbacks  # keep alive
-                self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+                self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
             else:
-                self.fmu.instantiate(logMessage=lambda env, status, category, message:
+                self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
                                      self._record(status, category, message))
         except Exception as e:
             raise FmiFailure(self, f"{self.prefix}Instantiate", 3, detail=str(e)) from None
@@ -189,7 +191,12 @@ class Instance:
                         self.raw(f"{self.prefix}Terminate")(self.handle)
                     except Exception:
                         pass
-                self.fmu.freeInstance()
+                if self.dead:
+                    # after fatal: freeInstance only; the library stays loaded (unloading a library whose
+                    # instance died is not safe, e.g. pythonfmu leaves Python objects behind)
+                    self.raw(f"{self.prefix}FreeInstance")(self.handle)
+                else:
+                    self.fmu.freeInstance()
             elif self.fmu is not None:
                 self.fmu.freeLibrary()
         except Exception:

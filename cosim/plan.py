@@ -341,25 +341,28 @@ def _check_contract(comp, drivers):
     if not comp.contract:
         return
     key = f"components.{comp.name}"
-    for direction in ("inputs", "outputs"):
-        for port in comp.contract.get(direction, []):
-            name = port["name"]
-            var = comp.variable(name)
-            where = f"{key}.ports.{name}" if name in comp.ports else key
-            mapped = f" (FMU variable '{var}')" if var != name else ""
-            if var not in comp.info.variables:
-                if direction == "inputs" and port.get("required"):
-                    raise ScenarioError(where, f"FMU {comp.path.name} has no variable '{var}' for required input "
-                                               f"'{name}' of block {comp.block}" + close_names(var, comp.info.variables))
-                continue
-            try:
-                conversion(comp.info.unit(var), port.get("unit"), comp.info.units, None)
-            except UnitMismatch as e:
-                raise ScenarioError(where, f"port '{name}' of block {comp.block} has unit [{port.get('unit')}] but "
-                                           f"FMU variable '{var}' has [{comp.info.unit(var)}] ({e})") from None
-            if direction == "inputs" and port.get("required") and (comp.name, var) not in drivers:
-                raise ScenarioError(key, f"required input '{name}'{mapped} of block {comp.block} is not connected "
-                                         f"and has no input signal")
+    ports = [(d, p) for d in ("inputs", "outputs") for p in comp.contract.get(d, [])]
+    for direction, port in ports:  # mapping and units first, then drivers
+        name = port["name"]
+        var = comp.variable(name)
+        where = f"{key}.ports.{name}" if name in comp.ports else key
+        if var not in comp.info.variables:
+            if direction == "inputs" and port.get("required"):
+                raise ScenarioError(where, f"FMU {comp.path.name} has no variable '{var}' for required input "
+                                           f"'{name}' of block {comp.block}" + close_names(var, comp.info.variables))
+            continue
+        try:
+            conversion(comp.info.unit(var), port.get("unit"), comp.info.units, None)
+        except UnitMismatch as e:
+            raise ScenarioError(where, f"port '{name}' of block {comp.block} has unit [{port.get('unit')}] but "
+                                       f"FMU variable '{var}' has [{comp.info.unit(var)}] ({e})") from None
+    for direction, port in ports:
+        name = port["name"]
+        var = comp.variable(name)
+        mapped = f" (FMU variable '{var}')" if var != name else ""
+        if direction == "inputs" and port.get("required") and (comp.name, var) not in drivers:
+            raise ScenarioError(key, f"required input '{name}'{mapped} of block {comp.block} is not connected "
+                                     f"and has no input signal")
 
 
 def _event(i, e, components, start, step, steps):
