@@ -28,6 +28,7 @@ from .results import Result
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
 SIGNAL_CHUNK = 4096
+FREE_AFTER_FATAL = False  # see Instance.close
 LOG_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")       # input signals are evaluated for this many ticks at a time
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
@@ -183,7 +184,14 @@ class Instance:
         return step
 
     def close(self):
-        """Terminate (when allowed) and free the instance; remove the extracted files."""
+        """Terminate (when allowed) and free the instance; remove the extracted files.
+
+        After fatal, FMI allows freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is
+        left allocated and its files stay: freeing a pythonfmu 0.7 instance after fatal corrupts the Python
+        process, and nothing else may be called on it anyway.
+        """
+        if self.dead and not FREE_AFTER_FATAL:
+            return
         try:
             if self.instantiated:
                 if not self.dead and not self.failed:
@@ -192,9 +200,7 @@ class Instance:
                     except Exception:
                         pass
                 if self.dead:
-                    # after fatal: freeInstance only; the library stays loaded (unloading a library whose
-                    # instance died is not safe, e.g. pythonfmu leaves Python objects behind)
-                    self.raw(f"{self.prefix}FreeInstance")(self.handle)
+                    self.raw(f"{self.prefix}FreeInstance")(self.handle)  # and keep the library loaded
                 else:
                     self.fmu.freeInstance()
             elif self.fmu is not None:
@@ -203,7 +209,7 @@ class Instance:
             pass
         finally:
             self.instantiated = False
-            if self.unzip:
+            if self.unzip and not self.dead:
                 shutil.rmtree(self.unzip, ignore_errors=True)
 
 

@@ -13,23 +13,29 @@ def _window(time, spec):
 
 
 def lag(x, ref, dt, max_lag=None):
-    """Time by which x lags ref (x(t) ~ ref(t - lag)), from the peak of their cross-correlation
-    (means removed), refined by a parabola through the peak; searched within +-max_lag."""
-    from scipy.signal import correlate, correlation_lags
-    x = np.asarray(x, float) - np.mean(x)
-    ref = np.asarray(ref, float) - np.mean(ref)
-    c = correlate(x, ref, mode="full", method="auto")
-    lags = correlation_lags(len(x), len(ref), mode="full")
-    if max_lag is not None:
-        keep = np.abs(lags) <= max_lag / dt + 1e-9
-        c, lags = c[keep], lags[keep]
-    k = int(np.argmax(c))
+    """Time by which x lags ref (x(t) ~ ref(t - lag)): the shift with the largest correlation coefficient
+    between the overlapping parts, refined by a parabola through the peak; searched within +-max_lag
+    (default a quarter of the record)."""
+    x = np.asarray(x, float)
+    ref = np.asarray(ref, float)
+    n = min(len(x), len(ref))
+    k_max = int(round(max_lag / dt)) if max_lag else n // 4
+    k_max = max(1, min(k_max, n - 2))
+    shifts = np.arange(-k_max, k_max + 1)
+    score = np.empty(len(shifts))
+    for i, k in enumerate(shifts):
+        a, b = (x[k:n], ref[:n - k]) if k >= 0 else (x[:n + k], ref[-k:n])
+        a = a - a.mean()
+        b = b - b.mean()
+        denom = math.sqrt(float(a @ a) * float(b @ b))
+        score[i] = float(a @ b) / denom if denom > 0 else -math.inf
+    i = int(np.argmax(score))
     shift = 0.0
-    if 0 < k < len(c) - 1:
-        denom = c[k - 1] - 2.0 * c[k] + c[k + 1]
+    if 0 < i < len(score) - 1 and np.all(np.isfinite(score[i - 1:i + 2])):
+        denom = score[i - 1] - 2.0 * score[i] + score[i + 1]
         if denom != 0.0:
-            shift = 0.5 * (c[k - 1] - c[k + 1]) / denom
-    return (lags[k] + shift) * dt
+            shift = 0.5 * (score[i - 1] - score[i + 1]) / denom
+    return (shifts[i] + shift) * dt
 
 
 def metric(spec, result):
