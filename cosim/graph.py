@@ -135,9 +135,10 @@ def gauss_seidel_order(components, connections, feedthrough):
     """Order in which Gauss-Seidel steps the components.
 
     Strongly connected components go in topological order. Inside one, a component whose in-loop inputs have
-    no direct feedthrough to its in-loop outputs acts as a delay and goes first; the rest follow in topological
+    no direct feedthrough to its in-loop outputs acts as a delay and goes first (the delay feeding the most
+    other components of the loop first: most of them then see fresh values); the rest follow in topological
     order of the direct-feedthrough edges (a -> b when a drives an input of b that feeds an in-loop output of b).
-    Ties keep scenario order.
+    Remaining ties keep scenario order.
     """
     index = {c: i for i, c in enumerate(components)}
     order = []
@@ -151,8 +152,14 @@ def gauss_seidel_order(components, connections, feedthrough):
             if feeds and a != b:
                 preds[b].add(a)
 
+        consumers = {c: len({b for a, _, b, _ in inside if a == c and b != c}) for c in scc}
+        delays = {c for c in scc if not preds[c]}
+
+        def priority(c, delays=delays, consumers=consumers):
+            return (0, -consumers[c], index[c]) if c in delays else (1, 0, index[c])
+
         def fewest_preds(remaining, preds=preds):
             return min(remaining, key=lambda c: (len(preds[c] & remaining), index[c]))
 
-        order += _kahn(scc, preds, index.get, fewest_preds)
+        order += _kahn(scc, preds, priority, fewest_preds)
     return order

@@ -308,10 +308,11 @@ class _Layout:
         self.slot = {}                  # (component, variable) -> slot of a read variable
         n = 1                           # slot 0 = time
         links_to = {l.to: l for l in plan.links}
-        reads = {name: [] for name in comps}
+        reads = {name: [] for name in comps}   # per component: connected sources first, then recorded-only
         for l in plan.links:
             if l.source and l.source[1] not in reads[l.source[0]]:
                 reads[l.source[0]].append(l.source[1])
+        connected = {name: set(variables) for name, variables in reads.items()}
         for _, c, v in plan.outputs:
             if comps[c].info.variables[v].causality != "input" and v not in reads[c]:
                 reads[c].append(v)
@@ -344,7 +345,7 @@ class _Layout:
         # inputs each instance sets every step
         self.inputs = {}                # (component, variable) -> (_Inputs, index)
         signal_slot = {id(l): self.signal_first + i for i, l in enumerate(self.signals)}
-        self.setters, self.getters, self.steppers, self.names = {}, {}, {}, {}
+        self.setters, self.getters, self.record_getters, self.steppers, self.names = {}, {}, {}, {}, {}
         for inst in instances:
             name = inst.name
             entries = {}
@@ -364,13 +365,19 @@ class _Layout:
                 for i, (v, _, _, _) in enumerate(items):
                     self.inputs[(name, v)] = (inputs, i)
                 setters.append(_setter(inst.raw(f"{inst.prefix}Set{kind}"), inst.handle, inputs, self.store, fmi3))
-            getters = []
+            # every step: the connected sources; before a recorded tick: all read variables (one call too)
+            getters, record_getters = [], []
             for (kind, ctype), variables in read_groups[name].items():
                 vrs = [inst.info.variables[v].valueReference for v in variables]
-                getters.append(_getter(inst.raw(f"{inst.prefix}Get{kind}"), inst.handle, vrs, ctype, self.store,
-                                       self.slot[(name, variables[0])], fmi3))
+                first = self.slot[(name, variables[0])]
+                fn = inst.raw(f"{inst.prefix}Get{kind}")
+                record_getters.append(_getter(fn, inst.handle, vrs, ctype, self.store, first, fmi3))
+                wired = [vr for v, vr in zip(variables, vrs) if v in connected[name]]
+                if wired:
+                    getters.append(_getter(fn, inst.handle, wired, ctype, self.store, first, fmi3))
             self.setters[name] = _chain(setters)
             self.getters[name] = _chain(getters)
+            self.record_getters[name] = _chain(record_getters)
             self.names[(name, "set")] = inst.prefix + "Set" + "/".join(k for k, _ in entries)
             self.names[(name, "get")] = inst.prefix + "Get" + "/".join(k for k, _ in read_groups[name])
             self.steppers[name] = inst.stepper(plan.step)
@@ -459,7 +466,7 @@ def simulate(plan, progress=None):
         for inst in instances:
             inst.exit_initialization(plan.start)
         for inst in instances:
-            inst.check(layout.names[(inst.name, "get")], layout.getters[inst.name](plan.start), plan.start)
+            inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
         loop0 = clock.perf_counter()
         row, steps_done, failure = _loop(plan, by_name, layout, rows, progress)
         loop_time = clock.perf_counter() - loop0
@@ -504,14 +511,14 @@ def _initialize(plan, instances, layout):
         _fill_signals(layout, plan, 0, chunk)
         store[layout.signal_first:layout.signal_first + len(layout.signals)] = chunk[0]
     for inst in instances:
-        inst.check(layout.names[(inst.name, "get")], layout.getters[inst.name](t0), t0)
+        inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](t0), t0)
     change = 0.0
     for _ in range(plan.init_iterations):
         before = store.copy()
         for inst in instances:
             inst.check(layout.names[(inst.name, "set")], layout.setters[inst.name](t0), t0)
         for inst in instances:
-            inst.check(layout.names[(inst.name, "get")], layout.getters[inst.name](t0), t0)
+            inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](t0), t0)
         change = np.abs(store - before)
         if np.all(change <= plan.init_tolerance * (1.0 + np.abs(before))):
             return None
@@ -531,15 +538,17 @@ def _loop(plan, instances, layout, rows, progress):
     def step_(n):
         return layout.steppers[n], n, f"{instances[n].prefix}DoStep"
 
-    def get_(n):
-        return layout.getters[n], n, layout.names[(n, "get")]
+    def sequence(getters):
+        def get_(n):
+            return getters[n], n, layout.names[(n, "get")]
+        if plan.algorithm == "jacobi":
+            calls = [set_(n) for n in plan.order] + [step_(n) for n in plan.order] + [get_(n) for n in plan.order]
+        else:
+            calls = [c for n in plan.order for c in (set_(n), step_(n), get_(n))]
+        return tuple(calls), tuple(c[0] for c in calls)
 
-    if plan.algorithm == "jacobi":
-        calls = [set_(n) for n in plan.order] + [step_(n) for n in plan.order] + [get_(n) for n in plan.order]
-    else:
-        calls = [c for n in plan.order for c in (set_(n), step_(n), get_(n))]
-    calls = tuple(calls)
-    functions = tuple(c[0] for c in calls)
+    plain_calls, plain = sequence(layout.getters)           # steps ending between output ticks
+    record_calls, recording = sequence(layout.record_getters)  # steps ending on an output tick
 
     events = plan.events
     next_event = events[0].tick if events else -1
@@ -580,9 +589,11 @@ def _loop(plan, instances, layout, rows, progress):
             next_row = -1 if n == steps else min(n + every, steps)
         if n == steps:
             break
+        functions = recording if n + 1 == next_row else plain
         for f in functions:
             status = f(t)
             if status > 1:
+                calls = record_calls if functions is recording else plain_calls
                 _, who, function = calls[functions.index(f)]
                 return row, n, (who, function, status)
         if n == next_progress:

@@ -55,17 +55,7 @@ class Scenario:
         return self.data["run"]
 
 
-def _split_key(key):
-    """'connections[2].to' or 'connections.2.to' -> ['connections', 2, 'to']."""
-    parts = []
-    for piece in re.findall(r"[^.\[\]]+|\[\d+\]", key):
-        if piece.startswith("["):
-            parts.append(int(piece[1:-1]))
-        elif piece.isdigit():
-            parts.append(int(piece))
-        else:
-            parts.append(piece)
-    return parts
+NAME_MAPS = ("parameters", "start", "ports", "args")  # below these the rest of a key is one name (may hold . [ ])
 
 
 def parse_override(text):
@@ -76,6 +66,41 @@ def parse_override(text):
     return key.strip(), parse_yaml(value) if value.strip() else ""
 
 
+def _set_key(data, key, value):
+    """Set a dotted key: 'run.step', 'connections[2].to' / 'connections.2.to',
+    'components.ecu.parameters.K[1]' (names below parameters/start/ports/args are taken whole)."""
+    parts = key.split(".")
+    node, path, i = data, [], 0
+    while i < len(parts):
+        piece = parts[i]
+        last = i == len(parts) - 1
+        if isinstance(node, dict) and path and path[-1] in NAME_MAPS:
+            node[".".join(parts[i:])] = value
+            return
+        index = re.fullmatch(r"(.*?)\[(\d+)\]", piece)
+        if isinstance(node, list) and piece.isdigit():
+            steps = [int(piece)]
+        elif isinstance(node, dict) and index and isinstance(node.get(index.group(1)), list):
+            steps = [index.group(1), int(index.group(2))]
+        else:
+            steps = [piece]
+        for j, step in enumerate(steps):
+            final = last and j == len(steps) - 1
+            if isinstance(step, int):
+                if not isinstance(node, list) or step >= len(node):
+                    raise ScenarioError(f"--set {key}", f"{key_path(path + [step])} does not exist")
+            elif not isinstance(node, dict):
+                raise ScenarioError(f"--set {key}", f"{key_path(path) or 'the scenario'} is not a mapping")
+            if final:
+                node[step] = value
+                return
+            if isinstance(step, str) and step not in node:
+                node[step] = {}
+            node = node[step]
+            path.append(step)
+        i += 1
+
+
 def apply_overrides(data, overrides):
     """Set dotted keys in a copy of `data`; overrides is {key: value} or a list of 'KEY=VALUE' strings."""
     data = copy.deepcopy(data)
@@ -83,27 +108,9 @@ def apply_overrides(data, overrides):
         return data
     items = overrides.items() if isinstance(overrides, dict) else [parse_override(o) for o in overrides]
     for key, value in items:
-        parts = _split_key(key)
-        if not parts:
-            raise ScenarioError("--set", f"empty key in '{key}'")
-        node = data
-        for i, part in enumerate(parts[:-1]):
-            where = key_path(parts[:i + 1])
-            if isinstance(part, int):
-                if not isinstance(node, list) or part >= len(node):
-                    raise ScenarioError(f"--set {key}", f"{where} does not exist")
-                node = node[part]
-            else:
-                if not isinstance(node, dict):
-                    raise ScenarioError(f"--set {key}", f"{key_path(parts[:i])} is not a mapping")
-                node = node.setdefault(part, {})
-        last = parts[-1]
-        if isinstance(last, int):
-            if not isinstance(node, list) or last >= len(node):
-                raise ScenarioError(f"--set {key}", f"{key_path(parts)} does not exist")
-        elif not isinstance(node, dict):
-            raise ScenarioError(f"--set {key}", f"{key_path(parts[:-1])} is not a mapping")
-        node[last] = value
+        if not key:
+            raise ScenarioError("--set", "empty key")
+        _set_key(data, key, value)
     return data
 
 

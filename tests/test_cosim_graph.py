@@ -28,6 +28,13 @@ def test_delay_component_goes_first(listing):
     assert order[1:] == rest
 
 
+@pytest.mark.parametrize("listing", [["ecu", "tire", "column"], ["tire", "ecu", "column"]])
+def test_two_delays_the_one_feeding_more_goes_first(listing):
+    # as with the real blocks: the controller's output is a state too, so column and ecu both act as delays
+    ft = dict(FEEDTHROUGH, ecu={"tau_motor": set()})
+    assert graph.gauss_seidel_order(listing, LOOP, ft) == ["column", "ecu", "tire"]
+
+
 def test_feedthrough_chain_is_topological():
     # a is a delay; b -> c -> d are feedthrough in the loop a -> b -> c -> d -> a
     conns = [("a", "y", "b", "u"), ("b", "y", "c", "u"), ("c", "y", "d", "u"), ("d", "y", "a", "u")]
