@@ -1,0 +1,31 @@
+name: closed_loop_lqr
+description: >
+  Paper Fig. 4c, state feedback. Column + ECU in mode state_feedback (u = -K x from measured
+  omega_sw, omega_s and torsion; K from q1 = 3, q2 = 12, r = 1), no tire, release at 16 s.
+components:
+  column: {block: SteeringColumn}
+  ecu:
+    block: EpsEcu
+    parameters: {mode: state_feedback}
+connections:
+  - {from: column.omega_sw, to: ecu.omega_sw_meas}
+  - {from: column.omega_s, to: ecu.omega_s_meas}
+  - {from: column.torsion, to: ecu.torsion_meas}
+  - {from: column.tau_torsion, to: ecu.tau_torsion_meas}
+  - {from: ecu.tau_motor, to: column.tau_motor}
+inputs:
+  - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
+design:
+  function: "fmus.eps_ecu:design_parameters"
+  args: {q1: 3.0, q2: 12.0, r: 1.0}
+  apply_to: ecu
+run:
+  stop: 20.0
+  step: 0.001
+  algorithm: gauss_seidel
+  output_interval: 0.001
+  outputs: [column.tau_driver, column.omega_sw, column.alpha_sw, column.theta_sw, column.tau_torsion,
+            ecu.tau_motor]
+metrics:
+  - {name: omega_sw_max_after_release, type: max_abs, of: column.omega_sw, window: [16.0, 20.0]}
+  - {name: omega_sw_max_after_17s, type: max_abs, of: column.omega_sw, window: [17.0, 20.0]}
