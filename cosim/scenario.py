@@ -158,11 +158,21 @@ def _schema_message(error):
     return key_path(path), f"{error.message}"
 
 
+def _deepest(error):
+    """The error itself, or the deeper-pathed one among the alternatives of an anyOf/oneOf."""
+    best = error
+    for sub in error.context or ():
+        sub = _deepest(sub)
+        if len(sub.absolute_path) > len(best.absolute_path):
+            best = sub
+    return best
+
+
 def validate_data(data):
     """Raise ScenarioError for the first schema violation, NaN/inf number or bad run number."""
     if not isinstance(data, dict):
         raise ScenarioError(None, f"a scenario is a mapping, got {_show(data)}")
-    errors = list(_validator().iter_errors(data))
+    errors = [_deepest(e) for e in _validator().iter_errors(data)]
     if errors:
         first = max(errors, key=lambda e: len(e.absolute_path))  # deepest first: it says most
         raise ScenarioError(*_schema_message(first))
