@@ -141,7 +141,7 @@ def test_enumeration_integer_boolean_string(tmp_path):
     assert r.values("h.y")[-1] == 0.0                          # disabled
 
 
-def test_integer_connection_carries_values():
+def test_parameter_is_not_a_connection_target():
     fmus = fixture_fmus()
     data = {"components": {"g": {"fmu": str(fmus["gain"])}, "f": {"fmu": str(fmus["fail"])}},
             "connections": [{"from": "g.count", "to": "f.how"}],
