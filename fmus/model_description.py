@@ -118,3 +118,211 @@ def fmi2_model_description(block, description, variables, guid, default_experime
         SubElement(node, "Unknown", {"index": str(index[v.name])})
     indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+# --- native C FMUs: FMI 2.0 and FMI 3.0 with Model Exchange and Co-Simulation ------------------------------
+#
+# ``states`` is a list of (state variable name, derivative variable name, nominal) in the order of the
+# continuous state vector. ``variables`` are in value-reference order (vr = index); local variables are the
+# Model Exchange states and derivatives that have no port. Outputs declare their dependencies on the
+# continuous states and on their direct-feedthrough inputs (``depends_on``); derivatives and initial unknowns
+# declare none (they may depend on everything).
+
+NATIVE_CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false"}
+FMU_STATE_2 = {"canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
+               "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
+FMU_STATE_3 = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+               "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
+               "providesPerElementDependencies": "false"}
+
+
+def _unit_definitions(root, block, units):
+    node = SubElement(root, "UnitDefinitions")
+    for name in sorted(units):
+        if name not in UNITS:
+            raise ValueError(f"{block}: unit {name!r} is not in fmus.model_description.UNITS")
+        exps, factor = UNITS[name]
+        u = SubElement(node, "Unit", {"name": name})
+        attrs = {b: str(exps[b]) for b in BASE_ORDER if b in exps}
+        if factor != 1.0:
+            attrs["factor"] = _fmt(factor)
+        SubElement(u, "BaseUnit", attrs)
+
+
+def _log_categories(root):
+    cats = SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        SubElement(cats, "Category", {"name": name, "description": text})
+
+
+def _native_structure(variables, states):
+    """(state names, derivative names, {output name: sorted dependency names}, initial unknown names)."""
+    by_name = {v.name: v for v in variables}
+    for state, der, _ in states:
+        if state not in by_name or der not in by_name:
+            raise ValueError(f"state {state!r} / derivative {der!r} is not a declared variable")
+    state_names = [s for s, _, _ in states]
+    deps = {v.name: state_names + list(v.depends_on) for v in variables if v.causality == "output"}
+    initial = {v.name for v in variables if v.causality == "output"}
+    initial |= {n for s, d, _ in states for n in (s, d) if by_name[n].causality in ("output", "local")}
+    return state_names, [d for _, d, _ in states], deps, initial
+
+
+def fmi2_native_model_description(block, description, variables, guid, default_experiment, generation_tool,
+                                  states, source_files, version="0.1.0"):
+    """FMI 2.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation."""
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": block, "guid": guid, "description": description,
+        "author": "eps-cosim", "version": version, "generationTool": generation_tool,
+        "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
+    me = SubElement(root, "ModelExchange", {"modelIdentifier": block, **NATIVE_CAPABILITIES,
+                                            "completedIntegratorStepNotNeeded": "true", **FMU_STATE_2})
+    cs = SubElement(root, "CoSimulation", {
+        "modelIdentifier": block, **NATIVE_CAPABILITIES, "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        **FMU_STATE_2})
+    for interface in (me, cs):
+        files = SubElement(interface, "SourceFiles")
+        for name in source_files:
+            SubElement(files, "File", {"name": name})
+    _unit_definitions(root, block, {v.unit for v in variables if not v.enum})
+    enums = [v for v in variables if v.enum]
+    if enums:
+        types = SubElement(root, "TypeDefinitions")
+        for v in enums:
+            en = SubElement(SubElement(types, "SimpleType", {"name": enum_type_name(block, v)}), "Enumeration")
+            for i, item in enumerate(v.enum):
+                SubElement(en, "Item", {"name": item, "value": str(i + 1)})
+    _log_categories(root)
+    SubElement(root, "DefaultExperiment", {k: _fmt(x) for k, x in default_experiment.items()})
+    state_names, der_names, deps, initial = _native_structure(variables, states)
+    index = {v.name: vr + 1 for vr, v in enumerate(variables)}
+    derivative_of = {d: s for s, d, _ in states}
+    nominal = {s: n for s, _, n in states}
+    mv = SubElement(root, "ModelVariables")
+    for vr, v in enumerate(variables):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality, "variability": v.variability}
+        if v.causality in ("output", "local"):
+            attrs["initial"] = "calculated"
+        sv = SubElement(mv, "ScalarVariable", attrs)
+        if v.enum:
+            e = {"declaredType": enum_type_name(block, v)}
+            if v.causality != "output":
+                e["start"] = str(v.enum.index(v.start) + 1)
+            SubElement(sv, "Enumeration", e)
+            continue
+        r = {"unit": v.unit}
+        if v.min is not None:
+            r["min"] = _fmt(v.min)
+        if v.max is not None:
+            r["max"] = _fmt(v.max)
+        if v.name in nominal:
+            r["nominal"] = _fmt(nominal[v.name])
+        if v.name in derivative_of:
+            r["derivative"] = str(index[derivative_of[v.name]])
+        if attrs.get("initial") != "calculated":
+            r["start"] = _fmt(v.start)
+        SubElement(sv, "Real", r)
+    ms = SubElement(root, "ModelStructure")
+    node = SubElement(ms, "Outputs")
+    for v in variables:
+        if v.causality == "output":
+            d = sorted(index[n] for n in set(deps[v.name]))
+            SubElement(node, "Unknown", {"index": str(index[v.name]), "dependencies": " ".join(map(str, d)),
+                                         "dependenciesKind": " ".join("dependent" for _ in d)})
+    if der_names:
+        node = SubElement(ms, "Derivatives")
+        for name in der_names:
+            SubElement(node, "Unknown", {"index": str(index[name])})
+    node = SubElement(ms, "InitialUnknowns")
+    for i in sorted(index[n] for n in initial):
+        SubElement(node, "Unknown", {"index": str(i)})
+    indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+def fmi3_model_description(block, description, variables, token, default_experiment, generation_tool, states,
+                           version="0.1.0"):
+    """FMI 3.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation.
+
+    Value references are the FMI 2 ones (index in ``variables``); the independent variable ``time`` comes
+    after them (vr = len(variables)). Enumerations are FMI 3 Enumeration variables (Int64 access)."""
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": block, "instantiationToken": token, "description": description,
+        "author": "eps-cosim", "version": version, "generationTool": generation_tool,
+        "variableNamingConvention": "structured"})
+    SubElement(root, "ModelExchange", {"modelIdentifier": block, **NATIVE_CAPABILITIES, **FMU_STATE_3,
+                                       "needsCompletedIntegratorStep": "false",
+                                       "providesEvaluateDiscreteStates": "false"})
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": block, **NATIVE_CAPABILITIES, **FMU_STATE_3,
+        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "true",
+        "providesEvaluateDiscreteStates": "false"})
+    _unit_definitions(root, block, {v.unit for v in variables if not v.enum} | {"s"})
+    enums = [v for v in variables if v.enum]
+    if enums:
+        types = SubElement(root, "TypeDefinitions")
+        for v in enums:
+            et = SubElement(types, "EnumerationType", {"name": enum_type_name(block, v)})
+            for i, item in enumerate(v.enum):
+                SubElement(et, "Item", {"name": item, "value": str(i + 1)})
+    _log_categories(root)
+    SubElement(root, "DefaultExperiment", {k: _fmt(x) for k, x in default_experiment.items()})
+    state_names, der_names, deps, initial = _native_structure(variables, states)
+    vr_of = {v.name: vr for vr, v in enumerate(variables)}
+    derivative_of = {d: s for s, d, _ in states}
+    nominal = {s: n for s, _, n in states}
+    mv = SubElement(root, "ModelVariables")
+    for vr, v in enumerate(variables):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality, "variability": v.variability}
+        if v.causality in ("output", "local"):
+            attrs["initial"] = "calculated"
+        if v.enum:
+            attrs["declaredType"] = enum_type_name(block, v)
+            if v.causality != "output":
+                attrs["start"] = str(v.enum.index(v.start) + 1)
+            SubElement(mv, "Enumeration", attrs)
+            continue
+        attrs["unit"] = v.unit
+        if v.min is not None:
+            attrs["min"] = _fmt(v.min)
+        if v.max is not None:
+            attrs["max"] = _fmt(v.max)
+        if v.name in nominal:
+            attrs["nominal"] = _fmt(nominal[v.name])
+        if v.name in derivative_of:
+            attrs["derivative"] = str(vr_of[derivative_of[v.name]])
+        if attrs.get("initial") != "calculated":
+            attrs["start"] = _fmt(v.start)
+        SubElement(mv, "Float64", attrs)
+    SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(variables)),
+                               "description": "Simulation time", "causality": "independent",
+                               "variability": "continuous", "unit": "s"})
+    ms = SubElement(root, "ModelStructure")
+    for v in variables:
+        if v.causality == "output":
+            d = sorted(vr_of[n] for n in set(deps[v.name]))
+            SubElement(ms, "Output", {"valueReference": str(vr_of[v.name]), "dependencies": " ".join(map(str, d)),
+                                      "dependenciesKind": " ".join("dependent" for _ in d)})
+    for name in der_names:
+        SubElement(ms, "ContinuousStateDerivative", {"valueReference": str(vr_of[name])})
+    for vr in sorted(vr_of[n] for n in initial):
+        SubElement(ms, "InitialUnknown", {"valueReference": str(vr)})
+    indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+def fmi3_build_description(block, source_files, description=""):
+    """sources/buildDescription.xml of an FMI 3.0 source FMU: one C99 source file set, libm."""
+    root = Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    bc = SubElement(root, "BuildConfiguration", {"modelIdentifier": block, "description": description})
+    fs = SubElement(bc, "SourceFileSet", {"language": "C99"})
+    for name in source_files:
+        SubElement(fs, "SourceFile", {"name": name})
+    SubElement(bc, "Library", {"name": "m", "external": "true", "description": "C math library"})
+    indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"

@@ -1,0 +1,873 @@
+/* Shared FMI glue: instances, the state machine, checked variable access, FMU state (see eps_instance.h). */
+#include <math.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "eps_instance.h"
+
+#define COOKIE 0x455053464d55ULL     /* "EPSFMU": a live instance */
+#define BLOB_COOKIE 0x4550535354ULL  /* "EPSST": a live FMU state */
+#define MSG_LEN 1024
+
+/* ---- registry of live instances ----------------------------------------------------------
+ * Every entry point looks its instance pointer up here before touching it, so a NULL, freed or
+ * foreign pointer is answered with Error instead of a crash, and a second FreeInstance is a no-op.
+ * (Not detectable: a freed pointer that the allocator has handed to a new instance meanwhile.) */
+
+static EpsInstance *registry = NULL;
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+
+EpsInstance *eps_lookup(void *p)
+{
+    EpsInstance *found = NULL;
+    if (!p) return NULL;
+    pthread_mutex_lock(&registry_lock);
+    for (EpsInstance *c = registry; c; c = c->next) {
+        if (c == p) {
+            found = c;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&registry_lock);
+    return (found && found->cookie == COOKIE) ? found : NULL;
+}
+
+static int unregister(void *p)
+{
+    int found = 0;
+    pthread_mutex_lock(&registry_lock);
+    for (EpsInstance **link = &registry; *link; link = &(*link)->next) {
+        if (*link == p) {
+            *link = (*link)->next;
+            found = 1;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&registry_lock);
+    return found;
+}
+
+/* ---- messages ------------------------------------------------------------------------------ */
+
+static void vlog(const EpsInstance *c, EpsStatus status, const char *fmt, va_list ap)
+{
+    char msg[MSG_LEN];
+    const char *category = status >= EPS_ERROR ? "logStatusError" : status == EPS_WARNING ? "logStatusWarning" : "logAll";
+    if (!c || !c->emit) return;
+    /* errors are always reported; anything else only with debug logging on */
+    if (status < EPS_ERROR && !c->logging_on) return;
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    c->emit(c, status, category, msg);
+}
+
+void eps_log(const EpsInstance *c, EpsStatus status, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(c, status, fmt, ap);
+    va_end(ap);
+}
+
+EpsStatus eps_fail(EpsInstance *c, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(c, EPS_ERROR, fmt, ap);
+    va_end(ap);
+    c->state = ST_ERROR;
+    return EPS_ERROR;
+}
+
+const char *eps_state_name(const EpsInstance *c, int state)
+{
+    switch (state) {
+    case ST_INSTANTIATED: return "Instantiated";
+    case ST_INIT: return "InitializationMode";
+    case ST_STEP: return c->fmi_version == 2 ? "StepComplete" : "StepMode";
+    case ST_EVENT: return "EventMode";
+    case ST_CONT: return "ContinuousTimeMode";
+    case ST_TERMINATED: return "Terminated";
+    case ST_ERROR: return "Error";
+    default: return "?";
+    }
+}
+
+int eps_enter(EpsInstance *c, const char *fn, int allowed)
+{
+    char list[256] = "";
+    if (c->state & allowed) return 1;
+    for (int bit = 1; bit < ST_ANY; bit <<= 1) {
+        if (!(allowed & bit)) continue;
+        if (list[0]) strncat(list, ", ", sizeof list - strlen(list) - 1);
+        strncat(list, eps_state_name(c, bit), sizeof list - strlen(list) - 1);
+    }
+    eps_fail(c, "%s: not allowed in state %s (allowed in: %s)", fn, eps_state_name(c, c->state),
+             list[0] ? list : "no state of this FMU");
+    return 0;
+}
+
+int eps_need_iface(EpsInstance *c, const char *fn, EpsInterface iface)
+{
+    if (c->iface == iface) return 1;
+    eps_fail(c, "%s: a %s function, but this instance was instantiated for %s", fn,
+             iface == EPS_ME ? "Model Exchange" : "Co-Simulation",
+             c->iface == EPS_ME ? "Model Exchange" : "Co-Simulation");
+    return 0;
+}
+
+static const char *const CATEGORIES[] = {"logStatusWarning", "logStatusError", "logStatusFatal", "logAll"};
+
+EpsStatus eps_set_debug_logging(EpsInstance *c, const char *fn, int on, size_t n, const char *const cats[])
+{
+    if (n > 0 && !cats) return eps_fail(c, "%s: categories is NULL with nCategories = %zu", fn, n);
+    for (size_t i = 0; i < n; i++) {
+        int known = 0;
+        if (!cats[i]) return eps_fail(c, "%s: categories[%zu] is NULL", fn, i);
+        for (size_t k = 0; k < sizeof CATEGORIES / sizeof *CATEGORIES; k++)
+            if (strcmp(cats[i], CATEGORIES[k]) == 0) known = 1;
+        if (!known) return eps_fail(c, "%s: unknown log category \"%s\"", fn, cats[i]);
+    }
+    c->logging_on = on ? 1 : 0;
+    return EPS_OK;
+}
+
+/* ---- life cycle --------------------------------------------------------------------------- */
+
+static void set_start_values(EpsInstance *c)
+{
+    for (unsigned i = 0; i < c->m->n_vars; i++) c->v[i] = c->m->vars[i].start;
+    memset(c->x, 0, sizeof c->x);
+    memset(c->work, 0, c->m->work_size);
+    c->time = 0.0;
+    c->sample_t0 = 0.0;
+    c->sample_k = 1;
+    c->ready = 0;
+    c->dirty = 1;
+}
+
+EpsInstance *eps_instantiate(int fmi_version, EpsInterface iface, const char *name, const char *token,
+                             EpsLogFn emit, EpsAnyFn logger, void *env, int logging_on)
+{
+    EpsInstance probe;  /* only to report a failed instantiation through the importer's logger */
+    memset(&probe, 0, sizeof probe);
+    probe.m = &eps_model;
+    probe.name = (char *)(name ? name : "?");
+    probe.fmi_version = fmi_version;
+    probe.emit = emit;
+    probe.logger = logger;
+    probe.env = env;
+    const char *fn = fmi_version == 2 ? "fmi2Instantiate"
+                     : iface == EPS_ME ? "fmi3InstantiateModelExchange" : "fmi3InstantiateCoSimulation";
+
+    if (!name || !name[0]) {
+        eps_log(&probe, EPS_ERROR, "%s: instanceName must be a non-empty string", fn);
+        return NULL;
+    }
+    if (!token || strcmp(token, eps_model.token) != 0) {
+        eps_log(&probe, EPS_ERROR, "%s: %s \"%s\" does not match this binary (%s \"%s\"): wrong or rebuilt FMU?", fn,
+                fmi_version == 2 ? "fmuGUID" : "instantiationToken", token ? token : "(NULL)",
+                eps_model.identifier, eps_model.token);
+        return NULL;
+    }
+    if (eps_model.n_x > EPS_MAX_X || eps_model.n_states > eps_model.n_x) {
+        eps_log(&probe, EPS_ERROR, "%s: model state layout %u/%u exceeds %d", fn, eps_model.n_states, eps_model.n_x,
+                EPS_MAX_X);
+        return NULL;
+    }
+    EpsInstance *c = calloc(1, sizeof *c);
+    if (c) {
+        c->name = malloc(strlen(name) + 1);
+        c->v = calloc(eps_model.n_vars, sizeof(double));
+        c->work = calloc(1, eps_model.work_size ? eps_model.work_size : 1);
+    }
+    if (!c || !c->name || !c->v || !c->work) {
+        eps_log(&probe, EPS_ERROR, "%s: out of memory", fn);
+        if (c) {
+            free(c->name);
+            free(c->v);
+            free(c->work);
+            free(c);
+        }
+        return NULL;
+    }
+    strcpy(c->name, name);
+    c->cookie = COOKIE;
+    c->m = &eps_model;
+    c->fmi_version = fmi_version;
+    c->iface = iface;
+    c->state = ST_INSTANTIATED;
+    c->logging_on = logging_on ? 1 : 0;
+    c->emit = emit;
+    c->logger = logger;
+    c->env = env;
+    set_start_values(c);
+    pthread_mutex_lock(&registry_lock);
+    c->next = registry;
+    registry = c;
+    pthread_mutex_unlock(&registry_lock);
+    return c;
+}
+
+struct EpsBlob {
+    uint64_t cookie;
+    EpsBlob *next;
+    size_t size;
+    unsigned char data[];
+};
+
+void eps_free_instance(void *p)
+{
+    if (!p || !unregister(p)) return;
+    EpsInstance *c = (EpsInstance *)p;
+    EpsBlob *b = c->blobs;
+    while (b) {
+        EpsBlob *next = b->next;
+        b->cookie = 0;
+        free(b);
+        b = next;
+    }
+    c->cookie = 0;
+    free(c->name);
+    free(c->v);
+    free(c->work);
+    free(c);
+}
+
+void eps_reset(EpsInstance *c)
+{
+    set_start_values(c);
+    c->state = ST_INSTANTIATED;
+}
+
+/* ---- parameters ----------------------------------------------------------------------------- */
+
+static int enum_ok(const EpsVar *var, double value)
+{
+    return value >= 1 && value <= var->n_items && value == floor(value);
+}
+
+/* 0 if every parameter in v satisfies its rule and the block's own rules; else writes the reason. */
+static int check_parameters(const double *v, char *msg, size_t len)
+{
+    const EpsModel *m = &eps_model;
+    for (unsigned i = 0; i < m->n_vars; i++) {
+        const EpsVar *var = &m->vars[i];
+        const double x = v[i];
+        if (var->causality != EPS_PARAMETER) continue;
+        if (var->type == EPS_ENUM) {
+            if (!enum_ok(var, x)) {
+                snprintf(msg, len, "%s = %.17g: must be 1..%d (%s)", var->name, x, var->n_items, var->items);
+                return 1;
+            }
+            continue;
+        }
+        if (!isfinite(x)) {
+            snprintf(msg, len, "%s = %.17g: must be finite", var->name, x);
+            return 1;
+        }
+        if (var->rule == EPS_RULE_POSITIVE && !(x > 0)) {
+            snprintf(msg, len, "%s = %.17g: must be > 0 (rule: positive)", var->name, x);
+            return 1;
+        }
+        if (var->rule == EPS_RULE_NONNEGATIVE && !(x >= 0)) {
+            snprintf(msg, len, "%s = %.17g: must be >= 0 (rule: nonnegative)", var->name, x);
+            return 1;
+        }
+    }
+    if (m->check && m->check(v, msg, len)) return 1;
+    return 0;
+}
+
+/* Validate the parameters and derive the block constants. */
+static int prepare(EpsInstance *c, const char *fn)
+{
+    char msg[512];
+    if (check_parameters(c->v, msg, sizeof msg)) {
+        eps_fail(c, "%s: %s: invalid parameter %s", fn, c->m->identifier, msg);
+        return 0;
+    }
+    c->m->setup(c->v, c->work);
+    c->ready = 1;
+    return 1;
+}
+
+/* Recompute outputs, state and derivative variables if inputs, parameters or states changed. */
+static int refresh(EpsInstance *c, const char *fn)
+{
+    const EpsModel *m = c->m;
+    double dx[EPS_MAX_X];
+    if (!c->dirty) return 1;
+    if (c->state == ST_INIT) {  /* initial values from the parameters set so far */
+        if (!c->ready && !prepare(c, fn)) return 0;
+        m->initial_state(c->v, c->work, c->x);
+    } else if (!c->ready) {
+        return 1;  /* nothing computed yet (e.g. Error before initialization): the start values stand */
+    }
+    for (unsigned i = 0; i < m->n_states; i++) c->v[m->state_vrs[i]] = c->x[i];
+    m->outputs(c->v, c->work, c->x);
+    if (m->n_states > 0) {
+        m->derivatives(c->v, c->work, c->x, dx);
+        for (unsigned i = 0; i < m->n_states; i++)
+            if (m->vars[m->derivative_vrs[i]].causality == EPS_LOCAL) c->v[m->derivative_vrs[i]] = dx[i];
+    }
+    c->dirty = 0;
+    return 1;
+}
+
+EpsStatus eps_start_time(EpsInstance *c, const char *fn, double start)
+{
+    if (!isfinite(start)) return eps_fail(c, "%s: startTime = %g: must be finite", fn, start);
+    c->time = start;
+    return EPS_OK;
+}
+
+EpsStatus eps_exit_init(EpsInstance *c, const char *fn)
+{
+    if (!prepare(c, fn)) return EPS_ERROR;
+    c->m->initial_state(c->v, c->work, c->x);
+    c->dirty = 1;
+    c->sample_t0 = c->time;
+    c->sample_k = 1;
+    c->state = (c->iface == EPS_ME || c->event_mode_used) ? ST_EVENT : ST_STEP;
+    return EPS_OK;
+}
+
+static int finite_state(EpsInstance *c, const char *fn)
+{
+    for (unsigned i = 0; i < c->m->n_x; i++) {
+        if (!isfinite(c->x[i])) {
+            eps_fail(c, "%s: %s: internal state x[%u] became non-finite at t = %.17g", fn, c->m->identifier, i,
+                     c->time);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
+{
+    if (!(h > 0) || !isfinite(h))
+        return eps_fail(c, "%s: communicationStepSize = %g: must be > 0 and finite", fn, h);
+    if (!isfinite(t)) return eps_fail(c, "%s: currentCommunicationPoint = %g: must be finite", fn, t);
+    if (c->m->sample_time_vr >= 0) {
+        const double T = c->v[c->m->sample_time_vr];
+        if (fabs(h - T) > 1e-9 * T)
+            return eps_fail(c, "%s: %s: communication step %.17g s differs from sample_time = %.17g s; design the "
+                            "gains for this step (fmus.eps_ecu:design_parameters(sample_time=...))", fn,
+                            c->m->identifier, h, T);
+    }
+    c->m->step(c->v, c->work, c->x, h);
+    c->time = t + h;
+    c->dirty = 1;
+    return finite_state(c, fn) ? EPS_OK : EPS_ERROR;
+}
+
+/* ---- variables --------------------------------------------------------------------------------- */
+
+static const char *CAUSALITY[] = {"parameter", "input", "output", "local"};
+
+/* NULL if var may be set in the current state, else the reason. */
+static const char *not_settable(const EpsInstance *c, const EpsVar *var)
+{
+    switch (var->causality) {
+    case EPS_OUTPUT: return "is an output and cannot be set";
+    case EPS_LOCAL: return "is a calculated local variable and cannot be set";
+    case EPS_INPUT: return NULL;
+    default: break;
+    }
+    if (c->state & (ST_INSTANTIATED | ST_INIT)) return NULL;
+    if (var->variability == EPS_FIXED) return "is a fixed parameter and cannot change after initialization";
+    if (c->state == ST_CONT) return "is a tunable parameter and can change only in Event Mode";
+    return NULL;
+}
+
+static int check_vrs(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const void *values, int type,
+                     long time_vr)
+{
+    if (!vr) {
+        eps_fail(c, "%s: vr is NULL with nvr = %zu", fn, n);
+        return 0;
+    }
+    if (!values) {
+        eps_fail(c, "%s: value is NULL with nvr = %zu", fn, n);
+        return 0;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (time_vr >= 0 && (long)vr[i] == time_vr) {
+            if (type == EPS_REAL) continue;
+            eps_fail(c, "%s: value reference %u is time, a Float64", fn, vr[i]);
+            return 0;
+        }
+        if (vr[i] >= c->m->n_vars) {
+            eps_fail(c, "%s: %s has no variable with value reference %u", fn, c->m->identifier, vr[i]);
+            return 0;
+        }
+        const EpsVar *var = &c->m->vars[vr[i]];
+        if (var->type != type) {
+            eps_fail(c, "%s: value reference %u (%s) is %s", fn, vr[i], var->name,
+                     var->type == EPS_ENUM ? "an Enumeration, not a Real" : "a Real, not an Enumeration");
+            return 0;
+        }
+    }
+    return 1;
+}
+
+EpsStatus eps_get_real(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, double *out, long time_vr)
+{
+    if (n == 0) return EPS_OK;
+    if (!check_vrs(c, fn, vr, n, out, EPS_REAL, time_vr) || !refresh(c, fn)) return EPS_ERROR;
+    for (size_t i = 0; i < n; i++) out[i] = (time_vr >= 0 && (long)vr[i] == time_vr) ? c->time : c->v[vr[i]];
+    return EPS_OK;
+}
+
+EpsStatus eps_set_real(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const double *in, long time_vr)
+{
+    if (n == 0) return EPS_OK;
+    if (!check_vrs(c, fn, vr, n, in, EPS_REAL, time_vr)) return EPS_ERROR;
+    for (size_t i = 0; i < n; i++) {  /* check all before changing anything */
+        if (time_vr >= 0 && (long)vr[i] == time_vr)
+            return eps_fail(c, "%s: time (value reference %u) is the independent variable and cannot be set", fn,
+                            vr[i]);
+        const EpsVar *var = &c->m->vars[vr[i]];
+        const char *why = not_settable(c, var);
+        if (why) return eps_fail(c, "%s: %s (%s) %s", fn, var->name, CAUSALITY[var->causality], why);
+        if (!isfinite(in[i])) return eps_fail(c, "%s: %s = %g: must be finite", fn, var->name, in[i]);
+    }
+    for (size_t i = 0; i < n; i++) {
+        c->v[vr[i]] = in[i];
+        if (c->m->vars[vr[i]].causality == EPS_PARAMETER && (c->state & (ST_INSTANTIATED | ST_INIT))) c->ready = 0;
+    }
+    c->dirty = 1;
+    return EPS_OK;
+}
+
+EpsStatus eps_get_enum(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, int64_t *out64, int *out32)
+{
+    if (n == 0) return EPS_OK;
+    if (!check_vrs(c, fn, vr, n, out64 ? (const void *)out64 : (const void *)out32, EPS_ENUM, -1)) return EPS_ERROR;
+    for (size_t i = 0; i < n; i++) {
+        const double x = c->v[vr[i]];
+        if (out64) out64[i] = (int64_t)x;
+        else out32[i] = (int)x;
+    }
+    return EPS_OK;
+}
+
+EpsStatus eps_set_enum(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int64_t *in64,
+                       const int *in32)
+{
+    if (n == 0) return EPS_OK;
+    if (!check_vrs(c, fn, vr, n, in64 ? (const void *)in64 : (const void *)in32, EPS_ENUM, -1)) return EPS_ERROR;
+    for (size_t i = 0; i < n; i++) {
+        const EpsVar *var = &c->m->vars[vr[i]];
+        const int64_t value = in64 ? in64[i] : (int64_t)in32[i];
+        const char *why = not_settable(c, var);
+        if (why) return eps_fail(c, "%s: %s (%s) %s", fn, var->name, CAUSALITY[var->causality], why);
+        if (value < 1 || value > var->n_items)
+            return eps_fail(c, "%s: %s = %lld: must be 1..%d (%s)", fn, var->name, (long long)value, var->n_items,
+                            var->items);
+    }
+    for (size_t i = 0; i < n; i++) {
+        c->v[vr[i]] = (double)(in64 ? in64[i] : (int64_t)in32[i]);
+        if (c->state & (ST_INSTANTIATED | ST_INIT)) c->ready = 0;
+    }
+    c->dirty = 1;
+    return EPS_OK;
+}
+
+EpsStatus eps_no_variables(EpsInstance *c, const char *fn, const char *type, const unsigned *vr, size_t n)
+{
+    if (n == 0) return EPS_OK;
+    if (!vr) return eps_fail(c, "%s: vr is NULL with nvr = %zu", fn, n);
+    return eps_fail(c, "%s: %s has no %s variables (value reference %u)", fn, c->m->identifier, type, vr[0]);
+}
+
+EpsStatus eps_unsupported(EpsInstance *c, const char *fn, const char *what)
+{
+    return eps_fail(c, "%s: %s", fn, what);
+}
+
+/* ---- Model Exchange ------------------------------------------------------------------------------ */
+
+static int check_nx(EpsInstance *c, const char *fn, const void *p, size_t nx, const char *what)
+{
+    if (nx != c->m->n_states) {
+        eps_fail(c, "%s: %s has %u continuous states, called with %zu", fn, c->m->identifier, c->m->n_states, nx);
+        return 0;
+    }
+    if (nx > 0 && !p) {
+        eps_fail(c, "%s: %s is NULL", fn, what);
+        return 0;
+    }
+    return 1;
+}
+
+EpsStatus eps_set_time(EpsInstance *c, const char *fn, double t)
+{
+    if (!isfinite(t)) return eps_fail(c, "%s: time = %g: must be finite", fn, t);
+    c->time = t;
+    return EPS_OK;
+}
+
+EpsStatus eps_set_states(EpsInstance *c, const char *fn, const double *x, size_t nx)
+{
+    if (!check_nx(c, fn, x, nx, "x")) return EPS_ERROR;
+    for (size_t i = 0; i < nx; i++)
+        if (!isfinite(x[i]))
+            return eps_fail(c, "%s: x[%zu] (%s) = %g: must be finite", fn, i, c->m->vars[c->m->state_vrs[i]].name, x[i]);
+    memcpy(c->x, x, nx * sizeof(double));
+    c->dirty = 1;
+    return EPS_OK;
+}
+
+EpsStatus eps_get_states(EpsInstance *c, const char *fn, double *x, size_t nx)
+{
+    if (!check_nx(c, fn, x, nx, "x") || !refresh(c, fn)) return EPS_ERROR;
+    memcpy(x, c->x, nx * sizeof(double));
+    return EPS_OK;
+}
+
+EpsStatus eps_get_derivatives(EpsInstance *c, const char *fn, double *dx, size_t nx)
+{
+    if (!check_nx(c, fn, dx, nx, "derivatives") || !refresh(c, fn)) return EPS_ERROR;
+    if (!c->ready) return eps_fail(c, "%s: the model is not initialized", fn);
+    if (nx > 0) c->m->derivatives(c->v, c->work, c->x, dx);
+    return EPS_OK;
+}
+
+EpsStatus eps_get_nominals(EpsInstance *c, const char *fn, double *x, size_t nx)
+{
+    if (!check_nx(c, fn, x, nx, "x_nominal")) return EPS_ERROR;
+    memcpy(x, c->m->nominals, nx * sizeof(double));
+    return EPS_OK;
+}
+
+EpsStatus eps_get_event_indicators(EpsInstance *c, const char *fn, double *z, size_t nz)
+{
+    (void)z;
+    if (nz != 0) return eps_fail(c, "%s: %s has no event indicators, called with %zu", fn, c->m->identifier, nz);
+    return EPS_OK;
+}
+
+EpsStatus eps_event_update(EpsInstance *c, const char *fn, int *again, int *next_defined, double *next_time)
+{
+    *again = 0;
+    *next_defined = 0;
+    *next_time = 0.0;
+    if (c->iface != EPS_ME || c->m->sample_time_vr < 0) return EPS_OK;
+    const double T = c->v[c->m->sample_time_vr];
+    const double slack = 1e-9 * T;  /* importers reach an event time up to rounding */
+    if (c->time >= c->sample_t0 + (double)c->sample_k * T - slack) {
+        c->m->step(c->v, c->work, c->x, T);
+        c->sample_k++;
+        c->dirty = 1;
+        if (!finite_state(c, fn)) return EPS_ERROR;
+    }
+    *next_defined = 1;
+    *next_time = c->sample_t0 + (double)c->sample_k * T;
+    *again = c->time >= *next_time - slack;  /* an event was skipped: catch up in the next iteration */
+    return EPS_OK;
+}
+
+/* ---- FMU state -------------------------------------------------------------------------------------
+ * An FMU state is an owned blob that holds exactly the serialized bytes, so get/set and
+ * serialize/deserialize share one format and one validation:
+ *   "EPSSTATE" | u32 format | u32 total size | char token[48] | u32 n_vars | u32 n_x |
+ *   i32 machine state | i32 interface | i32 ready | i32 0 | f64 time | f64 sample_t0 | i64 sample_k |
+ *   f64 v[n_vars] | f64 x[n_x] |
+ *   u64 FNV-1a checksum of everything before it.
+ * Blobs are handed out only by this instance and looked up in its own list before use, so a foreign,
+ * freed or garbage FMU state pointer is refused without being dereferenced. */
+
+#define FORMAT 1
+#define TOKEN_LEN 48
+#define HEADER (8 + 4 + 4 + TOKEN_LEN + 6 * 4 + 8 + 8 + 8)
+
+static size_t state_size(const EpsModel *m)
+{
+    return HEADER + 8 * (size_t)(m->n_vars + m->n_x) + 8;
+}
+
+static uint64_t fnv1a(const unsigned char *p, size_t n)
+{
+    uint64_t h = 1469598103934665603ULL;
+    for (size_t i = 0; i < n; i++) {
+        h ^= p[i];
+        h *= 1099511628211ULL;
+    }
+    return h;
+}
+
+static void put(unsigned char **p, const void *src, size_t n)
+{
+    memcpy(*p, src, n);
+    *p += n;
+}
+
+static void take(const unsigned char **p, void *dst, size_t n)
+{
+    memcpy(dst, *p, n);
+    *p += n;
+}
+
+static void write_state(const EpsInstance *c, unsigned char *buf)
+{
+    const EpsModel *m = c->m;
+    unsigned char *p = buf;
+    char token[TOKEN_LEN] = {0};
+    const uint32_t format = FORMAT, size = (uint32_t)state_size(m), nv = m->n_vars, ns = m->n_x;
+    const int32_t fields[4] = {c->state, (int32_t)c->iface, c->ready, 0};
+    strncpy(token, m->token, TOKEN_LEN - 1);
+    put(&p, "EPSSTATE", 8);
+    put(&p, &format, 4);
+    put(&p, &size, 4);
+    put(&p, token, TOKEN_LEN);
+    put(&p, &nv, 4);
+    put(&p, &ns, 4);
+    put(&p, fields, sizeof fields);
+    put(&p, &c->time, 8);
+    put(&p, &c->sample_t0, 8);
+    put(&p, &c->sample_k, 8);
+    put(&p, c->v, 8 * (size_t)m->n_vars);
+    put(&p, c->x, 8 * (size_t)m->n_x);
+    const uint64_t sum = fnv1a(buf, (size_t)(p - buf));
+    put(&p, &sum, 8);
+}
+
+typedef struct {
+    int32_t state, iface, ready;
+    double time, sample_t0;
+    int64_t sample_k;
+    const unsigned char *v, *x;  /* into the buffer (possibly unaligned) */
+} ParsedState;
+
+/* Check every byte of a serialized state before anything of it is used; 0 and a message if bad. */
+static int parse_state(const EpsInstance *c, const unsigned char *buf, size_t size, ParsedState *out, char *msg,
+                       size_t len)
+{
+    const EpsModel *m = c->m;
+    const size_t expected = state_size(m);
+    const unsigned char *p = buf;
+    uint32_t format, total, nv, ns;
+    int32_t fields[4];
+    char token[TOKEN_LEN];
+    uint64_t sum;
+
+    if (size < 8 + 8 || memcmp(buf, "EPSSTATE", 8) != 0) {
+        snprintf(msg, len, "not a serialized FMU state of this FMU (%zu bytes, no EPSSTATE header)", size);
+        return 0;
+    }
+    p += 8;
+    take(&p, &format, 4);
+    take(&p, &total, 4);
+    if (format != FORMAT) {
+        snprintf(msg, len, "serialized state format %u, this binary reads format %d", format, FORMAT);
+        return 0;
+    }
+    if (size != expected || total != expected) {
+        snprintf(msg, len, "serialized state has %zu bytes (header says %u); %s needs exactly %zu: truncated or "
+                 "padded", size, total, m->identifier, expected);
+        return 0;
+    }
+    memcpy(&sum, buf + size - 8, 8);
+    if (sum != fnv1a(buf, size - 8)) {
+        snprintf(msg, len, "serialized state checksum mismatch: the bytes are corrupted");
+        return 0;
+    }
+    take(&p, token, TOKEN_LEN);
+    token[TOKEN_LEN - 1] = 0;
+    if (strcmp(token, m->token) != 0) {
+        snprintf(msg, len, "serialized state belongs to another FMU (token %s, this is %s %s)", token,
+                 m->identifier, m->token);
+        return 0;
+    }
+    take(&p, &nv, 4);
+    take(&p, &ns, 4);
+    take(&p, fields, sizeof fields);
+    take(&p, &out->time, 8);
+    take(&p, &out->sample_t0, 8);
+    take(&p, &out->sample_k, 8);
+    out->state = fields[0];
+    out->iface = fields[1];
+    out->ready = fields[2];
+    out->v = p;
+    out->x = p + 8 * (size_t)m->n_vars;
+    if (nv != m->n_vars || ns != m->n_x) {
+        snprintf(msg, len, "serialized state has %u variables and %u states, expected %u and %u", nv, ns, m->n_vars,
+                 m->n_x);
+        return 0;
+    }
+    if (out->iface != (int32_t)c->iface) {
+        snprintf(msg, len, "serialized state is of a %s instance, this one is %s",
+                 out->iface == EPS_ME ? "Model Exchange" : "Co-Simulation",
+                 c->iface == EPS_ME ? "Model Exchange" : "Co-Simulation");
+        return 0;
+    }
+    const int allowed = c->iface == EPS_ME ? (ST_INSTANTIATED | ST_INIT | ST_EVENT | ST_CONT | ST_TERMINATED | ST_ERROR)
+                                           : (ST_INSTANTIATED | ST_INIT | ST_STEP | ST_EVENT | ST_TERMINATED | ST_ERROR);
+    if (!(out->state & allowed) || (out->state & (out->state - 1)) || (out->ready != 0 && out->ready != 1)) {
+        snprintf(msg, len, "serialized state has an invalid machine state %d / ready flag %d", out->state, out->ready);
+        return 0;
+    }
+    if (!isfinite(out->time) || !isfinite(out->sample_t0) || out->sample_k < 1) {
+        snprintf(msg, len, "serialized state has time = %g, sample events %g + %lld T", out->time, out->sample_t0,
+                 (long long)out->sample_k);
+        return 0;
+    }
+    double *v = malloc(8 * (size_t)m->n_vars);
+    if (!v) {
+        snprintf(msg, len, "out of memory");
+        return 0;
+    }
+    memcpy(v, out->v, 8 * (size_t)m->n_vars);
+    int ok = 1;
+    for (unsigned i = 0; ok && i < m->n_vars; i++) {
+        if (m->vars[i].causality == EPS_OUTPUT || m->vars[i].causality == EPS_LOCAL) continue;
+        if (!isfinite(v[i]) || (m->vars[i].type == EPS_ENUM && !enum_ok(&m->vars[i], v[i]))) {
+            snprintf(msg, len, "serialized state has an invalid value %g for %s", v[i], m->vars[i].name);
+            ok = 0;
+        }
+    }
+    for (unsigned i = 0; ok && i < m->n_x; i++) {
+        double xi;
+        memcpy(&xi, out->x + 8 * (size_t)i, 8);
+        if (!isfinite(xi)) {
+            snprintf(msg, len, "serialized state has a non-finite continuous state %u", i);
+            ok = 0;
+        }
+    }
+    if (ok && out->ready) {
+        char why[400];
+        if (check_parameters(v, why, sizeof why)) {
+            snprintf(msg, len, "serialized state has invalid parameters: %s", why);
+            ok = 0;
+        }
+    }
+    free(v);
+    return ok;
+}
+
+static void apply_state(EpsInstance *c, const ParsedState *s)
+{
+    memcpy(c->v, s->v, 8 * (size_t)c->m->n_vars);
+    memcpy(c->x, s->x, 8 * (size_t)c->m->n_x);
+    c->time = s->time;
+    c->sample_t0 = s->sample_t0;
+    c->sample_k = s->sample_k;
+    c->state = s->state;
+    c->ready = s->ready;
+    if (c->ready) c->m->setup(c->v, c->work);
+    c->dirty = 1;
+}
+
+static EpsBlob *owned(const EpsInstance *c, const void *p)
+{
+    for (EpsBlob *b = c->blobs; b; b = b->next)
+        if ((const void *)b == p) return b->cookie == BLOB_COOKIE ? b : NULL;
+    return NULL;
+}
+
+static EpsBlob *new_blob(EpsInstance *c)
+{
+    const size_t size = state_size(c->m);
+    EpsBlob *b = calloc(1, sizeof(EpsBlob) + size);
+    if (!b) return NULL;
+    b->cookie = BLOB_COOKIE;
+    b->size = size;
+    b->next = c->blobs;
+    c->blobs = b;
+    return b;
+}
+
+EpsStatus eps_get_fmu_state(EpsInstance *c, const char *fn, void **state)
+{
+    EpsBlob *b;
+    if (!state) return eps_fail(c, "%s: FMUstate is NULL", fn);
+    if (*state) {
+        b = owned(c, *state);
+        if (!b) return eps_fail(c, "%s: *FMUstate = %p is not an FMU state of this instance (to get a new one, "
+                                "pass a pointer to NULL)", fn, *state);
+    } else {
+        b = new_blob(c);
+        if (!b) return eps_fail(c, "%s: out of memory", fn);
+    }
+    write_state(c, b->data);
+    *state = b;
+    return EPS_OK;
+}
+
+EpsStatus eps_set_fmu_state(EpsInstance *c, const char *fn, void *state)
+{
+    char msg[512];
+    ParsedState s;
+    EpsBlob *b = owned(c, state);
+    if (!state) return eps_fail(c, "%s: FMUstate is NULL", fn);
+    if (!b) return eps_fail(c, "%s: FMUstate %p is not an FMU state of this instance (foreign, freed or garbage)",
+                            fn, state);
+    if (!parse_state(c, b->data, b->size, &s, msg, sizeof msg)) return eps_fail(c, "%s: %s", fn, msg);
+    apply_state(c, &s);
+    return EPS_OK;
+}
+
+EpsStatus eps_free_fmu_state(EpsInstance *c, const char *fn, void **state)
+{
+    if (!state) return eps_fail(c, "%s: FMUstate is NULL", fn);
+    if (!*state) return EPS_OK;
+    if (!owned(c, *state))
+        return eps_fail(c, "%s: FMUstate %p is not an FMU state of this instance (foreign, freed or garbage)", fn,
+                        *state);
+    for (EpsBlob **link = &c->blobs; *link; link = &(*link)->next) {
+        if ((void *)*link == *state) {
+            EpsBlob *b = *link;
+            *link = b->next;
+            b->cookie = 0;
+            free(b);
+            break;
+        }
+    }
+    *state = NULL;
+    return EPS_OK;
+}
+
+EpsStatus eps_serialized_size(EpsInstance *c, const char *fn, void *state, size_t *size)
+{
+    EpsBlob *b = owned(c, state);
+    if (!b) return eps_fail(c, "%s: FMUstate %p is not an FMU state of this instance", fn, state);
+    if (!size) return eps_fail(c, "%s: size is NULL", fn);
+    *size = b->size;
+    return EPS_OK;
+}
+
+EpsStatus eps_serialize(EpsInstance *c, const char *fn, void *state, unsigned char *buf, size_t size)
+{
+    EpsBlob *b = owned(c, state);
+    if (!b) return eps_fail(c, "%s: FMUstate %p is not an FMU state of this instance", fn, state);
+    if (!buf) return eps_fail(c, "%s: serializedState is NULL", fn);
+    if (size < b->size) return eps_fail(c, "%s: buffer of %zu bytes, the state needs %zu", fn, size, b->size);
+    memcpy(buf, b->data, b->size);
+    return EPS_OK;
+}
+
+EpsStatus eps_deserialize(EpsInstance *c, const char *fn, const unsigned char *buf, size_t size, void **state)
+{
+    char msg[512];
+    ParsedState s;
+    EpsBlob *b;
+    if (!buf) return eps_fail(c, "%s: serializedState is NULL", fn);
+    if (!state) return eps_fail(c, "%s: FMUstate is NULL", fn);
+    if (!parse_state(c, buf, size, &s, msg, sizeof msg)) return eps_fail(c, "%s: %s", fn, msg);
+    if (*state) {
+        b = owned(c, *state);
+        if (!b) return eps_fail(c, "%s: *FMUstate = %p is not an FMU state of this instance (to get a new one, "
+                                "pass a pointer to NULL)", fn, *state);
+    } else {
+        b = new_blob(c);
+        if (!b) return eps_fail(c, "%s: out of memory", fn);
+    }
+    memcpy(b->data, buf, size);
+    *state = b;
+    return EPS_OK;
+}

@@ -1,0 +1,68 @@
+/* The contract between a block's physics file and the shared FMI glue.
+ *
+ * A block file (steering_column.c, lugre_tire.c, eps_ecu.c) holds only equations: it includes its
+ * generated variable header <Block>_vars.h (written by build_native.py from the Python VARIABLES
+ * declarations) and defines one `const EpsModel eps_model`. It never sees an FMI type, a state
+ * machine or a log callback; fmi2_glue.c / fmi3_glue.c and eps_instance.c do all of that.
+ *
+ * Every variable is stored as a double in an array indexed by value reference (vr = index in
+ * VARIABLES, then the native-only state/derivative variables). Enumerations hold 1..n_items.
+ */
+#ifndef EPS_MODEL_H
+#define EPS_MODEL_H
+
+#include <stddef.h>
+
+enum { EPS_REAL = 0, EPS_ENUM = 1 };
+enum { EPS_PARAMETER = 0, EPS_INPUT = 1, EPS_OUTPUT = 2, EPS_LOCAL = 3 };
+enum { EPS_FIXED = 0, EPS_TUNABLE = 1, EPS_DISCRETE = 2, EPS_CONTINUOUS = 3 };
+/* validity rules of models/params.py: any (finite), positive (> 0), nonnegative (>= 0) */
+enum { EPS_RULE_ANY = 0, EPS_RULE_POSITIVE = 1, EPS_RULE_NONNEGATIVE = 2 };
+
+#define EPS_MAX_X 16  /* internal state vector: continuous states first, then discrete ones */
+
+typedef struct {
+    const char *name;
+    int type;          /* EPS_REAL or EPS_ENUM */
+    int causality;
+    int variability;
+    int rule;          /* parameters only */
+    int n_items;       /* EPS_ENUM: items 1..n_items */
+    double start;      /* enumerations: the item number */
+    const char *unit;
+    const char *items; /* EPS_ENUM: item names, comma separated, for messages */
+} EpsVar;
+
+typedef struct {
+    const char *identifier;          /* modelIdentifier */
+    const char *token;               /* GUID / instantiationToken */
+    unsigned n_vars;
+    const EpsVar *vars;
+    unsigned n_x;                    /* length of the internal state vector x (Co-Simulation and ME) */
+    unsigned n_states;               /* Model Exchange continuous states: x[0 .. n_states-1] */
+    const unsigned *state_vrs;       /* variable holding continuous state i */
+    const unsigned *derivative_vrs;  /* variable holding d(state i)/dt */
+    const double *nominals;
+    size_t work_size;                /* bytes of the block's private work area (constants, caches) */
+    long sample_time_vr;             /* sampled-data block: vr of its period T, else -1. Co-Simulation steps must
+                                        equal T; Model Exchange runs `step` at time events t0 + k T */
+
+    /* Block rules beyond the per-variable ones (run after them): 0 if fine, else writes a message
+     * naming the parameter and the rule into msg. May be NULL. */
+    int (*check)(const double *v, char *msg, size_t len);
+    /* Derive constants from the (validated) parameters into work; invalidates caches. */
+    void (*setup)(const double *v, void *work);
+    /* Initial continuous state from the parameters. */
+    void (*initial_state)(const double *v, const void *work, double *x);
+    /* Advance x over h > 0 with the inputs in v held: a Co-Simulation step, or the sample update of a
+     * sampled-data block (then h = T, also at Model Exchange time events). */
+    void (*step)(const double *v, void *work, double *x, double h);
+    /* Every output (and non-state local) into v from x and the current inputs in v. */
+    void (*outputs)(double *v, const void *work, const double *x);
+    /* Model Exchange: dx/dt at x with the current inputs (NULL if n_states = 0). */
+    void (*derivatives)(const double *v, const void *work, const double *x, double *dx);
+} EpsModel;
+
+extern const EpsModel eps_model;
+
+#endif

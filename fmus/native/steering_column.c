@@ -1,0 +1,111 @@
+/* SteeringColumn physics: paper eqs. (1)-(2), as models/column.py.
+ *
+ *   Jv theta_v'' = tau_v - k (theta_v - theta_s) - Bv theta_v'
+ *   JT theta_s'' = k (theta_v - theta_s) - N2^2 Bm theta_s' + tau_a / N1 + N2 u,  JT = Jc + N2^2 Jm + Jw / N1^2
+ *
+ * State s = [theta_v, theta_s, omega_v, omega_s]; inputs [tau_v, tau_a, u] = [tau_driver, tau_load, tau_motor].
+ * Co-Simulation: exact zero-order-hold step s+ = Phi s + Gamma w, Phi and Gamma from the matrix exponential
+ * of the augmented 7x7 matrix, cached per step size. Model Exchange: s' = Ac s + Bc w.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "SteeringColumn_vars.h"
+#include "eps_linalg.h"
+
+typedef struct {
+    double Ac[16], Bc[12];   /* s' = Ac s + Bc w */
+    double h;                /* step size of the cached discretization; 0 = none */
+    double Phi[16], Gamma[12];
+} ColumnWork;
+
+static double total_inertia(const double *v)
+{
+    return v[VR_Jc] + pow(v[VR_N2], 2) * v[VR_Jm] + v[VR_Jw] / pow(v[VR_N1], 2);
+}
+
+static void setup(const double *v, void *work)
+{
+    ColumnWork *w = (ColumnWork *)work;
+    const double Jv = v[VR_Jv], k = v[VR_k], Bv = v[VR_Bv], N1 = v[VR_N1], N2 = v[VR_N2], Bm = v[VR_Bm];
+    const double JT = total_inertia(v);
+    memset(w, 0, sizeof *w);
+    w->Ac[0 * 4 + 2] = 1.0;
+    w->Ac[1 * 4 + 3] = 1.0;
+    w->Ac[2 * 4 + 0] = -k / Jv;
+    w->Ac[2 * 4 + 1] = k / Jv;
+    w->Ac[2 * 4 + 2] = -Bv / Jv;
+    w->Ac[3 * 4 + 0] = k / JT;
+    w->Ac[3 * 4 + 1] = -k / JT;
+    w->Ac[3 * 4 + 3] = -pow(N2, 2) * Bm / JT;
+    w->Bc[2 * 3 + 0] = 1.0 / Jv;
+    w->Bc[3 * 3 + 1] = 1.0 / (N1 * JT);
+    w->Bc[3 * 3 + 2] = N2 / JT;
+    w->h = 0.0;
+}
+
+static void initial_state(const double *v, const void *work, double *x)
+{
+    (void)work;
+    x[0] = v[VR_theta_sw_0];
+    x[1] = v[VR_theta_s_0];
+    x[2] = v[VR_omega_sw_0];
+    x[3] = v[VR_omega_s_0];
+}
+
+static void step(const double *v, void *work, double *x, double h)
+{
+    ColumnWork *w = (ColumnWork *)work;
+    const double in[3] = {v[VR_tau_driver], v[VR_tau_load], v[VR_tau_motor]};
+    double a[4], b[4];
+    if (h != w->h) {
+        eps_zoh(4, 3, w->Ac, w->Bc, h, w->Phi, w->Gamma);
+        w->h = h;
+    }
+    eps_matvec(4, 4, w->Phi, x, a);
+    eps_matvec(4, 3, w->Gamma, in, b);
+    for (int i = 0; i < 4; i++) x[i] = a[i] + b[i];
+}
+
+static double wheel_acceleration(const double *v, const double *x)
+{
+    const double twist = x[0] - x[1];
+    return (v[VR_tau_driver] - v[VR_k] * twist - v[VR_Bv] * x[2]) / v[VR_Jv];
+}
+
+static void outputs(double *v, const void *work, const double *x)
+{
+    (void)work;
+    const double twist = x[0] - x[1];
+    v[VR_theta_sw] = x[0];
+    v[VR_omega_sw] = x[2];
+    v[VR_alpha_sw] = wheel_acceleration(v, x);
+    v[VR_theta_s] = x[1];
+    v[VR_omega_s] = x[3];
+    v[VR_torsion] = twist;
+    v[VR_tau_torsion] = v[VR_k] * twist;
+    v[VR_delta] = x[1] / v[VR_N1];
+    v[VR_delta_dot] = x[3] / v[VR_N1];
+}
+
+static void derivatives(const double *v, const void *work, const double *x, double *dx)
+{
+    (void)work;
+    const double twist = x[0] - x[1];
+    const double N2 = v[VR_N2];
+    dx[0] = x[2];
+    dx[1] = x[3];
+    dx[2] = wheel_acceleration(v, x);
+    dx[3] = (v[VR_k] * twist - pow(N2, 2) * v[VR_Bm] * x[3] + v[VR_tau_load] / v[VR_N1] + N2 * v[VR_tau_motor])
+            / total_inertia(v);
+}
+
+const EpsModel eps_model = {
+    .identifier = EPS_MODEL_IDENTIFIER, .token = EPS_TOKEN,
+    .n_vars = EPS_N_VARS, .vars = EPS_VARIABLES,
+    .n_x = EPS_N_X, .n_states = EPS_N_STATES,
+    .state_vrs = EPS_STATE_VRS, .derivative_vrs = EPS_DERIVATIVE_VRS, .nominals = EPS_NOMINALS,
+    .work_size = sizeof(ColumnWork), .sample_time_vr = EPS_SAMPLE_TIME_VR,
+    .check = NULL, .setup = setup, .initial_state = initial_state, .step = step,
+    .outputs = outputs, .derivatives = derivatives,
+};
