@@ -58,8 +58,8 @@ FMI_HEADERS = {2: ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.
                3: ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]}
 
 
-def _local(name, unit, description, variability="continuous"):
-    return Var(name, "local", unit, description, 0.0, variability=variability)
+def _local(name, unit, description):
+    return Var(name, "local", unit, description, 0.0, variability="continuous")
 
 
 @dataclasses.dataclass
@@ -71,7 +71,6 @@ class NativeBlock:
     extra: list                 # native-only local variables (states and derivatives without a port)
     linalg: bool = True         # needs eps_linalg (matrix exponential)
     n_x: int = None             # internal state length (default: the continuous states)
-    sample_time: str = None     # sampled-data block: the parameter holding its period
     rules: dict = dataclasses.field(default_factory=dict)  # rules of parameters outside ``params``
 
     def __post_init__(self):
@@ -103,11 +102,12 @@ NATIVE = {
         states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
         extra=[_local(n, u, d) for n, u, d in _TIRE_STATES]
         + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _TIRE_STATES]),
-    # sampled-data: no continuous state; x = [x3, xe, u, x_meas] changes once per sample_time
+    # continuous states x3, xe; held between steps: u, the sampled measurements, the previous sensor values
     "EpsEcu": NativeBlock(
-        source="eps_ecu.c", params=ColumnParams, states=[], n_x=12, sample_time="sample_time",
-        rules={"sample_time": "positive"},
-        extra=[_local(n, u, d, variability="discrete") for n, u, d in _ECU_STATES]),
+        source="eps_ecu.c", params=ColumnParams, n_x=14,
+        states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1))],
+        extra=[_local(n, u, d) for n, u, d in _ECU_STATES]
+        + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _ECU_STATES]),
 }
 
 
@@ -150,8 +150,7 @@ def generate_header(block, token):
            f"#ifndef {guard}", f"#define {guard}", "", '#include "eps_model.h"', "",
            f'#define EPS_MODEL_IDENTIFIER "{block}"', f'#define EPS_TOKEN "{token}"',
            f"#define EPS_N_VARS {len(variables)}", f"#define EPS_N_X {nb.n_x}",
-           f"#define EPS_N_STATES {len(nb.states)}",
-           f"#define EPS_SAMPLE_TIME_VR {index[nb.sample_time] if nb.sample_time else -1}", "", "enum {"]
+           f"#define EPS_N_STATES {len(nb.states)}", "", "enum {"]
     for vr, v in enumerate(variables):
         out.append(f"    VR_{c_name(v.name)} = {vr},  /* {v.causality} [{v.unit}] {_comment(v.description)} */")
     out += ["};", "", "static const EpsVar EPS_VARIABLES[EPS_N_VARS] = {"]

@@ -142,8 +142,6 @@ static void set_start_values(EpsInstance *c)
     memset(c->x, 0, sizeof c->x);
     memset(c->work, 0, c->m->work_size);
     c->time = 0.0;
-    c->sample_t0 = 0.0;
-    c->sample_k = 1;
     c->ready = 0;
     c->dirty = 1;
 }
@@ -306,6 +304,7 @@ static int refresh(EpsInstance *c, const char *fn)
     } else if (!c->ready) {
         return 1;  /* nothing computed yet (e.g. Error before initialization): the start values stand */
     }
+    if (c->iface == EPS_ME && m->track_inputs) m->track_inputs(c->v, c->work, c->x);
     for (unsigned i = 0; i < m->n_states; i++) c->v[m->state_vrs[i]] = c->x[i];
     m->outputs(c->v, c->work, c->x);
     if (m->n_states > 0) {
@@ -329,8 +328,6 @@ EpsStatus eps_exit_init(EpsInstance *c, const char *fn)
     if (!prepare(c, fn)) return EPS_ERROR;
     c->m->initial_state(c->v, c->work, c->x);
     c->dirty = 1;
-    c->sample_t0 = c->time;
-    c->sample_k = 1;
     c->state = (c->iface == EPS_ME || c->event_mode_used) ? ST_EVENT : ST_STEP;
     return EPS_OK;
 }
@@ -352,13 +349,6 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     if (!(h > 0) || !isfinite(h))
         return eps_fail(c, "%s: communicationStepSize = %g: must be > 0 and finite", fn, h);
     if (!isfinite(t)) return eps_fail(c, "%s: currentCommunicationPoint = %g: must be finite", fn, t);
-    if (c->m->sample_time_vr >= 0) {
-        const double T = c->v[c->m->sample_time_vr];
-        if (fabs(h - T) > 1e-9 * T)
-            return eps_fail(c, "%s: %s: communication step %.17g s differs from sample_time = %.17g s; design the "
-                            "gains for this step (fmus.eps_ecu:design_parameters(sample_time=...))", fn,
-                            c->m->identifier, h, T);
-    }
     c->m->step(c->v, c->work, c->x, h);
     c->time = t + h;
     c->dirty = 1;
@@ -534,7 +524,7 @@ EpsStatus eps_get_derivatives(EpsInstance *c, const char *fn, double *dx, size_t
 {
     if (!check_nx(c, fn, dx, nx, "derivatives") || !refresh(c, fn)) return EPS_ERROR;
     if (!c->ready) return eps_fail(c, "%s: the model is not initialized", fn);
-    if (nx > 0) c->m->derivatives(c->v, c->work, c->x, dx);
+    if (nx > 0) c->m->derivatives(c->v, c->work, c->x, dx);  /* refresh has tracked the inputs */
     return EPS_OK;
 }
 
@@ -552,39 +542,18 @@ EpsStatus eps_get_event_indicators(EpsInstance *c, const char *fn, double *z, si
     return EPS_OK;
 }
 
-EpsStatus eps_event_update(EpsInstance *c, const char *fn, int *again, int *next_defined, double *next_time)
-{
-    *again = 0;
-    *next_defined = 0;
-    *next_time = 0.0;
-    if (c->iface != EPS_ME || c->m->sample_time_vr < 0) return EPS_OK;
-    const double T = c->v[c->m->sample_time_vr];
-    const double slack = 1e-9 * T;  /* importers reach an event time up to rounding */
-    if (c->time >= c->sample_t0 + (double)c->sample_k * T - slack) {
-        c->m->step(c->v, c->work, c->x, T);
-        c->sample_k++;
-        c->dirty = 1;
-        if (!finite_state(c, fn)) return EPS_ERROR;
-    }
-    *next_defined = 1;
-    *next_time = c->sample_t0 + (double)c->sample_k * T;
-    *again = c->time >= *next_time - slack;  /* an event was skipped: catch up in the next iteration */
-    return EPS_OK;
-}
-
 /* ---- FMU state -------------------------------------------------------------------------------------
  * An FMU state is an owned blob that holds exactly the serialized bytes, so get/set and
  * serialize/deserialize share one format and one validation:
  *   "EPSSTATE" | u32 format | u32 total size | char token[48] | u32 n_vars | u32 n_x |
- *   i32 machine state | i32 interface | i32 ready | i32 0 | f64 time | f64 sample_t0 | i64 sample_k |
- *   f64 v[n_vars] | f64 x[n_x] |
+ *   i32 machine state | i32 interface | i32 ready | i32 0 | f64 time | f64 v[n_vars] | f64 x[n_x] |
  *   u64 FNV-1a checksum of everything before it.
  * Blobs are handed out only by this instance and looked up in its own list before use, so a foreign,
  * freed or garbage FMU state pointer is refused without being dereferenced. */
 
 #define FORMAT 1
 #define TOKEN_LEN 48
-#define HEADER (8 + 4 + 4 + TOKEN_LEN + 6 * 4 + 8 + 8 + 8)
+#define HEADER (8 + 4 + 4 + TOKEN_LEN + 6 * 4 + 8)
 
 static size_t state_size(const EpsModel *m)
 {
@@ -629,8 +598,6 @@ static void write_state(const EpsInstance *c, unsigned char *buf)
     put(&p, &ns, 4);
     put(&p, fields, sizeof fields);
     put(&p, &c->time, 8);
-    put(&p, &c->sample_t0, 8);
-    put(&p, &c->sample_k, 8);
     put(&p, c->v, 8 * (size_t)m->n_vars);
     put(&p, c->x, 8 * (size_t)m->n_x);
     const uint64_t sum = fnv1a(buf, (size_t)(p - buf));
@@ -639,8 +606,7 @@ static void write_state(const EpsInstance *c, unsigned char *buf)
 
 typedef struct {
     int32_t state, iface, ready;
-    double time, sample_t0;
-    int64_t sample_k;
+    double time;
     const unsigned char *v, *x;  /* into the buffer (possibly unaligned) */
 } ParsedState;
 
@@ -688,8 +654,6 @@ static int parse_state(const EpsInstance *c, const unsigned char *buf, size_t si
     take(&p, &ns, 4);
     take(&p, fields, sizeof fields);
     take(&p, &out->time, 8);
-    take(&p, &out->sample_t0, 8);
-    take(&p, &out->sample_k, 8);
     out->state = fields[0];
     out->iface = fields[1];
     out->ready = fields[2];
@@ -712,9 +676,8 @@ static int parse_state(const EpsInstance *c, const unsigned char *buf, size_t si
         snprintf(msg, len, "serialized state has an invalid machine state %d / ready flag %d", out->state, out->ready);
         return 0;
     }
-    if (!isfinite(out->time) || !isfinite(out->sample_t0) || out->sample_k < 1) {
-        snprintf(msg, len, "serialized state has time = %g, sample events %g + %lld T", out->time, out->sample_t0,
-                 (long long)out->sample_k);
+    if (!isfinite(out->time)) {
+        snprintf(msg, len, "serialized state has time = %g", out->time);
         return 0;
     }
     double *v = malloc(8 * (size_t)m->n_vars);
@@ -755,8 +718,6 @@ static void apply_state(EpsInstance *c, const ParsedState *s)
     memcpy(c->v, s->v, 8 * (size_t)c->m->n_vars);
     memcpy(c->x, s->x, 8 * (size_t)c->m->n_x);
     c->time = s->time;
-    c->sample_t0 = s->sample_t0;
-    c->sample_k = s->sample_k;
     c->state = s->state;
     c->ready = s->ready;
     if (c->ready) c->m->setup(c->v, c->work);

@@ -51,8 +51,6 @@ struct EpsInstance {
     double time;
     double *v;                /* every variable by value reference */
     double x[EPS_MAX_X];      /* internal state: continuous states first */
-    double sample_t0;         /* sampled-data blocks in Model Exchange: events at sample_t0 + k T */
-    int64_t sample_k;         /* index of the next sample event */
     void *work;               /* block constants and caches */
     int ready;                /* parameters validated and set up */
     int dirty;                /* outputs must be recomputed */
@@ -96,9 +94,7 @@ EpsStatus eps_get_states(EpsInstance *c, const char *fn, double *x, size_t nx);
 EpsStatus eps_get_derivatives(EpsInstance *c, const char *fn, double *dx, size_t nx);
 EpsStatus eps_get_nominals(EpsInstance *c, const char *fn, double *x, size_t nx);
 EpsStatus eps_get_event_indicators(EpsInstance *c, const char *fn, double *z, size_t nz);
-/* Event Mode update (fmi2NewDiscreteStates / fmi3UpdateDiscreteStates): runs the sample update of a
- * sampled-data block when its time event has come and tells the next event time. */
-EpsStatus eps_event_update(EpsInstance *c, const char *fn, int *again, int *next_defined, double *next_time);
+
 
 /* FMU state */
 EpsStatus eps_get_fmu_state(EpsInstance *c, const char *fn, void **state);

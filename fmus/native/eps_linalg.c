@@ -131,6 +131,26 @@ void eps_zoh(int n, int m, const double *A, const double *B, double h, double *P
     }
 }
 
+void eps_foh(int n, int m, int q, const double *A, const double *B0, const double *B1, double h, double *Phi,
+             double *Gamma0, double *Gamma1)
+{
+    /* augmented state [x, v, r, s] with r' = s: x' = A x + B0 v + B1 r, r(0) = 0 */
+    double M[NMAX * NMAX] = {0}, E[NMAX * NMAX] = {0};
+    const int N = n + m + 2 * q;
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) M[i * N + j] = A[i * n + j] * h;
+        for (int j = 0; j < m; j++) M[i * N + n + j] = B0[i * m + j] * h;
+        for (int j = 0; j < q; j++) M[i * N + n + m + j] = B1[i * q + j] * h;
+    }
+    for (int j = 0; j < q; j++) M[(n + m + j) * N + n + m + q + j] = h;
+    eps_expm(N, M, E);
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) Phi[i * n + j] = E[i * N + j];
+        for (int j = 0; j < m; j++) Gamma0[i * m + j] = E[i * N + n + j];
+        for (int j = 0; j < q; j++) Gamma1[i * q + j] = E[i * N + n + m + q + j];
+    }
+}
+
 void eps_matvec(int rows, int cols, const double *M, const double *x, double *y)
 {
     for (int i = 0; i < rows; i++) {

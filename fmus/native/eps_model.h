@@ -19,7 +19,7 @@ enum { EPS_FIXED = 0, EPS_TUNABLE = 1, EPS_DISCRETE = 2, EPS_CONTINUOUS = 3 };
 /* validity rules of models/params.py: any (finite), positive (> 0), nonnegative (>= 0) */
 enum { EPS_RULE_ANY = 0, EPS_RULE_POSITIVE = 1, EPS_RULE_NONNEGATIVE = 2 };
 
-#define EPS_MAX_X 16  /* internal state vector: continuous states first, then discrete ones */
+#define EPS_MAX_X 16  /* internal state vector: continuous states first, then held values */
 
 typedef struct {
     const char *name;
@@ -44,8 +44,6 @@ typedef struct {
     const unsigned *derivative_vrs;  /* variable holding d(state i)/dt */
     const double *nominals;
     size_t work_size;                /* bytes of the block's private work area (constants, caches) */
-    long sample_time_vr;             /* sampled-data block: vr of its period T, else -1. Co-Simulation steps must
-                                        equal T; Model Exchange runs `step` at time events t0 + k T */
 
     /* Block rules beyond the per-variable ones (run after them): 0 if fine, else writes a message
      * naming the parameter and the rule into msg. May be NULL. */
@@ -54,13 +52,17 @@ typedef struct {
     void (*setup)(const double *v, void *work);
     /* Initial continuous state from the parameters. */
     void (*initial_state)(const double *v, const void *work, double *x);
-    /* Advance x over h > 0 with the inputs in v held: a Co-Simulation step, or the sample update of a
-     * sampled-data block (then h = T, also at Model Exchange time events). */
+    /* Co-Simulation: advance x over a communication step h > 0 (inputs as the block defines: held, or
+     * interpolated from values it keeps in x). */
     void (*step)(const double *v, void *work, double *x, double h);
     /* Every output (and non-state local) into v from x and the current inputs in v. */
     void (*outputs)(double *v, const void *work, const double *x);
     /* Model Exchange: dx/dt at x with the current inputs (NULL if n_states = 0). */
     void (*derivatives)(const double *v, const void *work, const double *x, double *dx);
+    /* Model Exchange has no communication steps: values that a Co-Simulation step holds in x beyond the
+     * continuous states (the ECU's command and sampled sensors) follow the inputs at every instant. Called
+     * before outputs and derivatives of a Model Exchange instance; NULL if there is nothing held. */
+    void (*track_inputs)(const double *v, const void *work, double *x);
 } EpsModel;
 
 extern const EpsModel eps_model;

@@ -219,16 +219,13 @@ fmi2Status fmi2EnterEventMode(fmi2Component instance)
 fmi2Status fmi2NewDiscreteStates(fmi2Component instance, fmi2EventInfo *eventInfo)
 {
     ENTER_ME("fmi2NewDiscreteStates", ST_EVENT);
-    int again, defined;
-    double next;
     if (!eventInfo) return (fmi2Status)eps_fail(c, "fmi2NewDiscreteStates: eventInfo is NULL");
-    if (eps_event_update(c, "fmi2NewDiscreteStates", &again, &defined, &next) != EPS_OK) return fmi2Error;
-    eventInfo->newDiscreteStatesNeeded = again ? fmi2True : fmi2False;
+    eventInfo->newDiscreteStatesNeeded = fmi2False;  /* no discrete states, no events */
     eventInfo->terminateSimulation = fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
     eventInfo->valuesOfContinuousStatesChanged = fmi2False;
-    eventInfo->nextEventTimeDefined = defined ? fmi2True : fmi2False;
-    eventInfo->nextEventTime = next;
+    eventInfo->nextEventTimeDefined = fmi2False;
+    eventInfo->nextEventTime = 0.0;
     return fmi2OK;
 }
 

@@ -370,15 +370,12 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
         !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime)
         return (fmi3Status)eps_fail(c, "fmi3UpdateDiscreteStates: an output argument is NULL");
-    int again, defined;
-    double next;
-    if (eps_event_update(c, "fmi3UpdateDiscreteStates", &again, &defined, &next) != EPS_OK) return fmi3Error;
-    *discreteStatesNeedUpdate = again ? fmi3True : fmi3False;
+    *discreteStatesNeedUpdate = fmi3False;  /* no discrete states, no events */
     *terminateSimulation = fmi3False;
     *nominalsOfContinuousStatesChanged = fmi3False;
     *valuesOfContinuousStatesChanged = fmi3False;
-    *nextEventTimeDefined = defined ? fmi3True : fmi3False;
-    *nextEventTime = next;
+    *nextEventTimeDefined = fmi3False;
+    *nextEventTime = 0.0;
     return fmi3OK;
 }
 

@@ -105,7 +105,7 @@ const EpsModel eps_model = {
     .n_vars = EPS_N_VARS, .vars = EPS_VARIABLES,
     .n_x = EPS_N_X, .n_states = EPS_N_STATES,
     .state_vrs = EPS_STATE_VRS, .derivative_vrs = EPS_DERIVATIVE_VRS, .nominals = EPS_NOMINALS,
-    .work_size = sizeof(ColumnWork), .sample_time_vr = EPS_SAMPLE_TIME_VR,
+    .work_size = sizeof(ColumnWork),
     .check = NULL, .setup = setup, .initial_state = initial_state, .step = step,
-    .outputs = outputs, .derivatives = derivatives,
+    .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL,
 };
