@@ -128,6 +128,8 @@ def fmi2_model_description(block, description, variables, guid, default_experime
 # continuous states and on their direct-feedthrough inputs (``depends_on``); derivatives and initial unknowns
 # declare none (they may depend on everything).
 
+# units only the native FMUs use: FMI 3's independent variable, observer torque-state derivatives
+NATIVE_UNITS = {"s": ({"s": 1}, 1.0), "N.m/s": ({"kg": 1, "m": 2, "s": -3}, 1.0)}
 NATIVE_CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false"}
 FMU_STATE_2 = {"canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
                "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
@@ -137,11 +139,12 @@ FMU_STATE_3 = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
 
 
 def _unit_definitions(root, block, units):
+    table = {**NATIVE_UNITS, **UNITS}
     node = SubElement(root, "UnitDefinitions")
     for name in sorted(units):
-        if name not in UNITS:
+        if name not in table:
             raise ValueError(f"{block}: unit {name!r} is not in fmus.model_description.UNITS")
-        exps, factor = UNITS[name]
+        exps, factor = table[name]
         u = SubElement(node, "Unit", {"name": name})
         attrs = {b: str(exps[b]) for b in BASE_ORDER if b in exps}
         if factor != 1.0:
