@@ -68,6 +68,7 @@ class BlockSlave(Fmi2Slave):
         self._vars_by_vr = {}
         self._outputs_dirty = True
         self._ready = False
+        self._errors = {}
         for v in self.VARIABLES:
             value = v.enum.index(v.start) + 1 if v.enum else v.start
             setattr(self, v.attr, value)
@@ -97,34 +98,45 @@ class BlockSlave(Fmi2Slave):
         return set_
 
     # --- checks on every call -----------------------------------------------------
-    def _fail(self, message):
+    # pythonfmu 0.7 turns a Python exception into fmi2Fatal, and its exception path leaves the host
+    # process unstable (crashes in later calls or at exit). So no error raises: the call is refused,
+    # the reason is logged with status error, and every doStep returns fmi2Discard until it is mended.
+    def _fail(self, message, key="_general"):
         self.log(message, Fmi2Status.error)
-        raise ValueError(message)
+        self._errors[key] = message
+
+    def _refusal(self, v, value, kind):
+        """Why setting v to value is refused, or None."""
+        if v is None:
+            return f"{self.modelName}: no {kind} variable with valueReference"
+        if v.causality == "output":
+            return f"{self.modelName}.{v.name}: an output cannot be set"
+        if v.causality == "parameter" and v.variability == "fixed" and self._ready:
+            return f"{self.modelName}.{v.name}: fixed parameter cannot change after initialization"
+        if kind == "Real" and not math.isfinite(value):
+            return f"{self.modelName}.{v.name} = {value}: must be finite"
+        if kind == "Integer" and not 1 <= value <= len(v.enum):
+            return f"{self.modelName}.{v.name} = {value}: must be 1..{len(v.enum)} ({', '.join(v.enum)})"
+        return None
+
+    def _set(self, vrs, values, kind, setter):
+        for vr, value in zip(vrs, values):
+            v = self._vars_by_vr.get(vr)
+            if v is not None and (kind == "Integer") != bool(v.enum):
+                v = None
+            why = self._refusal(v, value, kind)
+            key = v.name if v is not None else f"vr {vr}"
+            if why:
+                self._fail(why if v is not None else f"{why} {vr}", key)
+            else:
+                self._errors.pop(key, None)
+                setter([vr], [value])
 
     def set_real(self, vrs, values):
-        for vr, value in zip(vrs, values):
-            v = self._vars_by_vr.get(vr)
-            if v is None:
-                self._fail(f"{self.modelName}: no Real variable with valueReference {vr}")
-            if not math.isfinite(value):
-                self._fail(f"{self.modelName}.{v.name} = {value}: must be finite")
-            if v.causality == "output":
-                self._fail(f"{self.modelName}.{v.name}: an output cannot be set")
-            if v.causality == "parameter" and v.variability == "fixed" and self._ready:
-                self._fail(f"{self.modelName}.{v.name}: fixed parameter cannot change after initialization")
-        super().set_real(vrs, values)
+        self._set(vrs, values, "Real", super().set_real)
 
     def set_integer(self, vrs, values):
-        for vr, value in zip(vrs, values):
-            v = self._vars_by_vr.get(vr)
-            if v is None or not v.enum:
-                self._fail(f"{self.modelName}: no Integer variable with valueReference {vr}")
-            if not 1 <= value <= len(v.enum):
-                self._fail(f"{self.modelName}.{v.name} = {value}: must be 1..{len(v.enum)} "
-                           f"({', '.join(v.enum)})")
-            if v.variability == "fixed" and self._ready:
-                self._fail(f"{self.modelName}.{v.name}: fixed parameter cannot change after initialization")
-        super().set_integer(vrs, values)
+        self._set(vrs, values, "Integer", super().set_integer)
 
     def enum_value(self, name):
         """Item name of an Enumeration variable."""
@@ -136,21 +148,32 @@ class BlockSlave(Fmi2Slave):
         try:
             self.setup()
         except ValueError as e:
-            self._fail(f"{self.modelName}: invalid parameter: {e}")
+            self._fail(f"{self.modelName}: invalid parameter: {e}", "_parameters")
+            return
         self._ready = True
         self._outputs_dirty = True
 
     def do_step(self, current_time, step_size):
+        """One communication step; False (fmi2Discard) with a logged reason when it cannot be done."""
+        if self._errors:
+            self.log(f"{self.modelName}: step refused: " + "; ".join(self._errors.values()), Fmi2Status.error)
+            return False
         if not self._ready:
-            self._fail(f"{self.modelName}: doStep before initialization")
+            self.log(f"{self.modelName}: doStep before initialization", Fmi2Status.error)
+            return False
         if not (step_size > 0 and math.isfinite(step_size)):
-            self._fail(f"{self.modelName}: communication step {step_size}: must be > 0")
+            self.log(f"{self.modelName}: communication step {step_size}: must be > 0", Fmi2Status.error)
+            return False
+        previous = {name: getattr(self, name) for name in self.INTERNAL}
         self.advance(current_time, step_size)
         self._outputs_dirty = True
         for name in self.INTERNAL:
             if not np.all(np.isfinite(getattr(self, name))):
+                for n, value in previous.items():
+                    setattr(self, n, value)
                 self._fail(f"{self.modelName}: internal state {name} became non-finite at t = "
-                           f"{current_time + step_size}")
+                           f"{current_time + step_size}; the step is discarded", "_state")
+                return False
         return True
 
     def _refresh(self):
@@ -162,7 +185,7 @@ class BlockSlave(Fmi2Slave):
     # --- full FMU state -------------------------------------------------------------
     def _get_fmu_state(self):
         state = {v.attr: getattr(self, v.attr) for v in self.VARIABLES if v.causality != "output"}
-        for name in self.INTERNAL + ("_ready",):
+        for name in self.INTERNAL + ("_ready", "_errors"):
             value = getattr(self, name, None)
             state[name] = value.tolist() if isinstance(value, np.ndarray) else value
         return state
@@ -170,6 +193,7 @@ class BlockSlave(Fmi2Slave):
     def _set_fmu_state(self, state):
         for name, value in state.items():
             setattr(self, name, np.array(value) if isinstance(value, list) else value)
+        self._errors = dict(self._errors)
         if self._ready:
             self.setup(keep_state=True)
         self._outputs_dirty = True

@@ -84,6 +84,20 @@ def zoh_discretize(A, B, h):
     return E[:n, :n].copy(), E[:n, n:].copy()
 
 
+def foh_discretize(A, B0, B1, h):
+    """Exact step (Phi, Gamma0, Gamma1) of x' = A x + B0 v + B1 (v1 + s tau) over tau in [0, h]:
+    x(h) = Phi x(0) + Gamma0 v + Gamma1 s, for v held and a ramp of slope s on the B1 inputs
+    (v must contain v1: B0 includes B1's columns at the start value)."""
+    n, m, q = A.shape[0], B0.shape[1], B1.shape[1]
+    M = np.zeros((n + m + 2 * q, n + m + 2 * q))
+    M[:n, :n] = A
+    M[:n, n:n + m] = B0
+    M[:n, n + m:n + m + q] = B1
+    M[n + m:n + m + q, n + m + q:] = np.eye(q)
+    E = expm(M * h)
+    return E[:n, :n].copy(), E[:n, n:n + m].copy(), E[:n, n + m + q:].copy()
+
+
 class ColumnStepper:
     """Exact (matrix-exponential) column step for inputs held over the step; caches per h."""
 

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 from scipy.signal import place_poles
 
-from .column import ColumnParams, state_space, zoh_discretize
+from .column import ColumnParams, state_space
 
 PAPER_WEIGHTS = (3.0, 12.0, 1.0)  # q1, q2, r
 # Observer poles [A]: the paper only asks for poles faster than the controller's.
@@ -74,15 +74,14 @@ def extended_matrices(p: ColumnParams):
     return Ae, Be
 
 
-def place_observer(A, C, poles, discrete=False):
+def place_observer(A, C, poles):
     """Observer gain L with eig(A - L C) = poles; ValueError if (A, C) is not observable."""
     rank = observability_rank(A, C)
     if rank < A.shape[0]:
         raise ValueError(f"observer outputs give observability rank {rank} < {A.shape[0]}: "
                          "the state is not observable, no gain places all poles")
     poles = np.asarray(poles, dtype=float)
-    stable = (np.abs(poles) < 1) if discrete else (poles < 0)
-    if poles.shape != (A.shape[0],) or not np.all(np.isfinite(poles)) or not np.all(stable):
+    if poles.shape != (A.shape[0],) or not np.all(np.isfinite(poles)) or np.any(poles >= 0):
         raise ValueError(f"observer poles {poles.tolist()}: need {A.shape[0]} finite values < 0")
     with warnings.catch_warnings():  # YT's robustness iteration may stop early; placement is checked below
         warnings.simplefilter("ignore", UserWarning)
@@ -124,40 +123,6 @@ def design_ecu(p: ColumnParams = None, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1],
                      extended_poles=tuple(extended_poles))
 
 
-def current_estimator_gain(Phi, C, poles, sample_time):
-    """Discrete current-estimator gain Lc: eig((I - Lc C) Phi) = exp(poles * sample_time).
-
-    The estimator runs once per sample: x_bar = Phi x_hat + Gamma u, x_hat = x_bar + Lc (y - C x_bar).
-    """
-    if not (np.isfinite(sample_time) and sample_time > 0):
-        raise ValueError(f"sample_time = {sample_time!r}: must be > 0")
-    return place_observer(Phi, C @ Phi, np.exp(np.asarray(poles, dtype=float) * sample_time),
-                          discrete=True)
-
-
-@dataclass
-class DiscreteEcu:
-    """What the ECU runs at its sample time: continuous K and discrete current-estimator gains."""
-    sample_time: float
-    K: np.ndarray
-    Lc: np.ndarray   # 3x1, known-input observer on y = omega_s
-    Lec: np.ndarray  # 5x2, extended observer on y = [omega_s, tau_torsion]
-
-
-def discrete_ecu(p: ColumnParams = None, sample_time=1e-3, design: EcuDesign = None):
-    """Discretize an ECU design for ``sample_time``: observer poles mapped by z = exp(s T)."""
-    p = p or ColumnParams()
-    d = design or design_ecu(p)
-    A, B, G, _ = state_space(p)
-    Ae, Be = extended_matrices(p)
-    Phi = zoh_discretize(A, np.hstack([B, G]), sample_time)[0]
-    Phie = zoh_discretize(Ae, Be, sample_time)[0]
-    Lc = current_estimator_gain(Phi, output_matrix(p, ["omega_s"], 3), d.observer_poles, sample_time)
-    Lec = current_estimator_gain(Phie, output_matrix(p, list(EXTENDED_OUTPUTS), 5), d.extended_poles,
-                                 sample_time)
-    return DiscreteEcu(sample_time=sample_time, K=np.asarray(d.K), Lc=Lc, Lec=Lec)
-
-
 def frequency_response(p: ColumnParams, freqs_hz, K=None):
     """Complex theta_v''/tau_v at freqs_hz: T (sI - (A - B K))^-1 G1 + 1/Jv (K=None: open loop)."""
     A, B, G, T = state_space(p)
@@ -179,3 +144,9 @@ def dc_gain_omega_v(p: ColumnParams, K=None):
 def closed_loop_poles(p: ColumnParams, K):
     A, B, _, _ = state_space(p)
     return np.linalg.eigvals(A - B @ np.atleast_2d(K))
+
+
+def alpha_over_tau(freqs_hz, closed_loop=False, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2]):
+    """The paper's Fig. 3 curve |theta_v''/tau_v| (complex), open loop or with the LQR, default parameters."""
+    p = ColumnParams()
+    return frequency_response(p, freqs_hz, lqr_gain(p, q1, q2, r) if closed_loop else None)

@@ -195,51 +195,70 @@ BAD_PARAMETERS = [("SteeringColumn", "Jv", -1.0), ("SteeringColumn", "k", 0.0), 
                   ("LuGreTire", "r", 0.0), ("LuGreTire", "zeta_R", 0.5), ("LuGreTire", "sigma1y", -1.0),
                   ("EpsEcu", "Jm", -1e-3), ("EpsEcu", "N2", 0.0)]
 
+# pythonfmu turns Python exceptions into fmi2Fatal and then destabilises the process, so these FMUs
+# refuse bad input without raising: an error is logged naming the variable and doStep returns Discard.
+DISCARD = r"fmi2DoStep failed with status 2 \(discard\)"
+
+
+def _errors(s):
+    return [m for status, m in s.messages if status >= 3]
+
 
 @pytest.mark.parametrize("block,name,value", BAD_PARAMETERS)
 def test_bad_parameter_fails_initialization_naming_it(python_fmus, block, name, value):
     s = Slave(python_fmus[block])
     try:
         s.set(name, value)
-        s.fmu.setupExperiment(startTime=0)
-        s.fmu.enterInitializationMode()
-        with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed"):
-            s.fmu.exitInitializationMode()
-        assert any(name in m and "invalid parameter" in m for _, m in s.messages), s.messages
+        s.init()
+        assert any(name in m and "invalid parameter" in m for m in _errors(s)), s.messages
+        with pytest.raises(FMICallException, match=DISCARD):
+            s.fmu.doStep(0.0, 1e-3)
+        assert any("step refused" in m and name in m for m in _errors(s))
     finally:
         s.free()
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
-def test_non_finite_input_is_an_error(python_fmus, value):
+def test_non_finite_input_is_refused_and_the_instance_stays_usable(python_fmus, value):
     s = Slave(python_fmus["SteeringColumn"])
     try:
         s.init()
-        with pytest.raises(FMICallException, match="fmi2SetReal failed"):
-            s.set("tau_driver", value)
-        assert any("tau_driver" in m and "must be finite" in m for _, m in s.messages)
+        s.set("tau_driver", 1.0)
+        s.set("tau_driver", value)
+        assert any("tau_driver" in m and "must be finite" in m for m in _errors(s))
+        with pytest.raises(FMICallException, match=DISCARD):
+            s.fmu.doStep(0.0, 1e-3)
+        s.set("tau_driver", 1.0)  # a valid value mends it
+        s.fmu.doStep(0.0, 1e-3)
+        assert s.get("omega_sw") > 0
     finally:
         s.free()
 
 
 @pytest.mark.parametrize("h", [0.0, -1e-3])
-def test_non_positive_step_is_an_error(python_fmus, h):
+def test_non_positive_step_is_discarded(python_fmus, h):
     s = Slave(python_fmus["LuGreTire"])
     try:
         s.init()
-        with pytest.raises(FMICallException, match="fmi2DoStep failed"):
+        with pytest.raises(FMICallException, match=DISCARD):
             s.fmu.doStep(0.0, h)
-        assert any("must be > 0" in m for _, m in s.messages)
+        assert any(f"communication step {h}: must be > 0" in m for m in _errors(s))
+        s.fmu.doStep(0.0, 1e-3)
     finally:
         s.free()
 
 
-def test_enumeration_out_of_range_is_an_error(python_fmus):
+def test_enumeration_out_of_range_and_fixed_parameter_after_init_are_refused(python_fmus):
     s = Slave(python_fmus["EpsEcu"])
     try:
-        with pytest.raises(FMICallException):
-            s.set("mode", 7)
-        assert any("mode = 7: must be 1..4" in m for _, m in s.messages)
+        s.set("mode", 7)
+        assert any("mode = 7: must be 1..4" in m for m in _errors(s))
+        s.set("mode", 2)
+        s.init()
+        s.set("Jv", 0.03)
+        assert any("Jv: fixed parameter cannot change after initialization" in m for m in _errors(s))
+        with pytest.raises(FMICallException, match=DISCARD):
+            s.fmu.doStep(0.0, 1e-3)
     finally:
         s.free()
 
