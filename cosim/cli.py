@@ -133,12 +133,25 @@ def _bench(args):
     return 0
 
 
+def _add_report(p):
+    p.add_argument("--spec", default=None, help="report spec YAML (default cosim/scenarios/report.yaml)")
+    p.add_argument("--out", default="report", help="output folder (default report/)")
+    p.add_argument("--quick", action="store_true", help="only the two coarsest steps of each convergence study")
+
+
+def _report(args):
+    from .report import DEFAULT_SPEC, make_report
+    make_report(args.spec or DEFAULT_SPEC, args.out, args.quick)
+    return 0
+
+
 COMMANDS = {
     "run": ("run a scenario and write results.csv, metrics.json and plots", _add_run, _run),
     "validate": ("check a scenario without running it", _add_validate, _validate),
     "info": ("show an FMU's variables and capabilities", _add_info, _info),
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),
+    "report": ("run a report spec: scenarios, reference errors, figures and claims", _add_report, _report),
 }
 
 

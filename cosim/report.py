@@ -1,0 +1,263 @@
+"""A reproduction report driven by a YAML spec: runs, reference comparisons, figures, claims.
+
+    python -m cosim report [--spec FILE] [--out DIR] [--quick]
+
+The spec (default ``cosim/scenarios/report.yaml``) names everything the report knows; this module
+only runs scenarios, calls the reference callables the spec names and measures recorded signals.
+Spec keys: ``title``, ``intro``, ``runs`` {name: {scenario, set}}, ``references`` [{run, function,
+args, compare {recorded: reference signal}, convergence {signal, steps, set}}], ``figures``,
+``claims`` [{paper, measure, expect, format, note}].
+"""
+import importlib
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import analysis
+from .errors import ScenarioError
+
+DEFAULT_SPEC = Path(__file__).with_name("scenarios") / "report.yaml"
+
+
+def call(dotted, **kwargs):
+    module, _, name = dotted.partition(":")
+    return getattr(importlib.import_module(module), name)(**kwargs)
+
+
+def _substitute(values, step):
+    return {k: (step if v == "$step" else v) for k, v in (values or {}).items()}
+
+
+class Report:
+    """Runs and measurements of one report spec."""
+
+    def __init__(self, spec_path=DEFAULT_SPEC, quick=False, log=print):
+        self.path = Path(spec_path)
+        with open(self.path) as f:
+            self.spec = yaml.safe_load(f)
+        self.quick = quick
+        self.log = log
+        self.results = {}
+        self.references = {}
+        self.accuracy = []
+        self.convergence = []
+        self.claims = []
+
+    def scenario_path(self, name):
+        return self.path.parent / self.spec["runs"][name]["scenario"]
+
+    def run_all(self):
+        import cosim
+        for name, entry in self.spec["runs"].items():
+            t0 = time.perf_counter()
+            r = cosim.run(self.scenario_path(name), overrides=entry.get("set"))
+            if not r.ok:
+                raise ScenarioError(f"runs.{name}", f"run failed: {r.error}")
+            self.results[name] = r
+            self.log(f"  {name:<16} {r.steps} steps in {time.perf_counter() - t0:5.1f} s "
+                     f"(real-time factor {r.real_time_factor:.1f})")
+
+    # --- reference comparisons ------------------------------------------------------------------------
+    def compare_references(self):
+        import cosim
+        for ref_spec in self.spec.get("references", []):
+            name = ref_spec["run"]
+            ref = call(ref_spec["function"], **ref_spec.get("args", {}))
+            self.references[name] = ref
+            r = self.results[name]
+            for recorded, signal in ref_spec["compare"].items():
+                self.accuracy.append((name, recorded, r.step, *self.errors(r, recorded, ref, signal)))
+            conv = ref_spec.get("convergence")
+            if not conv:
+                continue
+            steps = conv["steps"][:2] if self.quick else conv["steps"]
+            for algorithm in conv.get("algorithms", ["gauss_seidel"]):
+                for h in steps:
+                    over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm}
+                    over.update(_substitute(conv.get("set"), h))
+                    rr = cosim.run(self.scenario_path(name), overrides=over)
+                    if rr.ok:
+                        rel, mx = self.errors(rr, conv["signal"], ref, ref_spec["compare"][conv["signal"]])
+                    else:
+                        rel = mx = math.nan
+                    self.convergence.append((name, conv["signal"], algorithm, h, rel, mx,
+                                             "" if rr.ok else rr.error.split(";")[0]))
+                    self.log(f"  convergence {name} {algorithm} h={h:g}: "
+                             + (f"{100 * rel:.3f} %" if rr.ok else "failed"))
+
+    @staticmethod
+    def errors(result, recorded, ref, signal):
+        """(RMS error / RMS of the reference, max error / max of the reference) on the reference grid."""
+        got = np.interp(ref.t, result.time, result.values(recorded))
+        want = ref[signal]
+        scale_rms = float(np.sqrt(np.mean(want ** 2))) or 1.0
+        scale_max = float(np.max(np.abs(want))) or 1.0
+        err = got - want
+        return float(np.sqrt(np.mean(err ** 2))) / scale_rms, float(np.max(np.abs(err))) / scale_max
+
+    # --- measurements ---------------------------------------------------------------------------------
+    def signal(self, run, name, window=None):
+        r = self.results[run]
+        t, x = r.time, r.values(name)
+        if window:
+            keep = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+            t, x = t[keep], x[keep]
+        return t, x
+
+    def transfer(self, m):
+        t, u = self.signal(m["run"], m["input"])
+        _, y = self.signal(m["run"], m["output"])
+        return analysis.transfer_function(u, y, float(t[1] - t[0]))
+
+    def measure(self, m):
+        kind = m["kind"]
+        if kind == "transfer_peak":
+            f, H = analysis.band(*self.transfer(m), *m["band"])
+            i = int(np.argmax(np.abs(H)))
+            return {"frequency": float(f[i]), "db": float(analysis.db(H[i])),
+                    "prominence_db": float(analysis.db(H[i]) - analysis.db(np.abs(H[-1])))}[m["value"]]
+        if kind == "transfer_ratio_db":
+            f1, H1 = self.transfer(m)
+            f2, H2 = self.transfer({"run": m["run"], "input": m["input2"], "output": m["output2"]})
+            return float(analysis.db(analysis.value_at(f2, H2, m["frequency"]) / analysis.value_at(f1, H1, m["frequency"])))
+        if kind == "oscillation_frequency":
+            return analysis.zero_crossing_frequency(*self.signal(m["run"], m["of"], m.get("window")))
+        if kind == "decay_time_constant":
+            return analysis.decay_time_constant(*self.signal(m["run"], m["of"], m.get("window")))
+        if kind == "settle_time":
+            return analysis.settle_time(*self.signal(m["run"], m["of"], m.get("window")), m.get("fraction", 0.05))
+        if kind == "sign_changes":
+            return analysis.sign_changes(self.signal(m["run"], m["of"], m.get("window"))[1], m.get("deadband", 0.01))
+        if kind == "relative_rms_error":
+            _, x = self.signal(m["run"], m["of"], m.get("window"))
+            _, ref = self.signal(m["run"], m["ref"], m.get("window"))
+            return float(np.sqrt(np.mean((x - ref) ** 2)) / np.sqrt(np.mean(ref ** 2)))
+        if kind == "metric":
+            return float(self.results[m["run"]].metrics[m["name"]])
+        if kind == "finals":
+            finals = [abs(float(self.signal(m["run"], v)[1][-1])) for v in m["of"]]
+            if m["value"] == "list":
+                return finals
+            if m["value"] == "exponential_r2":
+                return analysis.exponential_fit(m["x"], finals)[1]
+            if m["value"] == "argmax_x":
+                return float(m["x"][int(np.argmax(finals))])
+        if kind == "accuracy":
+            for run, rec, h, rel, mx in self.accuracy:
+                if run == m["run"] and rec == m["signal"]:
+                    return rel
+        raise ScenarioError("claims", f"unknown measure {m}")
+
+    def judge(self):
+        for c in self.spec.get("claims", []):
+            value = self.measure(c["measure"])
+            exp = c["expect"]
+            if isinstance(value, list):
+                ok = None
+            elif "between" in exp:
+                ok = exp["between"][0] <= value <= exp["between"][1]
+            elif "below" in exp:
+                ok = value < exp["below"]
+            elif "above" in exp:
+                ok = value > exp["above"]
+            else:
+                ok = None
+            fmt = c.get("format", "{:.4g}")
+            text = ", ".join(fmt.format(v) for v in value) if isinstance(value, list) else fmt.format(value)
+            verdict = {True: "reproduced", False: "not reproduced", None: "shown"}[ok]
+            self.claims.append({"paper": c["paper"], "measured": text, "verdict": verdict,
+                                "note": c.get("note", ""), "value": value})
+
+    # --- output ---------------------------------------------------------------------------------------
+    def figures(self, out):
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        made = []
+        for fig_spec in self.spec.get("figures", []):
+            panels = fig_spec.get("panels") or [fig_spec]
+            fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels) + 0.6), squeeze=False)
+            for ax, p in zip(axes[:, 0], panels):
+                if p.get("kind") == "transfer":
+                    for c in p["curves"]:
+                        f, H = analysis.band(*self.transfer({"run": p["run"], **c}), *p["band"])
+                        ax.semilogx(f, analysis.db(H), label=c["label"], lw=1.2)
+                    for a in p.get("analytic", []):
+                        f = np.logspace(np.log10(p["band"][0]), np.log10(p["band"][1]), 400)
+                        ax.semilogx(f, analysis.db(call(a["function"], freqs_hz=f, **a.get("args", {}))),
+                                    "k--", lw=0.9, label=a["label"])
+                    ax.set_xlabel("frequency [Hz]")
+                else:
+                    for v in p["y"]:
+                        t, x = self.signal(p["run"], v, p.get("window"))
+                        ax.plot(t, x, lw=0.9, label=p.get("labels", {}).get(v, v))
+                    ax.set_xlabel("time [s]")
+                ax.set_title(p.get("title", ""), fontsize=9)
+                ax.set_ylabel(p.get("ylabel", ""))
+                ax.grid(True, alpha=0.3)
+                ax.legend(fontsize=7, loc=p.get("legend", "best"))
+            fig.tight_layout()
+            path = out / fig_spec["file"]
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            made.append((fig_spec.get("caption", fig_spec["file"]), fig_spec["file"]))
+        return made
+
+    def markdown(self, figures):
+        s = self.spec
+        lines = [f"# {s['title']}", "", s.get("intro", "").strip(), "", "## Claims", "",
+                 "| paper | measured through the co-simulation | verdict | note |", "|---|---|---|---|"]
+        for c in self.claims:
+            lines.append(f"| {c['paper']} | {c['measured']} | {c['verdict']} | {c['note']} |")
+        lines += ["", "## Accuracy against the monolithic reference (`models.reference`)", "",
+                  "Errors are relative: RMS error / RMS of the reference, max error / max of the reference.", "",
+                  "| run | signal | step [ms] | RMS error | max error |", "|---|---|---|---|---|"]
+        for run, rec, h, rel, mx in self.accuracy:
+            lines.append(f"| {run} | {rec} | {1000 * h:g} | {100 * rel:.3f} % | {100 * mx:.3f} % |")
+        if self.convergence:
+            lines += ["", "## Convergence as the step halves", "",
+                      "| run | signal | algorithm | step [ms] | RMS error | max error | note |",
+                      "|---|---|---|---|---|---|---|"]
+            for run, sig, alg, h, rel, mx, note in self.convergence:
+                cell = "failed" if math.isnan(rel) else f"{100 * rel:.4f} %"
+                cellm = "" if math.isnan(mx) else f"{100 * mx:.4f} %"
+                lines.append(f"| {run} | {sig} | {alg} | {1000 * h:g} | {cell} | {cellm} | {note} |")
+        if s.get("accuracy_notes"):
+            lines += ["", s["accuracy_notes"].strip()]
+        lines += ["", "## Figures", ""]
+        for caption, file in figures:
+            lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
+        lines += ["## Runs", "", "| run | scenario | steps | wall time [s] | real-time factor |", "|---|---|---|---|---|"]
+        for name, r in self.results.items():
+            lines.append(f"| {name} | {self.spec['runs'][name]['scenario']} | {r.steps} | {r.run_time:.2f} | "
+                         f"{r.real_time_factor:.1f} |")
+        return "\n".join(lines) + "\n"
+
+    def write(self, out):
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        figures = self.figures(out)
+        (out / "report.md").write_text(self.markdown(figures))
+        data = {"claims": [{k: v for k, v in c.items()} for c in self.claims],
+                "accuracy": [dict(zip(("run", "signal", "step", "rms_rel", "max_rel"), a)) for a in self.accuracy],
+                "convergence": [dict(zip(("run", "signal", "algorithm", "step", "rms_rel", "max_rel", "note"), c))
+                                for c in self.convergence]}
+        (out / "report.json").write_text(json.dumps(data, indent=2, default=float))
+        return out / "report.md"
+
+
+def make_report(spec=DEFAULT_SPEC, out="report", quick=False, log=print):
+    """Run everything the spec names and write report.md, report.json and the figures into ``out``."""
+    rep = Report(spec, quick, log)
+    log("running scenarios")
+    rep.run_all()
+    log("comparing with the monolithic reference")
+    rep.compare_references()
+    rep.judge()
+    path = rep.write(out)
+    log(f"report: {path}")
+    return rep

@@ -1,0 +1,194 @@
+# Report spec of `python -m cosim report`: the paper reproduced through the co-simulation.
+title: "Reproducing 'Oscillation annealing and driver/tire load torque estimation in EPS' through FMI co-simulation"
+intro: |
+  Every number below is measured on records of the co-simulation (cosim master, pythonfmu FMUs of the
+  column, the LuGre tire and the ECU) at a 1 ms communication step, except the dashed analytic curves.
+  The paper's figures are simulations with undisclosed inputs; the driver profile, the slip-angle law,
+  v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions of `docs/model-spec.md`.
+  The verdict says whether the measurement bears out the paper's claim; it is never tuned.
+runs:
+  open_loop: {scenario: open_loop_release.yaml}
+  lqr: {scenario: closed_loop_lqr.yaml}
+  observer: {scenario: closed_loop_observer.yaml}
+  torque: {scenario: torque_estimation.yaml}
+  sweep: {scenario: tire_speed_sweep.yaml}
+  sweep_paper:
+    scenario: tire_speed_sweep.yaml
+    set:
+      components.tire_0p5.parameters.kappa_nu_mode: paper
+      components.tire_5.parameters.kappa_nu_mode: paper
+      components.tire_10.parameters.kappa_nu_mode: paper
+      components.tire_15.parameters.kappa_nu_mode: paper
+      components.tire_20.parameters.kappa_nu_mode: paper
+      components.tire_25.parameters.kappa_nu_mode: paper
+      components.tire_30.parameters.kappa_nu_mode: paper
+  frequency: {scenario: frequency_response.yaml}
+references:
+  - run: open_loop
+    function: "models.reference:simulate"
+    args: {t_end: 20.0}
+    compare: {column.omega_sw: omega_sw, column.theta_sw: theta_sw, column.tau_torsion: tau_torsion}
+    convergence: {signal: column.omega_sw, steps: [0.002, 0.001, 0.0005, 0.00025]}
+  - run: lqr
+    function: "models.reference:simulate"
+    args: {t_end: 20.0, controller: state_feedback}
+    compare: {column.omega_sw: omega_sw, column.tau_torsion: tau_torsion, ecu.tau_motor: tau_motor}
+    convergence:
+      signal: column.omega_sw
+      steps: [0.002, 0.001, 0.0005, 0.00025]
+      algorithms: [gauss_seidel, jacobi]
+
+  - run: observer
+    function: "models.reference:simulate"
+    args: {t_end: 20.0, controller: observer_known_inputs}
+    compare: {column.omega_sw: omega_sw, ecu.omega_sw_hat: omega_sw_hat, ecu.tau_motor: tau_motor}
+    convergence:
+      signal: column.omega_sw
+      steps: [0.002, 0.001, 0.0005, 0.00025]
+      algorithms: [gauss_seidel, jacobi]
+
+  - run: torque
+    function: "models.reference:simulate"
+    args: {t_end: 20.0, controller: extended_observer, tire: true, speed: 2.7777777777777777}
+    compare: {column.omega_sw: omega_sw, tire.tau_load: tau_load, ecu.tau_driver_hat: tau_driver_hat,
+              ecu.tau_load_hat: tau_load_hat}
+    convergence:
+      signal: column.omega_sw
+      steps: [0.002, 0.001, 0.0005, 0.00025]
+
+accuracy_notes: |
+  Target: omega_sw RMS error <= 0.5 % of its RMS at 1 ms in the closed loop. The default coupling
+  (Gauss-Seidel, column before the ECU, the ECU as a sampled-data controller at the communication
+  step) reaches it; the error is first order in the step (held inputs). Under Jacobi the ECU reads
+  sensors one step old: state feedback still converges, but the fast current estimators
+  (poles -300..-360 rad/s) diverge at 0.5 ms and above and only converge below; use Gauss-Seidel.
+figures:
+  - file: fig3_frequency_response.png
+    caption: "Fig. 3: |theta_v''/tau_v| open loop and with the LQR, measured through the co-simulation (chirp), against the analytic curves"
+    panels:
+      - kind: transfer
+        run: frequency
+        band: [0.3, 30.0]
+        title: "|alpha_sw / tau_driver| [dB]"
+        ylabel: dB
+        curves:
+          - {input: column_open.tau_driver, output: column_open.alpha_sw, label: open loop (co-simulation)}
+          - {input: column_lqr.tau_driver, output: column_lqr.alpha_sw, label: LQR q1=3 q2=12 (co-simulation)}
+        analytic:
+          - {function: "models.control:alpha_over_tau", args: {closed_loop: false}, label: analytic}
+          - {function: "models.control:alpha_over_tau", args: {closed_loop: true}, label: analytic}
+  - file: fig4_release.png
+    caption: "Fig. 4: (a) driver torque, (b) open loop, (c) LQR, (d) observer estimate of the wheel speed"
+    panels:
+      - {run: open_loop, y: [column.tau_driver], title: "(a) driver torque, released at 16 s", ylabel: N.m}
+      - {run: open_loop, y: [column.omega_sw], title: "(b) open loop: steering-wheel speed", ylabel: rad/s}
+      - {run: lqr, y: [column.omega_sw], title: "(c) LQR state feedback", ylabel: rad/s}
+      - {run: observer, y: [column.omega_sw, ecu.omega_sw_hat], window: [14.0, 20.0],
+         title: "(d) observer on y = omega_s: true and estimated wheel speed", ylabel: rad/s}
+  - file: fig6_tire_speed.png
+    caption: "Fig. 6: (a) sticking torque and (b) self-aligning torque at 0.5 to 30 km/h (consistent kappa/nu; paper mode in (c))"
+    panels:
+      - {run: sweep, y: [tire_0p5.M_st, tire_5.M_st, tire_10.M_st, tire_15.M_st, tire_20.M_st, tire_25.M_st, tire_30.M_st],
+         title: "(a) M_st", ylabel: N.m, legend: right}
+      - {run: sweep, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
+         title: "(b) M_sa, consistent mode", ylabel: N.m, legend: right}
+      - {run: sweep_paper, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
+         title: "(c) M_sa, paper mode (printed kappa, nu)", ylabel: N.m, legend: right}
+  - file: fig7_torque_estimation.png
+    caption: "Fig. 7: (a) driver torque and (b) load torque, true and estimated by the extended observer (tire at 10 km/h)"
+    panels:
+      - {run: torque, y: [column.tau_driver, ecu.tau_driver_hat], title: "(a) driver torque", ylabel: N.m}
+      - {run: torque, y: [tire.tau_load, ecu.tau_load_hat], title: "(b) load torque", ylabel: N.m}
+claims:
+  - paper: "Open loop: resonance of theta_v''/tau_v at about 12 Hz"
+    measure: {kind: transfer_peak, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw, band: [2.0, 25.0], value: frequency}
+    expect: {between: [11.0, 13.0]}
+    format: "{:.2f} Hz"
+    note: "analytic 11.30 Hz; 'about 12 Hz' holds loosely"
+  - paper: "The resonance peak is large (Fig. 3, ~60 dB)"
+    measure: {kind: transfer_peak, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw, band: [2.0, 25.0], value: db}
+    expect: {between: [57.0, 63.0]}
+    format: "{:.1f} dB"
+    note: "analytic 60.3 dB"
+  - paper: "The LQR removes the resonance peak"
+    measure: {kind: transfer_peak, run: frequency, input: column_lqr.tau_driver, output: column_lqr.alpha_sw, band: [2.0, 25.0], value: prominence_db}
+    expect: {below: 1.0}
+    format: "peak {:.2f} dB above the 25 Hz gain"
+    note: "open loop: the peak stands ~26 dB above it"
+  - paper: "The low-frequency gain is kept unchanged"
+    measure: {kind: transfer_ratio_db, run: frequency, input: column_open.tau_driver, output: column_open.omega_sw,
+              input2: column_lqr.tau_driver, output2: column_lqr.omega_sw, frequency: 0.1}
+    expect: {between: [-1.0, 1.0]}
+    format: "{:+.1f} dB at 0.1 Hz (omega_sw/tau_driver, LQR vs open)"
+    note: "not borne out: the torsion feedback acts as assist (DC 1.140 -> 3.078, +8.6 dB analytic); only the high-frequency gain 1/Jv is kept"
+  - paper: "Same high-frequency gain with and without the LQR"
+    measure: {kind: transfer_ratio_db, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw,
+              input2: column_lqr.tau_driver, output2: column_lqr.alpha_sw, frequency: 25.0}
+    expect: {between: [-1.0, 1.0]}
+    format: "{:+.2f} dB at 25 Hz"
+    note: "both tend to 1/Jv"
+  - paper: "Open loop: the wheel oscillates after the release at 16 s (Fig. 4b)"
+    measure: {kind: oscillation_frequency, run: open_loop, of: column.omega_sw, window: [16.2, 20.0]}
+    expect: {between: [10.0, 13.0]}
+    format: "{:.2f} Hz"
+    note: "damped eigenvalue 70.96 rad/s = 11.29 Hz"
+  - paper: "Open-loop ringing visible for 3-4 s"
+    measure: {kind: settle_time, run: open_loop, of: column.omega_sw, window: [16.0, 20.0], fraction: 0.05}
+    expect: {between: [2.5, 4.0]}
+    format: "{:.2f} s to fall below 5 % of its peak"
+  - paper: "Open-loop decay (spec: time constant 0.91 s)"
+    measure: {kind: decay_time_constant, run: open_loop, of: column.omega_sw, window: [16.3, 20.0]}
+    expect: {between: [0.8, 1.0]}
+    format: "{:.3f} s"
+  - paper: "LQR: the release oscillations are compensated, monotone decay (Fig. 4c)"
+    measure: {kind: sign_changes, run: lqr, of: column.omega_sw, window: [16.0, 20.0], deadband: 0.01}
+    expect: {below: 2}
+    format: "{:d} sign changes after the release"
+  - paper: "The observer estimate of theta_v' is satisfactory (Fig. 4d)"
+    measure: {kind: relative_rms_error, run: observer, of: ecu.omega_sw_hat, ref: column.omega_sw}
+    expect: {below: 0.01}
+    format: "RMS error {:.2e} of the RMS"
+    note: "with known inputs and the current estimator the estimate is exact to rounding"
+  - paper: "Sticking torque about 30 N.m at 0.5 km/h (Fig. 6a)"
+    measure: {kind: finals, run: sweep, of: [tire_0p5.M_st], value: list}
+    expect: {}
+    format: "{:.1f} N.m"
+    note: "saturation L Fn mu_sz exp(-v/v_k) = 32.4 N.m; the plateau is 31.2 after 0.15 rad of travel"
+  - paper: "Sticking torque decreases exponentially with speed (Fig. 6a)"
+    measure: {kind: finals, run: sweep, of: [tire_0p5.M_st, tire_5.M_st, tire_10.M_st, tire_15.M_st, tire_20.M_st, tire_25.M_st, tire_30.M_st],
+              x: [0.5, 5, 10, 15, 20, 25, 30], value: exponential_r2}
+    expect: {above: 0.999}
+    format: "log-linear fit r2 = {:.5f}"
+    note: "by construction of eq. (23) with v_k = 10 km/h [assumption]"
+  - paper: "Self-aligning torque rises with speed (Fig. 6b), consistent kappa/nu"
+    measure: {kind: finals, run: sweep, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
+              x: [0.5, 5, 10, 15, 20, 25, 30], value: argmax_x}
+    expect: {above: 29.0}
+    format: "largest |M_sa| at {:g} km/h"
+    note: "rises up to ~10 km/h, then falls: beta ~ v passes the aligning-torque peak (0.17 deg); magnitude ~1.6 N.m"
+  - paper: "Self-aligning torque rises with speed (Fig. 6b), paper kappa/nu"
+    measure: {kind: finals, run: sweep_paper, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
+              x: [0.5, 5, 10, 15, 20, 25, 30], value: argmax_x}
+    expect: {above: 29.0}
+    format: "largest |M_sa| at {:g} km/h"
+    note: "magnitudes of Fig. 6b (13-43 N.m) but the largest at low speed"
+  - paper: "Driver torque estimated with very good precision (Fig. 7a)"
+    measure: {kind: relative_rms_error, run: torque, of: ecu.tau_driver_hat, ref: column.tau_driver}
+    expect: {below: 0.1}
+    format: "RMS error {:.1%} of the RMS"
+  - paper: "Load torque estimated with very good precision (Fig. 7b)"
+    measure: {kind: relative_rms_error, run: torque, of: ecu.tau_load_hat, ref: tire.tau_load}
+    expect: {below: 0.1}
+    format: "RMS error {:.1%} of the RMS"
+  - paper: "... and very little phase lag (driver torque)"
+    measure: {kind: metric, run: torque, name: tau_driver_lag}
+    expect: {below: 0.01}
+    format: "lag {:.4f} s"
+  - paper: "... and very little phase lag (load torque)"
+    measure: {kind: metric, run: torque, name: tau_load_lag}
+    expect: {below: 0.01}
+    format: "lag {:.4f} s"
+  - paper: "Closed-loop co-simulation accuracy target: omega_sw RMS error <= 0.5 % at 1 ms"
+    measure: {kind: accuracy, run: observer, signal: column.omega_sw}
+    expect: {below: 0.005}
+    format: "{:.3%}"
