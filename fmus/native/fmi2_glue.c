@@ -25,10 +25,21 @@
 #define ENTER_ME(fn, states) ENTER_IF(fn, EPS_ME, states)
 #define ENTER_CS(fn, states) ENTER_IF(fn, EPS_CS, states)
 
+/* The FMI 2 logger takes a printf format. The message goes in as the format with every '%' doubled, so a
+ * printf-style logger prints it as is and a logger that ignores the format arguments (fmpy's) still sees
+ * the whole text. */
 static void emit(const EpsInstance *c, EpsStatus status, const char *category, const char *message)
 {
+    char escaped[2 * 1024 + 1];
+    size_t n = 0;
     fmi2CallbackLogger logger = (fmi2CallbackLogger)c->logger;
-    if (logger) logger((fmi2ComponentEnvironment)c->env, c->name, (fmi2Status)status, category, "%s", message);
+    if (!logger) return;
+    for (const char *p = message; *p && n + 2 < sizeof escaped; p++) {
+        if (*p == '%') escaped[n++] = '%';
+        escaped[n++] = *p;
+    }
+    escaped[n] = 0;
+    logger((fmi2ComponentEnvironment)c->env, c->name, (fmi2Status)status, category, escaped);
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
