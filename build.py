@@ -1,6 +1,6 @@
 """Build the EPS block FMUs into build/fmus/.
 
-    python build.py [--out DIR] [--only BLOCK ...] [--no-validate]
+    python build.py [--out DIR] [--only BLOCK ...] [--backend python|native|all] [--no-validate]
 
 Python backend (build/fmus/python/<Block>.fmu): pythonfmu's runtime binary with our slave and a
 vendored copy of ``models/`` and ``fmus/``. What raw pythonfmu output lacks is done here:
@@ -9,6 +9,10 @@ vendored copy of ``models/`` and ``fmus/``. What raw pythonfmu output lacks is d
 - the slave module and the vendored package carry a content hash in their names, so several FMUs
   (or two builds of one) load side by side in one process;
 - the archive is deterministic: sorted entries, fixed timestamps, GUID derived from the content.
+
+Native backend (build/fmus/native/fmi2/<Block>.fmu and fmi3/<Block>.fmu): the blocks in C, FMI 2.0 and
+3.0, Co-Simulation and Model Exchange, compiled with the system C compiler by fmus/native/build_native.py
+(see docs/native.md).
 """
 import argparse
 import hashlib
@@ -133,13 +137,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "build" / "fmus"), help="output folder (default build/fmus)")
     ap.add_argument("--only", nargs="*", choices=sorted(BLOCKS), help="build only these blocks")
+    ap.add_argument("--backend", choices=("python", "native", "all"), default="all",
+                    help="which FMUs to build (default all)")
     ap.add_argument("--no-validate", action="store_true", help="skip fmpy validation of the results")
     args = ap.parse_args(argv)
     out = Path(args.out)
     files = source_files()
     digest = content_hash(files)
     problems = 0
-    for block in args.only or sorted(BLOCKS):
+    for block in (args.only or sorted(BLOCKS)) if args.backend in ("python", "all") else ():
         t0 = time.perf_counter()
         path = build_python_fmu(block, out / "python", files, digest)
         line = f"{path.relative_to(out.parent) if out.parent in path.parents else path}  ({time.perf_counter() - t0:.2f} s)"
@@ -149,6 +155,10 @@ def main(argv=None):
             problems += len(found)
             line += "  fmpy validate: " + ("no problems" if not found else "; ".join(found))
         print(line)
+    if args.backend in ("native", "all"):
+        from fmus.native import build_native
+        results = build_native.build_all(out / "native", args.only)
+        problems += build_native.report(results, validate=not args.no_validate, base=out.parent)
     return 1 if problems else 0
 
 

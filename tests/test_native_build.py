@@ -146,7 +146,7 @@ def test_header_is_generated_from_the_python_declarations():
     from fmus.eps_ecu import DEFAULT
     text = build_native.generate_header("EpsEcu", "{t}")
     assert f'"K[1]", EPS_REAL, EPS_PARAMETER, EPS_FIXED, EPS_RULE_ANY, 0, {float(DEFAULT.K[0])!r}' in text
-    assert f"{float(DEFAULT.Lec[3, 1])!r}" in text
+    assert f'"Le[4,2]", EPS_REAL, EPS_PARAMETER, EPS_FIXED, EPS_RULE_ANY, 0, {float(DEFAULT.Le[3, 1])!r}' in text
     assert '"Jv", EPS_REAL, EPS_PARAMETER, EPS_FIXED, EPS_RULE_POSITIVE' in text
     assert '"Bm", EPS_REAL, EPS_PARAMETER, EPS_FIXED, EPS_RULE_NONNEGATIVE' in text
 
@@ -162,10 +162,14 @@ def test_rebuild_from_the_shipped_sources_with_fmpy(tmp_path, version):
     zipfile.ZipFile(src).extractall(unzip)
     so = next((unzip / "binaries").rglob("LuGreTire.so"))
     so.unlink()
+    (tmp_path / "build").mkdir()
     build_platform_binary(unzip, build_dir=tmp_path / "build")
     assert so.exists()
     rebuilt = tmp_path / "rebuilt.fmu"
-    shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzip)
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for f in sorted(unzip.rglob("*")):
+            if f.is_file():
+                zf.write(f, f.relative_to(unzip).as_posix())
     inputs = lambda t: {"delta": 0.02 * np.sin(3 * t), "delta_dot": 0.06 * np.cos(3 * t), "v": 3.0}
     outs = ns.outputs_of("LuGreTire")
     assert np.array_equal(ns.run_cs(rebuilt, inputs, outs, n=300), ns.run_cs(src, inputs, outs, n=300))
