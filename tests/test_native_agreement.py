@@ -158,11 +158,3 @@ def test_ecu_mode_is_tunable_during_the_run(python_fmus):
         f.free()
         results.append(np.array(rows))
     assert ns.rel_err(results[1], results[0]).max() < RTOL
-
-
-def test_cosim_run_with_native_backend():
-    """The generic master (cosim/, another engineer's) on a scenario with backend: native, if it exists."""
-    cosim = pytest.importorskip("cosim")
-    if not hasattr(cosim, "run"):
-        pytest.skip("cosim.run does not exist yet")
-    pytest.skip("covered by test_native_cosim.py when the master supports backend: native")
