@@ -133,3 +133,42 @@ def test_the_memory_check_sees_a_leak():
     done = ns.run_host("memory", *head, "cycles=1000", inp, "leak=1")
     m = re.search(r"rss_kib_after_100 (\d+) rss_kib_after_1000 (\d+)", done.stdout)
     assert int(m.group(2)) - int(m.group(1)) > MEMORY_BOUND_KIB
+
+
+# --- parameter validation at exitInitializationMode, message names the parameter and the rule ----------
+
+INVALID = [
+    ("SteeringColumn", {"Jv": -1.0}, "invalid parameter Jv = -1: must be > 0 (rule: positive)"),
+    ("SteeringColumn", {"Bv": -0.5}, "invalid parameter Bv = -0.5: must be >= 0 (rule: nonnegative)"),
+    ("LuGreTire", {"zeta_R": 0.2}, "zeta_L, zeta_R = 0.0030000000000000001, 0.20000000000000001: must satisfy "
+                                   "0 < zeta_L < zeta_R < L = 0.14999999999999999"),
+    ("LuGreTire", {"sigma0y": 0.0}, "invalid parameter sigma0y = 0: must be > 0 (rule: positive)"),
+    ("EpsEcu", {"N2": -17.0}, "invalid parameter N2 = -17: must be > 0 (rule: positive)"),
+]
+
+
+@pytest.mark.parametrize("version", ns.VERSIONS)
+@pytest.mark.parametrize("block,params,message", INVALID, ids=[f"{b}-{list(p)[0]}" for b, p, _ in INVALID])
+def test_invalid_parameter_fails_exit_initialization_with_its_rule(block, version, params, message):
+    f = ns.Fmu(ns.native_fmus()[block, version])
+    with pytest.raises(Exception, match="ExitInitializationMode"):
+        f.init(**params)
+    assert any(message in m for m in f.messages), f.messages
+    f.fmu.reset()  # usable again: valid parameters initialize and step
+    f.init()
+    f.step(0.0, 1e-3)
+    assert np.all(np.isfinite(f.get(ns.outputs_of(block))))
+    f.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("version", ns.VERSIONS)
+def test_tunable_mode_changes_in_step_mode_but_fixed_parameters_do_not(version):
+    f = ns.Fmu(ns.native_fmus()["EpsEcu", version])
+    f.init()
+    f.set(mode=2)  # tunable: allowed between steps
+    f.step(0.0, 1e-3)
+    with pytest.raises(Exception):
+        f.set(**{"K[1]": 0.0})  # fixed
+    assert any("K[1] (parameter) is a fixed parameter and cannot change after initialization" in m
+               for m in f.messages)
+    f.fmu.freeInstance()

@@ -1,8 +1,8 @@
 """Native C FMUs against the pythonfmu FMUs, block by block and in the closed loop.
 
 Tolerance: every compared signal agrees to 1e-9 of its own peak magnitude (max |native - python| <=
-1e-9 max |python|). Measured: about 1e-12 for the column, 0 (bit-identical) for the tire, about 1e-11 for
-the ECU and the closed loop. FMI 3 and FMI 2 native FMUs share the model code and must agree exactly.
+1e-9 max |python|). Measured: 6e-13 for the column, 0 (bit-identical) for the tire at every speed and
+kappa/nu mode, 2e-12 to 8e-11 for the ECU alone, 1e-12 to 8e-12 for the closed loop in each ECU mode. FMI 3 and FMI 2 native FMUs share the model code and must agree exactly.
 """
 import sys
 from pathlib import Path

@@ -3,7 +3,8 @@ derivatives against the Python model functions.
 
 Tolerances: the derivatives equal models/ to 1e-12 (relative to their magnitude). CVode runs at
 relative tolerance 1e-10 (absolute: 1e-10 x nominal); its results agree with the exact Co-Simulation
-(inputs constant, so the CS steps are exact) to 1e-6 of each signal's peak; measured about 1e-8.
+(inputs constant, so the CS steps are exact) to 1e-6 of each signal's peak; measured 5e-10 (ECU) to 1.2e-7
+(column ringing over 1 s); the ECU's observer modes against their closed form: 4e-9 and 6e-8.
 """
 import sys
 from pathlib import Path
