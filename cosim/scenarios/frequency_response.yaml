@@ -1,7 +1,7 @@
 name: frequency_response
 description: >
   Paper Fig. 3. Two steering columns driven by the same 60 s linear chirp of driver torque (0.05 to
-  30 Hz): one without assist, one with the LQR (ECU in mode state_feedback). |alpha_sw / tau_driver|
+  100 Hz): one without assist, one with the LQR (ECU in mode state_feedback). |alpha_sw / tau_driver|
   is measured through the co-simulation as the ratio of the records' spectra and set against the
   analytic curves of models.control.frequency_response.
 components:
@@ -17,8 +17,8 @@ connections:
   - {from: column_lqr.tau_torsion, to: ecu.tau_torsion_meas}
   - {from: ecu.tau_motor, to: column_lqr.tau_motor}
 inputs:
-  - {to: column_open.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 30.0, duration: 60.0}
-  - {to: column_lqr.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 30.0, duration: 60.0}
+  - {to: column_open.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 100.0, duration: 60.0}
+  - {to: column_lqr.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 100.0, duration: 60.0}
 design:
   function: "fmus.eps_ecu:design_parameters"
   args: {q1: 3.0, q2: 12.0, r: 1.0}

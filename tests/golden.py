@@ -1,0 +1,84 @@
+"""Golden results of the paper scenarios: small decimated CSVs that the tests compare against.
+
+Regenerate them on purpose only, after a change that is meant to move the numbers:
+
+    python tests/golden.py --write            # all scenarios
+    python tests/golden.py --write torque_estimation
+
+Without --write it only prints how far the current outputs are from the committed files.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "cosim" / "scenarios"
+GOLDEN = Path(__file__).with_name("golden")
+EVERY = 0.1  # s between kept rows
+NAMES = ("open_loop_release", "closed_loop_lqr", "closed_loop_observer", "torque_estimation",
+         "tire_speed_sweep", "frequency_response")
+# Tolerance: the runs are deterministic; allow for other BLAS/scipy builds and for the native backend.
+RTOL, ATOL_OF_MAX = 1e-6, 1e-7
+
+
+def run_decimated(name, overrides=None):
+    """(columns, rows) of a scenario's recorded outputs every EVERY seconds."""
+    sys.path.insert(0, str(ROOT))
+    import cosim
+    r = cosim.run(SCENARIOS / f"{name}.yaml", overrides=overrides)
+    if not r.ok:
+        raise RuntimeError(f"{name}: {r.error}")
+    stride = int(round(EVERY / (r.time[1] - r.time[0])))
+    return ["time"] + r.columns, np.column_stack([r.time, r.data])[::stride]
+
+
+def path(name):
+    return GOLDEN / f"{name}.csv"
+
+
+def read(name):
+    with open(path(name)) as f:
+        columns = f.readline().strip().split(",")
+    return columns, np.loadtxt(path(name), delimiter=",", skiprows=1, ndmin=2)
+
+
+def write(name):
+    columns, rows = run_decimated(name)
+    GOLDEN.mkdir(exist_ok=True)
+    np.savetxt(path(name), rows, delimiter=",", header=",".join(columns), comments="", fmt="%.12g")
+    return path(name)
+
+
+def deviation(name, columns, rows):
+    """{column: max |current - golden| / (ATOL_OF_MAX * max|golden| + RTOL * |golden|)}; <= 1 passes."""
+    g_cols, g_rows = read(name)
+    if columns != g_cols or rows.shape != g_rows.shape:
+        raise AssertionError(f"{name}: columns or rows differ from {path(name)}")
+    out = {}
+    for j, c in enumerate(columns):
+        g = g_rows[:, j]
+        tol = ATOL_OF_MAX * np.max(np.abs(g)) + RTOL * np.abs(g) + 1e-12
+        out[c] = float(np.max(np.abs(rows[:, j] - g) / tol))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--write", action="store_true", help="overwrite the golden files")
+    ap.add_argument("names", nargs="*", metavar="SCENARIO", help=f"any of {', '.join(NAMES)} (default all)")
+    args = ap.parse_args(argv)
+    unknown = [n for n in args.names if n not in NAMES]
+    if unknown:
+        ap.error(f"unknown scenario {unknown[0]!r}: choose from {', '.join(NAMES)}")
+    for name in args.names or NAMES:
+        if args.write:
+            print(f"wrote {write(name).relative_to(ROOT)}")
+        else:
+            worst = max(deviation(name, *run_decimated(name)).items(), key=lambda kv: kv[1])
+            print(f"{name}: worst column {worst[0]} at {worst[1]:.3g} of its tolerance")
+
+
+if __name__ == "__main__":
+    main()
