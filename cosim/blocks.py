@@ -11,7 +11,7 @@ from .units import UnitMismatch, conversion
 REPO = Path(__file__).resolve().parent.parent
 
 # backend used for `block:` components that do not name one
-DEFAULT_BACKEND = "python"
+DEFAULT_BACKEND = "native"
 DEFAULT_NATIVE_FMI_VERSION = 2
 
 

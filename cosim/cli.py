@@ -121,12 +121,22 @@ def _add_bench(p):
     p.add_argument("scenario")
     p.add_argument("--steps", type=int, default=2000, help="macro steps to time (default 2000)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--vs", action="append", metavar="KEY=VALUE",
+                   help="also time the scenario with these overrides (added to --set), side by side in one run")
 
 
 def _bench(args):
     from .benchmark import bench, format_bench
+    from .scenario import load_scenario
     try:
-        print(format_bench(bench(_load(args), args.steps)))
+        base = bench(_load(args), args.steps)
+        print(format_bench(base))
+        if args.vs:
+            other = bench(load_scenario(args.scenario, (args.set or []) + args.vs), args.steps)
+            print(f"with {' '.join(args.vs)}:")
+            print(format_bench(other))
+            print(f"speed-up of the first over the second: {other['master_us'] / base['master_us']:.1f}x "
+                  "(master per macro step)")
     except RuntimeError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -16,6 +16,9 @@ def _stale():
     digest = build.content_hash(build.source_files())
     import zipfile
     for block in build.BLOCKS:
+        for sub in ("native/fmi2", "native/fmi3"):
+            if not (FMU_DIR / sub / f"{block}.fmu").exists():
+                return True
         path = FMU_DIR / "python" / f"{block}.fmu"
         if not path.exists():
             return True

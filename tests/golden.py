@@ -23,11 +23,17 @@ NAMES = ("open_loop_release", "closed_loop_lqr", "closed_loop_observer", "torque
 RTOL, ATOL_OF_MAX = 1e-6, 1e-7
 
 
-def run_decimated(name, overrides=None):
-    """(columns, rows) of a scenario's recorded outputs every EVERY seconds."""
+def run_decimated(name, overrides=None, backend=None):
+    """(columns, rows) of a scenario's recorded outputs every EVERY seconds (backend: python | native)."""
     sys.path.insert(0, str(ROOT))
     import cosim
-    r = cosim.run(SCENARIOS / f"{name}.yaml", overrides=overrides)
+    import yaml
+    with open(SCENARIOS / f"{name}.yaml") as f:
+        data = yaml.safe_load(f)
+    for comp in data["components"].values():
+        if backend and "block" in comp:
+            comp["backend"] = backend
+    r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS, overrides=overrides))
     if not r.ok:
         raise RuntimeError(f"{name}: {r.error}")
     stride = int(round(EVERY / (r.time[1] - r.time[0])))
