@@ -138,7 +138,7 @@ def test_built_block_resolution(tmp_path, monkeypatch):
     contracts(tmp_path, monkeypatch)
     monkeypatch.setenv("EPS_FMU_DIR", str(tmp_path / "fmus"))
     data = with_(lambda d: d["components"].update(x={"block": "FixtureTire"}))
-    expected = tmp_path / "fmus" / "python" / "FixtureTire.fmu"
+    expected = tmp_path / "fmus" / "native" / "fmi2" / "FixtureTire.fmu"  # the default backend
     assert error_of(data) == f"components.x: built block FixtureTire not found at {expected}; run `python build.py`"
     data["components"]["x"].update(backend="native", fmi_version=3)
     expected = tmp_path / "fmus" / "native" / "fmi3" / "FixtureTire.fmu"
@@ -151,7 +151,7 @@ def test_built_block_resolution(tmp_path, monkeypatch):
     expected.parent.mkdir(parents=True)
     import shutil
     shutil.copy(fixture_fmus()["tire_rad"], expected)
-    data["components"]["x"] = {"block": "FixtureTire", "ports": {"tau_load": "tau"}}
+    data["components"]["x"] = {"block": "FixtureTire", "backend": "python", "ports": {"tau_load": "tau"}}
     data["inputs"] = [{"to": "x.delta", "type": "constant", "value": 0.1}]
     plan = cosim.validate(cosim.from_dict(data))
     assert plan.components["x"].path == expected

@@ -18,7 +18,7 @@ OUTPUTS = ["column.omega_sw", "column.tau_torsion", "tire.tau_load", "ecu.tau_mo
 
 
 def scenario(backend, fmi_version=2):
-    extra = {} if backend == "python" else {"backend": "native", "fmi_version": fmi_version}
+    extra = {"backend": "python"} if backend == "python" else {"backend": "native", "fmi_version": fmi_version}
     return {
         "name": f"native_{backend}_{fmi_version}",
         "components": {"column": {"block": "SteeringColumn", **extra}, "tire": {"block": "LuGreTire", **extra},
