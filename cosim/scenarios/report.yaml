@@ -1,8 +1,9 @@
 # Report spec of `python -m cosim report`: the paper reproduced through the co-simulation.
 title: "Reproducing 'Oscillation annealing and driver/tire load torque estimation in EPS' through FMI co-simulation"
 intro: |
-  Every number below is measured on records of the co-simulation (cosim master, pythonfmu FMUs of the
-  column, the LuGre tire and the ECU) at a 1 ms communication step, except the dashed analytic curves.
+  Every number below is measured on records of the co-simulation (cosim master; FMUs of the column,
+  the LuGre tire and the ECU, native backend by default, the pythonfmu ones give the same records to
+  1e-9) at a 1 ms communication step, except the dashed analytic curves and the reference errors.
   The paper's figures are simulations with undisclosed inputs; the driver profile, the slip-angle law,
   v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions of `docs/model-spec.md`.
   The verdict says whether the measurement bears out the paper's claim; it is never tuned.
@@ -58,10 +59,11 @@ references:
 
 accuracy_notes: |
   Target: omega_sw RMS error <= 0.5 % of its RMS at 1 ms in the closed loop. The default coupling
-  (Gauss-Seidel, column before the ECU, the ECU as a sampled-data controller at the communication
-  step) reaches it; the error is first order in the step (held inputs). Under Jacobi the ECU reads
-  sensors one step old: state feedback still converges, but the fast current estimators
-  (poles -300..-360 rad/s) diverge at 0.5 ms and above and only converge below; use Gauss-Seidel.
+  (Gauss-Seidel, column before the ECU, the ECU holding its command over the step and interpolating
+  its sensors between communication points) reaches it with every controller: 0.17-0.19 %, first
+  order in the step (held inputs). Under Jacobi the ECU reads sensors one step old: state feedback
+  still converges (0.31 % at 1 ms), but the observer loops (poles -300..-360 rad/s) diverge at 0.5 ms
+  and above and converge only below; use Gauss-Seidel, or a step of 0.25 ms with Jacobi.
 figures:
   - file: fig3_frequency_response.png
     caption: "Fig. 3: |theta_v''/tau_v| open loop and with the LQR, measured through the co-simulation (chirp), against the analytic curves"
