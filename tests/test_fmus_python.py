@@ -286,3 +286,13 @@ def test_two_instances_stay_independent_and_all_blocks_share_a_process(python_fm
     finally:
         for s in (a, b, tire, ecu):
             s.free()
+
+
+def test_build_is_deterministic(tmp_path):
+    import build
+    outs = []
+    for name in ("a", "b"):
+        assert build.main(["--out", str(tmp_path / name), "--backend", "python", "--no-validate"]) == 0
+        outs.append({p.name: p.read_bytes() for p in sorted((tmp_path / name / "python").glob("*.fmu"))})
+    assert sorted(outs[0]) == ["EpsEcu.fmu", "LuGreTire.fmu", "SteeringColumn.fmu"]
+    assert outs[0] == outs[1]

@@ -70,3 +70,11 @@ def test_extended_observer_estimates_torques_with_the_tire():
 def test_bad_controller_name_raises():
     with pytest.raises(ValueError, match="controller = 'lqg'"):
         reference.simulate(t_end=0.1, controller="lqg")
+
+
+def test_scenario_driver_profile_is_the_models_profile():
+    """cosim's driver_profile signal and models.profiles.driver_torque are one formula."""
+    from cosim.signals import driver_profile
+    from models.profiles import driver_torque
+    t = np.linspace(0, 20, 4001)
+    np.testing.assert_allclose(driver_profile(t, 0.7, 12.0), driver_torque(t, 0.7, 12.0), rtol=0, atol=1e-15)
