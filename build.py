@@ -77,14 +77,15 @@ def vendor_source(text, package):
 
 
 def pythonfmu_runtime():
-    """(binary path, [python files]) of the installed pythonfmu."""
-    import pythonfmu
-    here = Path(pythonfmu.__file__).parent
+    """(binary path, [python files]) of the installed pythonfmu distribution (never a copy vendored in an
+    FMU that this process has loaded)."""
+    from importlib.metadata import distribution
+    here = Path(distribution("pythonfmu").locate_file("pythonfmu"))
     binary = here / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
     if not binary.exists():
         candidates = sorted((here / "resources" / "binaries").rglob("*.so"))
         if not candidates:
-            raise SystemExit(f"error: no pythonfmu runtime binary under {here / 'resources'}")
+            raise RuntimeError(f"no pythonfmu runtime binary under {here / 'resources'}")
         binary = candidates[0]
     return binary, sorted(here.glob("*.py"))
 
@@ -163,4 +164,8 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except (RuntimeError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)

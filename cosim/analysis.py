@@ -40,16 +40,20 @@ def zero_crossing_frequency(t, x):
 
 
 def sign_changes(x, deadband=0.01):
-    """Number of sign changes of x, ignoring values within deadband * max|x| of zero."""
+    """Number of sign changes of x, ignoring values within deadband * max|x| of zero (NaN if x is all 0)."""
     x = np.asarray(x, float)
+    if not np.any(x):
+        return float("nan")
     big = x[np.abs(x) > deadband * np.max(np.abs(x))]
     return int(np.count_nonzero(np.signbit(big[1:]) != np.signbit(big[:-1])))
 
 
 def settle_time(t, x, fraction=0.05):
-    """Time from t[0] until |x| stays below fraction * max|x| for good."""
+    """Time from t[0] until |x| stays below fraction * max|x| for good (NaN if it never does in the record)."""
     x = np.abs(np.asarray(x, float))
     above = np.nonzero(x > fraction * x.max())[0]
+    if len(above) and above[-1] == len(x) - 1:
+        return float("nan")
     return float(t[above[-1]] - t[0]) if len(above) else 0.0
 
 
@@ -57,6 +61,8 @@ def decay_time_constant(t, x, periods=1.0):
     """Time constant [s] of the exponential envelope of an oscillation, from a log-linear fit of the
     peak magnitudes taken in windows of ``periods`` oscillation periods."""
     f = zero_crossing_frequency(t, x)
+    if not np.isfinite(f):
+        return float("nan")
     win = periods / f
     edges = np.arange(t[0], t[-1], win)
     peaks = [(t[(t >= a) & (t < a + win)][np.argmax(np.abs(x[(t >= a) & (t < a + win)]))],

@@ -27,9 +27,8 @@ from .results import Result
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
-SIGNAL_CHUNK = 4096
+SIGNAL_CHUNK = 4096       # input signals are evaluated for this many ticks at a time
 FREE_AFTER_FATAL = False  # see Instance.close
-LOG_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")       # input signals are evaluated for this many ticks at a time
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
                "bool": ("Boolean", c_int), "string": ("String", c_char_p)}
@@ -189,6 +188,8 @@ class Instance:
         After fatal, FMI allows freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is
         left allocated and its files stay: freeing a pythonfmu 0.7 instance after fatal corrupts the Python
         process, and nothing else may be called on it anyway.
+        The shared library stays loaded for the life of the process: unloading a pythonfmu binary and
+        exiting later corrupted the heap ("corrupted double-linked list"), and reloading one crashed.
         """
         if self.dead and not FREE_AFTER_FATAL:
             return
@@ -199,12 +200,7 @@ class Instance:
                         self.raw(f"{self.prefix}Terminate")(self.handle)
                     except Exception:
                         pass
-                if self.dead:
-                    self.raw(f"{self.prefix}FreeInstance")(self.handle)  # and keep the library loaded
-                else:
-                    self.fmu.freeInstance()
-            elif self.fmu is not None:
-                self.fmu.freeLibrary()
+                self.raw(f"{self.prefix}FreeInstance")(self.handle)
         except Exception:
             pass
         finally:

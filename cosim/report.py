@@ -23,6 +23,33 @@ from .errors import ScenarioError
 DEFAULT_SPEC = Path(__file__).with_name("scenarios") / "report.yaml"
 
 
+def load_spec(path):
+    """The report spec at path, checked: every run a scenario file, every reference, figure panel and
+    claim naming a declared run. Raises ScenarioError naming the key."""
+    if not path.is_file():
+        raise ScenarioError(None, f"report spec not found: {path}")
+    try:
+        with open(path) as f:
+            spec = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        raise ScenarioError(None, f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(spec, dict) or not isinstance(spec.get("runs"), dict) or not spec["runs"]:
+        raise ScenarioError("runs", f"{path}: needs a 'runs' mapping of name: {{scenario: FILE}}")
+    for name, entry in spec["runs"].items():
+        if not isinstance(entry, dict) or not (path.parent / str(entry.get("scenario", ""))).is_file():
+            raise ScenarioError(f"runs.{name}.scenario", f"scenario file not found: {entry}")
+    runs = set(spec["runs"])
+    named = [(f"references[{i}].run", r.get("run")) for i, r in enumerate(spec.get("references", []))]
+    named += [(f"claims[{i}].measure.run", c.get("measure", {}).get("run")) for i, c in enumerate(spec.get("claims", []))
+              if c.get("measure", {}).get("kind") != "accuracy"]
+    for i, fig in enumerate(spec.get("figures", [])):
+        named += [(f"figures[{i}].panels[{j}].run", p.get("run")) for j, p in enumerate(fig.get("panels") or [fig])]
+    for key, run in named:
+        if run not in runs:
+            raise ScenarioError(key, f"unknown run {run!r}: declared runs are {', '.join(sorted(runs))}")
+    return spec
+
+
 def call(dotted, **kwargs):
     module, _, name = dotted.partition(":")
     return getattr(importlib.import_module(module), name)(**kwargs)
@@ -37,8 +64,7 @@ class Report:
 
     def __init__(self, spec_path=DEFAULT_SPEC, quick=False, log=print):
         self.path = Path(spec_path)
-        with open(self.path) as f:
-            self.spec = yaml.safe_load(f)
+        self.spec = load_spec(self.path)
         self.quick = quick
         self.log = log
         self.results = {}

@@ -4,7 +4,8 @@ Per communication step: the command u computed at the last communication point i
 observers (continuous-time gains, as designed in the paper) are integrated exactly over the step
 with u held, the known torques held, and the sensor values interpolated linearly between the
 previous and the present communication point; then u = -K x (x measured or estimated, by mode).
-The outputs depend on the internal state only (no direct feedthrough). Under Gauss-Seidel with the
+The outputs depend on the internal state only, except the known torques that mode
+observer_known_inputs passes through as its torque estimates (declared as direct feedthrough). Under Gauss-Seidel with the
 column stepped first, the sensors present at doStep are those at the end of the step, so the
 interpolation reconstructs them closely (second order in h); under Jacobi they lag one step.
 The extended observer (sensors omega_s and k(theta_v - theta_s) only) always runs; its torque
@@ -40,9 +41,11 @@ def gain_vars(d):
 
 
 class EpsEcu(BlockSlave):
-    DESCRIPTION = ("EPS controller/observer: sampled LQR oscillation damping (q1=3, q2=12, r=1) on "
-                   "measured or estimated states, with a known-input and an extended torque observer")
-    VARIABLES = (contract_vars("EpsEcu", depends={})
+    DESCRIPTION = ("EPS controller/observer: sampled LQR oscillation damping (default gains: the paper's "
+                   "q1=3, q2=12, r=1) on measured or estimated states, with a known-input and an extended "
+                   "torque observer")
+    VARIABLES = (contract_vars("EpsEcu", depends={"tau_driver_hat": ("tau_driver_known",),
+                                                  "tau_load_hat": ("tau_load_known",)})
                  + [Var("mode", "parameter", "1", "Control mode: " + ", ".join(MODES), "extended_observer",
                         variability="tunable", enum=MODES)]
                  + gain_vars(DEFAULT)
@@ -111,8 +114,9 @@ class EpsEcu(BlockSlave):
                 "tau_driver_hat": tau_hat[0], "tau_load_hat": tau_hat[1]}
 
 
-def design_parameters(q1=3.0, q2=12.0, r=1.0, observer_poles=control.KNOWN_INPUT_POLES,
-                      extended_poles=control.EXTENDED_POLES, **column_params):
+def design_parameters(q1=control.PAPER_WEIGHTS[0], q2=control.PAPER_WEIGHTS[1], r=control.PAPER_WEIGHTS[2],
+                      observer_poles=control.KNOWN_INPUT_POLES, extended_poles=control.EXTENDED_POLES,
+                      **column_params):
     """ECU parameters {FMU variable name: value} for LQR weights and observer poles.
 
     This is the scenario ``design:`` hook: ``function: fmus.eps_ecu:design_parameters``.

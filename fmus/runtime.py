@@ -68,6 +68,7 @@ class BlockSlave(Fmi2Slave):
         self._vars_by_vr = {}
         self._outputs_dirty = True
         self._ready = False
+        self._initializing = False
         self._errors = {}
         for v in self.VARIABLES:
             value = v.enum.index(v.start) + 1 if v.enum else v.start
@@ -115,6 +116,10 @@ class BlockSlave(Fmi2Slave):
             return f"{self.modelName}.{v.name}: fixed parameter cannot change after initialization"
         if kind == "Real" and not math.isfinite(value):
             return f"{self.modelName}.{v.name} = {value}: must be finite"
+        if kind == "Real" and v.min is not None and value < v.min:
+            return f"{self.modelName}.{v.name} = {value}: must be >= {v.min}"
+        if kind == "Real" and v.max is not None and value > v.max:
+            return f"{self.modelName}.{v.name} = {value}: must be <= {v.max}"
         if kind == "Integer" and not 1 <= value <= len(v.enum):
             return f"{self.modelName}.{v.name} = {value}: must be 1..{len(v.enum)} ({', '.join(v.enum)})"
         return None
@@ -144,7 +149,11 @@ class BlockSlave(Fmi2Slave):
         return v.enum[int(getattr(self, v.attr)) - 1]
 
     # --- FMI life cycle -------------------------------------------------------------
+    def enter_initialization_mode(self):
+        self._initializing = True
+
     def exit_initialization_mode(self):
+        self._initializing = False
         try:
             self.setup()
         except ValueError as e:
@@ -177,7 +186,12 @@ class BlockSlave(Fmi2Slave):
         return True
 
     def _refresh(self):
-        if self._ready:
+        if not self._ready and self._initializing:
+            try:  # in initialization mode the outputs follow the parameters and inputs set so far
+                self.setup()
+            except ValueError:
+                return  # reported by exitInitializationMode
+        if self._ready or self._initializing:
             for name, value in self.compute_outputs().items():
                 setattr(self, name, float(value))
         self._outputs_dirty = False

@@ -113,13 +113,16 @@ class ColumnStepper:
         return self._Phi @ s + self._Gamma @ np.array([tau_v, tau_a, u])
 
     def outputs(self, s, tau_v):
-        """Every column output of the port contract as a dict, from state and current tau_v."""
-        p = self.p
-        theta_v, theta_s, omega_v, omega_s = s
-        twist = theta_v - theta_s
-        return {
-            "theta_sw": theta_v, "omega_sw": omega_v,
-            "alpha_sw": (tau_v - p.k * twist - p.Bv * omega_v) / p.Jv,
-            "theta_s": theta_s, "omega_s": omega_s, "torsion": twist,
-            "tau_torsion": p.k * twist, "delta": theta_s / p.N1, "delta_dot": omega_s / p.N1,
-        }
+        return outputs(self.p, s, tau_v)
+
+
+def outputs(p: ColumnParams, s, tau_v):
+    """Every column output of the port contract as a dict, from the state s and the present tau_v."""
+    theta_v, theta_s, omega_v, omega_s = s
+    twist = theta_v - theta_s
+    return {
+        "theta_sw": theta_v, "omega_sw": omega_v,
+        "alpha_sw": (tau_v - p.k * twist - p.Bv * omega_v) / p.Jv,
+        "theta_s": theta_s, "omega_s": omega_s, "torsion": twist,
+        "tau_torsion": p.k * twist, "delta": theta_s / p.N1, "delta_dot": omega_s / p.N1,
+    }

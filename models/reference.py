@@ -132,10 +132,8 @@ def _signals(t, Y, parts, cp, controller, n_rhs):
     out = {k: np.zeros(len(t)) for k in names}
     for i in range(len(t)):
         s, x, tau_v, tau_a, u, v, z, delta, delta_dot, tire_out, xo = parts(t[i], Y[:, i])
-        row = {"theta_sw": s[0], "theta_s": s[1], "omega_sw": s[2], "omega_s": s[3], "torsion": x[2],
-               "tau_torsion": cp.k * x[2], "alpha_sw": (tau_v - cp.k * x[2] - cp.Bv * s[2]) / cp.Jv,
-               "delta": s[1] / cp.N1, "delta_dot": s[3] / cp.N1, "tau_driver": tau_v, "tau_load": tau_a,
-               "tau_motor": u, "v": v}
+        row = column.outputs(cp, s, tau_v)
+        row.update(tau_driver=tau_v, tau_load=tau_a, tau_motor=u, v=v)
         if tire_out:
             row.update(M_sa=tire_out["M_sa"], M_st=tire_out["M_st"], beta=tire_out["beta"],
                        zbar_y=z[0], zhat_y=z[1], z_z=z[2])

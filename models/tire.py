@@ -120,6 +120,7 @@ class TireModel:
         self.load = LoadDistribution(p)
         self.Fn, self.G = self.load.Fn, self.load.G
         self.GFL = self.G / (self.Fn * p.L)  # G/(Fn L), dimensionless
+        self._memo_key, self._memo = None, None
 
     # --- algebraic pieces -------------------------------------------------------------
     def slip_angle(self, delta, v):
@@ -166,7 +167,15 @@ class TireModel:
         return p.mu_kz + (p.mu_sz - p.mu_kz) * math.exp(-(phidot / p.phidot_s) ** 2)
 
     def coefficients(self, delta, delta_dot, v):
-        """Frozen-input linear coefficients: z_i' = a_i - b_i z_i (+ c zbar_y for zhat_y)."""
+        """Frozen-input linear coefficients: z_i' = a_i - b_i z_i (+ c zbar_y for zhat_y).
+
+        Remembered for the last inputs: a step and the outputs at the same held inputs share them."""
+        key = (delta, delta_dot, v)
+        if key != self._memo_key:
+            self._memo_key, self._memo = key, self._coefficients(delta, delta_dot, v)
+        return self._memo
+
+    def _coefficients(self, delta, delta_dot, v):
         p = self.p
         beta = self.slip_angle(delta, v)
         vrx, vry = self.relative_velocity(beta, v)

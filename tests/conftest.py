@@ -13,24 +13,19 @@ FMU_DIR = ROOT / "build" / "fmus"
 
 
 def _stale():
-    digest = build.content_hash(build.source_files())
-    import zipfile
-    for block in build.BLOCKS:
-        for sub in ("native/fmi2", "native/fmi3"):
-            if not (FMU_DIR / sub / f"{block}.fmu").exists():
-                return True
-        path = FMU_DIR / "python" / f"{block}.fmu"
-        if not path.exists():
-            return True
-        with zipfile.ZipFile(path) as z:
-            if not z.read("resources/slavemodule.txt").decode().endswith(digest):
-                return True
-    return False
+    """True if an FMU is missing, or older than a source it is built from (models/, fmus/, build.py)."""
+    fmus = [FMU_DIR / sub / f"{block}.fmu" for block in build.BLOCKS
+            for sub in ("python", "native/fmi2", "native/fmi3")]
+    if not all(p.exists() for p in fmus):
+        return True
+    sources = [ROOT / "build.py"] + [f for pkg in ("models", "fmus") for f in (ROOT / pkg).rglob("*")
+                                     if f.suffix in (".py", ".yaml", ".c", ".h")]
+    return max(f.stat().st_mtime for f in sources) > min(p.stat().st_mtime for p in fmus)
 
 
 @pytest.fixture(scope="session")
 def fmu_dir():
-    """build/fmus, rebuilt first if any FMU is missing or older than the sources."""
+    """build/fmus, rebuilt first if any FMU is missing or older than its sources."""
     if _stale():
         assert build.main([]) == 0, "build.py reported problems"
     return FMU_DIR
@@ -40,3 +35,21 @@ def fmu_dir():
 def python_fmus(fmu_dir):
     """{block: path} of the pythonfmu FMUs."""
     return {b: fmu_dir / "python" / f"{b}.fmu" for b in build.BLOCKS}
+
+
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave without tearing down the loaded FMU binaries: pythonfmu 0.7's library destructors can corrupt
+    the heap at interpreter exit ("corrupted double-linked list"), which would turn a finished run into a
+    crash. The summary is printed and every file is closed by now."""
+    import os
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT.get("status", 0))

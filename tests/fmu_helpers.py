@@ -49,7 +49,23 @@ class Slave:
         self.fmu.exitInitializationMode()
 
     def free(self):
+        """Free the instance but keep the library loaded (unloading a pythonfmu binary is unsafe)."""
         try:
-            self.fmu.freeInstance()
+            self.fmu.fmi2FreeInstance(self.fmu.component)
         finally:
             shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def simulate(path, **kwargs):
+    """fmpy.simulate_fmu on an instance of our own, freed without unloading the library afterwards."""
+    from fmpy import simulate_fmu
+    md = read_model_description(str(path))
+    unzip = extract(str(path), tempfile.mkdtemp(prefix="eps_sim_"))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="sim")
+    fmu.instantiate()
+    try:
+        return simulate_fmu(unzip, model_description=md, fmu_instance=fmu, **kwargs)
+    finally:
+        fmu.fmi2FreeInstance(fmu.component)
+        shutil.rmtree(unzip, ignore_errors=True)

@@ -3,14 +3,14 @@ import math
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from fmus.contracts_io import load_contract
 from models import reference
 from models.tire import KMH, TireModel, TireParams
-from tests.fmu_helpers import Slave
+from tests.fmu_helpers import Slave, simulate as simulate_fmu
 
 BLOCKS = ("SteeringColumn", "LuGreTire", "EpsEcu")
 
@@ -210,7 +210,8 @@ def test_bad_parameter_fails_initialization_naming_it(python_fmus, block, name, 
     try:
         s.set(name, value)
         s.init()
-        assert any(name in m and "invalid parameter" in m for m in _errors(s)), s.messages
+        # refused when set (declared min) or at exitInitializationMode (the models' validation)
+        assert any(name in m and "must" in m for m in _errors(s)), s.messages
         with pytest.raises(FMICallException, match=DISCARD):
             s.fmu.doStep(0.0, 1e-3)
         assert any("step refused" in m and name in m for m in _errors(s))
@@ -296,3 +297,31 @@ def test_build_is_deterministic(tmp_path):
         outs.append({p.name: p.read_bytes() for p in sorted((tmp_path / name / "python").glob("*.fmu"))})
     assert sorted(outs[0]) == ["EpsEcu.fmu", "LuGreTire.fmu", "SteeringColumn.fmu"]
     assert outs[0] == outs[1]
+
+
+def test_outputs_follow_the_initial_state_during_initialization(python_fmus):
+    s = Slave(python_fmus["SteeringColumn"], start={"theta_sw_0": 0.1})
+    try:
+        s.fmu.setupExperiment(startTime=0)
+        s.fmu.enterInitializationMode()
+        assert s.get("theta_sw") == 0.1 and s.get("tau_torsion") == pytest.approx(10.0)
+        s.fmu.exitInitializationMode()
+    finally:
+        s.free()
+
+
+def test_ecu_declares_the_known_torque_pass_through(python_fmus):
+    md = read_model_description(str(python_fmus["EpsEcu"]))
+    deps = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
+    assert deps["tau_driver_hat"] == ["tau_driver_known"] and deps["tau_load_hat"] == ["tau_load_known"]
+    assert deps["tau_motor"] == [] and deps["omega_sw_hat"] == []
+
+
+def test_input_below_its_declared_minimum_is_refused(python_fmus):
+    s = Slave(python_fmus["LuGreTire"])
+    try:
+        s.init()
+        s.set("v", -1.0)
+        assert any("LuGreTire.v = -1.0: must be >= 0.0" in m for m in _errors(s))
+    finally:
+        s.free()

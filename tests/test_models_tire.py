@@ -59,8 +59,14 @@ def test_sticking_falls_with_speed_as_in_the_spec():
 
 
 def test_breakaway_about_36_degrees_at_the_steering_wheel():
-    p = TIRE.p
-    assert math.degrees(p.mu_sz / p.sigma0z * 13.67) == pytest.approx(36, abs=0.5)
+    """At standstill, |M_st| reaches 1 - 1/e of its saturation after about 36 deg at the steering wheel."""
+    from models.column import ColumnParams
+    rate, h = 0.02, 1e-3  # road-wheel rad/s, slow: g_z stays at mu_sz
+    z, angle, saturation = np.zeros(3), 0.0, TIRE.p.L * TIRE.Fn * TIRE.p.mu_sz
+    while abs(TIRE.outputs(z, angle, rate, 0.0)["M_st"]) < (1 - math.exp(-1)) * saturation:
+        z = TIRE.step(z, angle, rate, 0.0, h)
+        angle += rate * h
+    assert math.degrees(angle * ColumnParams().N1) == pytest.approx(36, abs=1.0)
 
 
 def _steady_m_sa(beta_deg, v, tire=TIRE):
