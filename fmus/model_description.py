@@ -46,88 +46,13 @@ def enum_type_name(block, var):
 
 def fmi2_model_description(block, description, variables, guid, default_experiment, generation_tool,
                            version="0.1.0"):
-    """The FMI 2.0 co-simulation modelDescription.xml text; variables in value-reference order."""
-    root = Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": block, "guid": guid, "description": description,
-        "author": "eps-cosim", "version": version, "generationTool": generation_tool,
-        "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
-    SubElement(root, "CoSimulation", {
-        "modelIdentifier": block, "needsExecutionTool": "true",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "false"})
-    units = SubElement(root, "UnitDefinitions")
-    for name in sorted({v.unit for v in variables}):
-        if name not in UNITS:
-            raise ValueError(f"{block}.{next(v.name for v in variables if v.unit == name)}: unit {name!r} "
-                             "is not in fmus.model_description.UNITS")
-        exps, factor = UNITS[name]
-        u = SubElement(units, "Unit", {"name": name})
-        attrs = {b: str(exps[b]) for b in BASE_ORDER if b in exps}
-        if factor != 1.0:
-            attrs["factor"] = _fmt(factor)
-        SubElement(u, "BaseUnit", attrs)
-    enums = [v for v in variables if v.enum]
-    if enums:
-        types = SubElement(root, "TypeDefinitions")
-        for v in enums:
-            st = SubElement(types, "SimpleType", {"name": enum_type_name(block, v)})
-            en = SubElement(st, "Enumeration")
-            for i, item in enumerate(v.enum):
-                SubElement(en, "Item", {"name": item, "value": str(i + 1)})
-    cats = SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        SubElement(cats, "Category", {"name": name, "description": text})
-    SubElement(root, "DefaultExperiment", {k: _fmt(x) for k, x in default_experiment.items()})
-    mv = SubElement(root, "ModelVariables")
-    index = {}
-    for vr, v in enumerate(variables):
-        index[v.name] = vr + 1
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
-        if v.causality == "output":
-            attrs["initial"] = "calculated"
-        sv = SubElement(mv, "ScalarVariable", attrs)
-        if v.enum:
-            e = {"declaredType": enum_type_name(block, v)}
-            if v.causality != "output":
-                e["start"] = str(v.enum.index(v.start) + 1)
-            SubElement(sv, "Enumeration", e)
-        else:
-            r = {"unit": v.unit}
-            if v.min is not None:
-                r["min"] = _fmt(v.min)
-            if v.max is not None:
-                r["max"] = _fmt(v.max)
-            if v.causality != "output":
-                r["start"] = _fmt(v.start)
-            SubElement(sv, "Real", r)
-    ms = SubElement(root, "ModelStructure")
-    outputs = [v for v in variables if v.causality == "output"]
-    node = SubElement(ms, "Outputs")
-    for v in outputs:  # direct feedthrough only; "" = none
-        deps = " ".join(str(index[d]) for d in v.depends_on)
-        attrs = {"index": str(index[v.name]), "dependencies": deps}
-        if deps:
-            attrs["dependenciesKind"] = " ".join("dependent" for _ in v.depends_on)
-        SubElement(node, "Unknown", attrs)
-    node = SubElement(ms, "InitialUnknowns")
-    for v in outputs:  # at initialization an output may depend on any parameter or input
-        SubElement(node, "Unknown", {"index": str(index[v.name])})
-    indent(root)
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+    """The FMI 2.0 co-simulation modelDescription.xml of a pythonfmu FMU; variables in value-reference order."""
+    cs = {"modelIdentifier": block, "needsExecutionTool": "true", "canHandleVariableCommunicationStepSize": "true",
+          "canInterpolateInputs": "false", "canBeInstantiatedOnlyOncePerProcess": "false", **FMU_STATE_2}
+    return fmi2_document(block, description, variables, guid, default_experiment, generation_tool,
+                         {"CoSimulation": cs}, version=version)
 
 
-# --- native C FMUs: FMI 2.0 and FMI 3.0 with Model Exchange and Co-Simulation ------------------------------
-#
-# ``states`` is a list of (state variable name, derivative variable name, nominal) in the order of the
-# continuous state vector. ``variables`` are in value-reference order (vr = index); local variables are the
-# Model Exchange states and derivatives that have no port. Outputs declare their dependencies on the
-# continuous states and on their direct-feedthrough inputs (``depends_on``); derivatives and initial unknowns
-# declare none (they may depend on everything).
-
-# units only the native FMUs use: FMI 3's independent variable, observer torque-state derivatives
 NATIVE_UNITS = {"s": ({"s": 1}, 1.0), "N.m/s": ({"kg": 1, "m": 2, "s": -3}, 1.0)}
 NATIVE_CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false"}
 FMU_STATE_2 = {"canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
@@ -173,20 +98,29 @@ def _native_structure(variables, states):
 def fmi2_native_model_description(block, description, variables, guid, default_experiment, generation_tool,
                                   states, source_files, version="0.1.0"):
     """FMI 2.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation."""
+    me = {"modelIdentifier": block, **NATIVE_CAPABILITIES, "completedIntegratorStepNotNeeded": "true", **FMU_STATE_2}
+    cs = {"modelIdentifier": block, **NATIVE_CAPABILITIES, "canHandleVariableCommunicationStepSize": "true",
+          "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+          **FMU_STATE_2}
+    return fmi2_document(block, description, variables, guid, default_experiment, generation_tool,
+                         {"ModelExchange": me, "CoSimulation": cs}, states, source_files, version)
+
+
+def fmi2_document(block, description, variables, guid, default_experiment, generation_tool, interfaces,
+                  states=(), source_files=(), version="0.1.0"):
+    """The one FMI 2.0 writer: interfaces {element name: attributes}; states [(state, derivative, nominal)]
+    for Model Exchange; every variable with a unit and a description, Outputs with their direct
+    dependencies, Derivatives, InitialUnknowns."""
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": block, "guid": guid, "description": description,
         "author": "eps-cosim", "version": version, "generationTool": generation_tool,
         "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
-    me = SubElement(root, "ModelExchange", {"modelIdentifier": block, **NATIVE_CAPABILITIES,
-                                            "completedIntegratorStepNotNeeded": "true", **FMU_STATE_2})
-    cs = SubElement(root, "CoSimulation", {
-        "modelIdentifier": block, **NATIVE_CAPABILITIES, "canHandleVariableCommunicationStepSize": "true",
-        "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
-        **FMU_STATE_2})
-    for interface in (me, cs):
-        files = SubElement(interface, "SourceFiles")
-        for name in source_files:
-            SubElement(files, "File", {"name": name})
+    for tag, attrs in interfaces.items():
+        interface = SubElement(root, tag, attrs)
+        if source_files:
+            files = SubElement(interface, "SourceFiles")
+            for name in source_files:
+                SubElement(files, "File", {"name": name})
     _unit_definitions(root, block, {v.unit for v in variables if not v.enum})
     enums = [v for v in variables if v.enum]
     if enums:
