@@ -110,8 +110,6 @@ class EcuDesign:
     K: np.ndarray
     L: np.ndarray
     Le: np.ndarray
-    observer_poles: tuple = KNOWN_INPUT_POLES
-    extended_poles: tuple = EXTENDED_POLES
 
 
 def design_ecu(p: ColumnParams = None, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2],
@@ -119,8 +117,7 @@ def design_ecu(p: ColumnParams = None, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1],
     """K, L and Le for the given weights and poles (paper design by default)."""
     p = p or ColumnParams()
     return EcuDesign(K=lqr_gain(p, q1, q2, r), L=known_input_observer_gain(p, observer_poles),
-                     Le=extended_observer_gain(p, extended_poles), observer_poles=tuple(observer_poles),
-                     extended_poles=tuple(extended_poles))
+                     Le=extended_observer_gain(p, extended_poles))
 
 
 def frequency_response(p: ColumnParams, freqs_hz, K=None):
