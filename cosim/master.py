@@ -27,6 +27,7 @@ from .results import Result
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
+LIMIT = "<run.abort_above>"  # pseudo component of a failure: a recorded value left the allowed range
 SIGNAL_CHUNK = 4096       # input signals are evaluated for this many ticks at a time
 FREE_AFTER_FATAL = False  # see Instance.close
 
@@ -469,7 +470,12 @@ def simulate(plan, progress=None):
         t_now = plan.start + steps_done * plan.step
         if failure is not None:
             who, function, code = failure
-            if code == TERMINATED:
+            if who == LIMIT:
+                status = "failed"
+                value = rows[row - 1, 1 + function]
+                error = (f"{columns[function]} = {value:.6g} at t = {rows[row - 1, 0]:.6g}: magnitude above "
+                         f"run.abort_above = {plan.abort_above:g} (the run diverged)")
+            elif code == TERMINATED:
                 status = "terminated"
                 error = f"{who}: the FMU asked to terminate at t = {t_now + plan.step:.6g}"
             else:
@@ -528,6 +534,7 @@ def _loop(plan, instances, layout, rows, progress):
     take, multiply, add, copyto = np.take, np.multiply, np.add, np.copyto
     rec_src, rec_scale, rec_offset, rec_tmp = layout.rec_src, layout.rec_scale, layout.rec_offset, layout.rec_tmp
     t0, h, steps, every = plan.start, plan.step, plan.steps, plan.every
+    limit, np_abs = plan.abort_above, np.abs
     def set_(n):
         return layout.setters[n], n, layout.names[(n, "set")]
 
@@ -583,6 +590,8 @@ def _loop(plan, instances, layout, rows, progress):
             add(rec_tmp, rec_offset, out=rows[row])
             row += 1
             next_row = -1 if n == steps else min(n + every, steps)
+            if limit is not None and not np_abs(rows[row - 1, 1:]).max() <= limit:
+                return row, n, (LIMIT, int(np.argmax(~(np_abs(rows[row - 1, 1:]) <= limit))), None)
         if n == steps:
             break
         functions = recording if n + 1 == next_row else plain

@@ -84,6 +84,7 @@ class Plan:
     metrics: list              # metric specs with 'of'/'ref' as column names
     init_iterations: int = 100
     init_tolerance: float = 1e-10
+    abort_above: float = None   # stop the run when a recorded value's magnitude exceeds this (or is NaN)
     warnings: list = field(default_factory=list)
 
     @property
@@ -124,7 +125,8 @@ def build_plan(scenario):
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
-                init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings)
+                init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
+                abort_above=run.get("abort_above"))
 
 
 # --- components ---------------------------------------------------------------------------------------------

@@ -97,7 +97,7 @@ def test_cli_schema_error_is_one_line(tmp_path):
     path = write_scenario(tmp_path, "components:\n  a: {fmu: a.fmu}\nrun: {stop: 1, step: 0.1, stpo: 3}\n")
     r = run_cli("run", path)
     assert r.returncode == 2
-    assert r.stderr == ("error: run.stpo: unknown key (allowed: algorithm, init_iterations, init_tolerance, "
+    assert r.stderr == ("error: run.stpo: unknown key (allowed: abort_above, algorithm, init_iterations, init_tolerance, "
                         "output_interval, outputs, start, step, stop)\n")
     r = run_cli("run", tmp_path / "missing.yaml")
     assert (r.returncode, r.stderr) == (2, f"error: scenario file not found: {tmp_path / 'missing.yaml'}\n")

@@ -73,7 +73,7 @@ def test_jacobi_observer_loop_converges_only_at_small_steps(fmu_dir):
     (documented), and converges as the step shrinks below 0.5 ms."""
     ref = reference.simulate(t_end=6.0, t_release=4.0, controller="observer_known_inputs")
     coarse = cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=1e-3, algorithm="jacobi"))
-    assert not coarse.ok and "non-finite" in coarse.error
+    assert not coarse.ok and "the run diverged" in coarse.error
     errs = [_rel_rms(cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=h,
                                          algorithm="jacobi")), ref) for h in (2.5e-4, 1.25e-4)]
     assert errs[1] < errs[0] < 0.01, errs
@@ -88,3 +88,11 @@ def test_built_blocks_are_drop_ins_for_their_contracts(fmu_dir, block):
 def test_golden_check_detects_a_changed_design(fmu_dir):
     columns, rows = golden.run_decimated("closed_loop_lqr", overrides={"design.args.q1": 4.0})
     assert max(golden.deviation("closed_loop_lqr", columns, rows).values()) > 1
+
+
+def test_a_diverging_closed_loop_stops_as_failed(fmu_dir):
+    """At 10 ms the sampled LQR is unstable; run.abort_above turns the blow-up into a failure."""
+    r = cosim.run(SCENARIOS / "closed_loop_lqr.yaml", overrides={"run.step": 0.01, "run.output_interval": 0.01})
+    assert r.status == "failed"
+    assert "magnitude above run.abort_above = 1e+06 (the run diverged)" in r.error
+    assert r.time[-1] < 2.0 and len(r.time) > 5, "rows up to the divergence are kept"

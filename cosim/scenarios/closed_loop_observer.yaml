@@ -24,6 +24,7 @@ run:
   step: 0.001
   algorithm: gauss_seidel
   output_interval: 0.001
+  abort_above: 1000000.0        # a diverging run stops as failed
   outputs: [column.tau_driver, column.omega_sw, column.omega_s, column.torsion, ecu.omega_sw_hat,
             ecu.omega_s_hat, ecu.torsion_hat, ecu.tau_motor]
 metrics:

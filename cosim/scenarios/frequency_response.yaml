@@ -28,5 +28,6 @@ run:
   step: 0.001
   algorithm: gauss_seidel
   output_interval: 0.001
+  abort_above: 1000000.0        # a diverging run stops as failed
   outputs: [column_open.tau_driver, column_open.alpha_sw, column_open.omega_sw,
             column_lqr.tau_driver, column_lqr.alpha_sw, column_lqr.omega_sw]

@@ -38,6 +38,7 @@ run:
   step: 0.001
   algorithm: jacobi
   output_interval: 0.01
+  abort_above: 1000000.0        # a diverging run stops as failed
   outputs:
     - tire_0p5.M_st
     - tire_0p5.M_sa

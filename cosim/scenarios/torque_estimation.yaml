@@ -28,6 +28,7 @@ run:
   step: 0.001
   algorithm: gauss_seidel
   output_interval: 0.001
+  abort_above: 1000000.0        # a diverging run stops as failed
   outputs: [column.tau_driver, column.omega_sw, column.tau_torsion, tire.tau_load, tire.M_sa, tire.M_st,
             ecu.tau_driver_hat, ecu.tau_load_hat, ecu.omega_sw_hat, ecu.tau_motor]
 metrics:
