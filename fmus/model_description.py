@@ -95,6 +95,25 @@ def _native_structure(variables, states):
     return state_names, [d for _, d, _ in states], deps, initial
 
 
+def _type_attributes(block, v, calculated, nominal, derivative_ref):
+    """The type-specific attributes of a variable, the same in FMI 2.0 and 3.0: declaredType for an
+    Enumeration; unit, min, max, nominal and derivative for a real; start unless calculated."""
+    if v.enum:
+        out = {"declaredType": enum_type_name(block, v)}
+        if not calculated:
+            out["start"] = str(v.enum.index(v.start) + 1)
+        return out
+    out = {"unit": v.unit}
+    for key, value in (("min", v.min), ("max", v.max), ("nominal", nominal.get(v.name))):
+        if value is not None:
+            out[key] = _fmt(value)
+    if derivative_ref is not None:
+        out["derivative"] = str(derivative_ref)
+    if not calculated:
+        out["start"] = _fmt(v.start)
+    return out
+
+
 def fmi2_native_model_description(block, description, variables, guid, default_experiment, generation_tool,
                                   states, source_files, version="0.1.0"):
     """FMI 2.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation."""
@@ -142,24 +161,9 @@ def fmi2_document(block, description, variables, guid, default_experiment, gener
         if v.causality in ("output", "local"):
             attrs["initial"] = "calculated"
         sv = SubElement(mv, "ScalarVariable", attrs)
-        if v.enum:
-            e = {"declaredType": enum_type_name(block, v)}
-            if v.causality != "output":
-                e["start"] = str(v.enum.index(v.start) + 1)
-            SubElement(sv, "Enumeration", e)
-            continue
-        r = {"unit": v.unit}
-        if v.min is not None:
-            r["min"] = _fmt(v.min)
-        if v.max is not None:
-            r["max"] = _fmt(v.max)
-        if v.name in nominal:
-            r["nominal"] = _fmt(nominal[v.name])
-        if v.name in derivative_of:
-            r["derivative"] = str(index[derivative_of[v.name]])
-        if attrs.get("initial") != "calculated":
-            r["start"] = _fmt(v.start)
-        SubElement(sv, "Real", r)
+        typed = _type_attributes(block, v, "initial" in attrs, nominal,
+                                 index[derivative_of[v.name]] if v.name in derivative_of else None)
+        SubElement(sv, "Enumeration" if v.enum else "Real", typed)
     ms = SubElement(root, "ModelStructure")
     node = SubElement(ms, "Outputs")
     for v in variables:
@@ -217,24 +221,9 @@ def fmi3_model_description(block, description, variables, token, default_experim
                  "causality": v.causality, "variability": v.variability}
         if v.causality in ("output", "local"):
             attrs["initial"] = "calculated"
-        if v.enum:
-            attrs["declaredType"] = enum_type_name(block, v)
-            if v.causality != "output":
-                attrs["start"] = str(v.enum.index(v.start) + 1)
-            SubElement(mv, "Enumeration", attrs)
-            continue
-        attrs["unit"] = v.unit
-        if v.min is not None:
-            attrs["min"] = _fmt(v.min)
-        if v.max is not None:
-            attrs["max"] = _fmt(v.max)
-        if v.name in nominal:
-            attrs["nominal"] = _fmt(nominal[v.name])
-        if v.name in derivative_of:
-            attrs["derivative"] = str(vr_of[derivative_of[v.name]])
-        if attrs.get("initial") != "calculated":
-            attrs["start"] = _fmt(v.start)
-        SubElement(mv, "Float64", attrs)
+        attrs.update(_type_attributes(block, v, "initial" in attrs, nominal,
+                                      vr_of[derivative_of[v.name]] if v.name in derivative_of else None))
+        SubElement(mv, "Enumeration" if v.enum else "Float64", attrs)
     SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(variables)),
                                "description": "Simulation time", "causality": "independent",
                                "variability": "continuous", "unit": "s"})
