@@ -2,7 +2,8 @@
 import copy
 import time as clock
 
-from .master import FmiFailure, Instance, simulate, _failure_text
+from .instance import FmiFailure, Instance, failure_text as _failure_text
+from .master import simulate
 from .plan import build_plan
 
 

@@ -1,0 +1,72 @@
+"""Co-simulation algorithms: how the slaves advance one communication step together.
+
+A slave is anything that sets its inputs from the store, steps, and writes its outputs back into the store
+(an FMU instance through the exchange, or the Model Exchange partition). An algorithm is built once per run
+from the slaves in plan order and the step size; its step(t, recording) advances every slave from t to t + h
+and returns None, or (slave name, FMI function, status) of the first call that failed.
+A new algorithm is a new class registered in ALGORITHMS; the loop in cosim.master does not change.
+"""
+from dataclasses import dataclass
+
+
+@dataclass
+class Slave:
+    """The raw functions of one slave, each t -> status, with the FMI function names used in messages."""
+    name: str
+    set: object
+    step: object
+    get: object              # reads the outputs other slaves use
+    record_get: object       # reads every recorded variable too
+    set_name: str
+    step_name: str
+    get_name: str
+
+
+class FixedSequence:
+    """Fixed-step algorithms that run one fixed sequence of raw calls per step (Jacobi, Gauss-Seidel).
+
+    Subclasses define sequence(slaves, get): the (function, slave name, FMI function) calls of one step.
+    Steps ending on a recorded tick read every recorded variable; the others read connected sources only.
+    """
+
+    def __init__(self, slaves):
+        self.plain_calls = self.sequence(slaves, lambda s: (s.get, s.name, s.get_name))
+        self.record_calls = self.sequence(slaves, lambda s: (s.record_get, s.name, s.get_name))
+        self.plain = tuple(c[0] for c in self.plain_calls)
+        self.recording = tuple(c[0] for c in self.record_calls)
+
+    @staticmethod
+    def sequence(slaves, get):
+        raise NotImplementedError
+
+    def step(self, t, recording):
+        """Advance every slave from t; None or (slave, FMI function, status) of the first failed call."""
+        functions = self.recording if recording else self.plain
+        for f in functions:
+            status = f(t)
+            if status > 1:
+                calls = self.record_calls if recording else self.plain_calls
+                _, who, function = calls[functions.index(f)]
+                return who, function, status
+        return None
+
+
+class Jacobi(FixedSequence):
+    """All slaves set their inputs from the values of the previous communication point, then all step."""
+
+    @staticmethod
+    def sequence(slaves, get):
+        return (tuple((s.set, s.name, s.set_name) for s in slaves) + tuple((s.step, s.name, s.step_name)
+                for s in slaves) + tuple(get(s) for s in slaves))
+
+
+class GaussSeidel(FixedSequence):
+    """Slaves step one after the other in plan order, each using the outputs of those before it."""
+
+    @staticmethod
+    def sequence(slaves, get):
+        return tuple(c for s in slaves for c in ((s.set, s.name, s.set_name), (s.step, s.name, s.step_name),
+                                                 get(s)))
+
+
+ALGORITHMS = {"jacobi": Jacobi, "gauss_seidel": GaussSeidel}

@@ -1,0 +1,200 @@
+"""One FMU instance: loading, instantiation with captured logging, raw FMI calls and the lifecycle.
+
+Instance wraps fmpy's FMU2Slave / FMU3Slave (Co-Simulation) or FMU2Model / FMU3Model (Model Exchange) and exposes
+the raw ctypes FMI functions the exchange and the algorithms call. FmiFailure is what any failed call raises.
+"""
+import shutil
+from collections import deque
+from ctypes import byref, c_bool, c_char_p, c_double, c_float, c_int, c_uint
+from ctypes import c_int8, c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64
+
+from fmpy import calloc, extract, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
+
+from .fmu import type_family
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
+FREE_AFTER_FATAL = False  # see Instance.close
+
+FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
+               "bool": ("Boolean", c_int), "string": ("String", c_char_p)}
+FMI3_ACCESS = {"Float64": ("Float64", c_double), "Float32": ("Float32", c_float), "Int8": ("Int8", c_int8),
+               "UInt8": ("UInt8", c_uint8), "Int16": ("Int16", c_int16), "UInt16": ("UInt16", c_uint16),
+               "Int32": ("Int32", c_int32), "UInt32": ("UInt32", c_uint32), "Int64": ("Int64", c_int64),
+               "UInt64": ("UInt64", c_uint64), "Enumeration": ("Int64", c_int64), "Boolean": ("Boolean", c_bool),
+               "String": ("String", c_char_p)}
+
+
+class FmiFailure(Exception):
+    """An FMI call returned discard, error or fatal (or fmpy raised while loading/instantiating)."""
+
+    def __init__(self, instance, function, status, time=None, detail=None):
+        self.instance, self.function, self.status, self.time, self.detail = instance, function, status, time, detail
+        super().__init__(function)
+
+
+def access(info, var):
+    """(FMI access type name, ctype) used to get/set `var`."""
+    v = info.variables[var]
+    if info.fmi_version == 2:
+        return FMI2_ACCESS[type_family(v.type)]
+    return FMI3_ACCESS[v.type]
+
+
+class Instance:
+    """One FMU instance: the fmpy object, its raw FMI functions and the captured log messages."""
+
+    def __init__(self, component):
+        self.component = component
+        self.name = component.name
+        info = component.info
+        md = info.model_description
+        self.info = info
+        self.version = info.fmi_version
+        self.prefix = f"fmi{self.version}"
+        self.log = deque(maxlen=200)
+        self.dead = False      # after fatal only freeInstance is allowed
+        self.failed = False    # after error: no terminate
+        self.instantiated = False
+        self.unzip = None
+        self.fmu = None
+        try:
+            self.unzip = extract(str(component.path))
+            cls = FMU2Slave if self.version == 2 else FMU3Slave
+            self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                           instanceName=component.name)
+        except Exception as e:
+            raise FmiFailure(self, "load", 3, detail=str(e)) from None
+
+    # logging ---------------------------------------------------------------------------------------------------
+    def _record(self, status, category, message):
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        cat = category.decode("utf-8", "replace") if isinstance(category, bytes) else str(category or "")
+        self.log.append((int(status), cat, text.strip()))
+
+    def errors(self, count=3):
+        """The last `count` log messages with status >= error."""
+        return [m for s, _, m in self.log if s >= 3][-count:]
+
+    # lifecycle -------------------------------------------------------------------------------------------------
+    def instantiate(self):
+        """Instantiate with logging on; every log message lands in self.log (the last 200 are kept)."""
+        try:
+            if self.version == 2:
+                from fmpy.logging import addLoggerProxy
+                callbacks = fmi2CallbackFunctions()
+                callbacks.logger = fmi2CallbackLoggerTYPE(
+                    lambda env, name, status, category, message: self._record(status, category, message))
+                callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+                callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                addLoggerProxy(byref(callbacks))
+                self._callbacks = callbacks  # keep alive
+                self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+            else:
+                self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
+                                     self._record(status, category, message))
+        except Exception as e:
+            raise FmiFailure(self, f"{self.prefix}Instantiate", 3, detail=str(e)) from None
+        self.handle = self.fmu.component
+        self.instantiated = True
+
+    def raw(self, name):
+        """The raw ctypes FMI function `name` (argtypes set by fmpy)."""
+        return getattr(self.fmu.dll, name)
+
+    def check(self, function, status, t=None):
+        """Raise FmiFailure for discard/error/fatal."""
+        if status > 1:
+            if status >= 4:
+                self.dead = True
+            elif status == 3:
+                self.failed = True
+            raise FmiFailure(self, function, status, t)
+
+    def set_values(self, values, t=None):
+        """Set {variable: typed value} (parameters, start values, events): one call per access type."""
+        groups = {}
+        for var, value in values.items():
+            groups.setdefault(access(self.info, var), []).append((self.info.variables[var].valueReference, value))
+        for (kind, ctype), items in groups.items():
+            n = len(items)
+            vrs = (c_uint * n)(*[vr for vr, _ in items])
+            vals = [v.encode("utf-8") if isinstance(v, str) else v for _, v in items]
+            buf = (ctype * n)(*vals)
+            name = f"{self.prefix}Set{kind}"
+            args = (self.handle, vrs, n, buf) + ((n,) if self.version == 3 else ())
+            self.check(name, self.raw(name)(*args), t)
+
+    def setup(self, start, stop, t=None):
+        """setupExperiment (FMI 2) and enterInitializationMode."""
+        if self.version == 2:
+            self.check("fmi2SetupExperiment", self.raw("fmi2SetupExperiment")(self.handle, 0, 0.0, start, 1, stop), t)
+            self.check("fmi2EnterInitializationMode", self.raw("fmi2EnterInitializationMode")(self.handle), t)
+        else:
+            self.check("fmi3EnterInitializationMode",
+                       self.raw("fmi3EnterInitializationMode")(self.handle, False, 0.0, start, True, stop), t)
+
+    def exit_initialization(self, t=None):
+        name = f"{self.prefix}ExitInitializationMode"
+        self.check(name, self.raw(name)(self.handle), t)
+
+    def stepper(self, h):
+        """A function t -> status doing one doStep of size h from t (raw call)."""
+        handle = self.handle
+        if self.version == 2:
+            do = self.raw("fmi2DoStep")
+            return lambda t: do(handle, t, h, 1)
+        do = self.raw("fmi3DoStep")
+        event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
+        refs = (byref(event), byref(terminate), byref(early), byref(last))
+        a, b, c, d = refs
+
+        def step(t):
+            status = do(handle, t, h, True, a, b, c, d)
+            if terminate.value and status <= 1:
+                return TERMINATED
+            return status
+        return step
+
+    def close(self):
+        """Terminate (when allowed) and free the instance; remove the extracted files.
+
+        After fatal, FMI allows freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is
+        left allocated and its files stay: freeing a pythonfmu 0.7 instance after fatal corrupts the Python
+        process, and nothing else may be called on it anyway.
+        The shared library stays loaded for the life of the process: unloading a pythonfmu binary and
+        exiting later corrupted the heap ("corrupted double-linked list"), and reloading one crashed.
+        """
+        if self.dead and not FREE_AFTER_FATAL:
+            return
+        try:
+            if self.instantiated:
+                if not self.dead and not self.failed:
+                    try:
+                        self.raw(f"{self.prefix}Terminate")(self.handle)
+                    except Exception:
+                        pass
+                self.raw(f"{self.prefix}FreeInstance")(self.handle)
+        except Exception:
+            pass
+        finally:
+            self.instantiated = False
+            if self.unzip and not self.dead:
+                shutil.rmtree(self.unzip, ignore_errors=True)
+
+
+def failure_text(failure, t):
+    """The error text of a failed run: who, which call, what status, when, and the FMU's last error messages."""
+    inst = failure.instance
+    when = f" at t = {t:.6g}" if t is not None else ""
+    status = STATUS[failure.status] if 0 <= failure.status < len(STATUS) else str(failure.status)
+    text = f"{inst.name}: {failure.function} returned {status}{when}"
+    if failure.detail:
+        text += f" ({failure.detail})"
+    messages = inst.errors()
+    if messages:
+        text += "; FMU log: " + " | ".join(m.replace("\n", " ")[-300:] for m in messages)
+    return text

@@ -1,0 +1,55 @@
+"""Manipulators: what changes inputs and parameters during a run (timed events, input signals)."""
+import numpy as np
+
+from .instance import FmiFailure
+
+SIGNAL_CHUNK = 4096       # input signals are evaluated for this many ticks at a time
+
+
+def fill_signals(layout, plan, first, chunk):
+    """Evaluate every input signal for ticks first .. first + len(chunk) - 1 into chunk (rows = ticks)."""
+    count = min(chunk.shape[0], plan.steps + 1 - first)
+    t = plan.start + np.arange(first, first + count) * plan.step
+    for j, l in enumerate(layout.signals):
+        chunk[:count, j] = l.signal(t)
+
+
+class Signals:
+    """Writes every input signal's value at tick n into its store slot; evaluated SIGNAL_CHUNK ticks at a time."""
+
+    def __init__(self, plan, layout):
+        self.plan, self.layout = plan, layout
+        self.count = len(layout.signals)
+        self.view = layout.store[layout.signal_first:layout.signal_first + self.count]
+        self.chunk = np.zeros((SIGNAL_CHUNK, self.count))
+        self.first, self.end = 0, 0
+
+    def at(self, n):
+        if n >= self.end:
+            self.first, self.end = n, n + SIGNAL_CHUNK
+            fill_signals(self.layout, self.plan, n, self.chunk)
+        np.copyto(self.view, self.chunk[n - self.first])
+
+
+class TimedEvents:
+    """Applies the plan's events in tick order: tunable parameters through the FMU, inputs through the store."""
+
+    def __init__(self, plan, instances, layout):
+        self.events, self.instances, self.layout, self.plan = plan.events, instances, layout, plan
+        self.index = 0
+        self.next = self.events[0].tick if self.events else -1   # the loop compares n with this
+
+    def apply(self, n):
+        """Apply every event due at tick n; None or (component, FMI function, status) of a failed set."""
+        while n == self.next:
+            e = self.events[self.index]
+            if e.kind == "parameter":
+                try:
+                    self.instances[e.component].set_values({e.variable: e.value}, self.plan.start + n * self.plan.step)
+                except FmiFailure as f:
+                    return e.component, f.function, f.status
+            else:
+                self.layout.override_input(e.component, e.variable, e.value)
+            self.index += 1
+            self.next = self.events[self.index].tick if self.index < len(self.events) else -1
+        return None

@@ -1,0 +1,68 @@
+"""Observers: what watches a run without changing it (the recorder, the abort check, progress, metrics)."""
+import numpy as np
+
+from .metrics import compute_metrics
+
+LIMIT = "<run.abort_above>"  # pseudo component of a failure: a recorded value left the allowed range
+
+
+def row_count(steps, every):
+    """Rows recorded by a run of `steps` steps recording every `every` steps (the last step always)."""
+    return steps // every + 1 + (1 if steps % every else 0)
+
+
+class Recorder:
+    """Records column j = store[src] * scale + offset (column 0 is time) at ticks 0, every, 2 every, ..., steps."""
+
+    def __init__(self, plan, layout):
+        self.store = layout.store
+        self.src, self.scale, self.offset = layout.rec_src, layout.rec_scale, layout.rec_offset
+        self.tmp = np.zeros(len(self.src))
+        self.rows = np.zeros((row_count(plan.steps, plan.every), len(self.src)))
+        self.row = 0
+        self.steps, self.every = plan.steps, plan.every
+
+    def record(self, n, t):
+        """Record tick n at time t; returns the next tick to record (-1 after the last)."""
+        self.store[0] = t
+        np.take(self.store, self.src, out=self.tmp, mode="clip")
+        np.multiply(self.tmp, self.scale, out=self.tmp)
+        np.add(self.tmp, self.offset, out=self.rows[self.row])
+        self.row += 1
+        return -1 if n == self.steps else min(n + self.every, self.steps)
+
+
+class AbortCheck:
+    """run.abort_above: the run fails when a recorded value's magnitude exceeds the limit or is NaN."""
+
+    def __init__(self, limit):
+        self.limit = limit
+
+    def check(self, row):
+        """None, or (LIMIT, index of the first offending column (time excluded), None) for a recorded row."""
+        values = np.abs(row[1:])
+        if values.max() <= self.limit:
+            return None
+        return LIMIT, int(np.argmax(~(values <= self.limit))), None
+
+    def message(self, column, value, t):
+        return (f"{column} = {value:.6g} at t = {t:.6g}: magnitude above run.abort_above = {self.limit:g} "
+                f"(the run diverged)")
+
+
+class Progress:
+    """Calls progress(fraction, t) about 200 times during a run, and once at its end."""
+
+    def __init__(self, progress, steps):
+        self.progress = progress
+        self.every = max(1, steps // 200)
+        self.next = self.every if progress else -1   # the loop compares n with this
+
+    def at(self, n, fraction, t):
+        self.progress(fraction, t)
+        self.next += self.every
+
+
+def metrics(plan, result):
+    """The plan's metrics over a finished result."""
+    return compute_metrics(plan.metrics, result)
