@@ -1,34 +1,21 @@
-"""Block port contracts (fmus/contracts/<Block>.yaml), built-block FMU paths and the drop-in check."""
-import os
+"""Block port contracts (<contracts_dir>/<Block>.yaml), built-block FMU paths and the drop-in check.
+
+Where contracts and built blocks live is the project's business: see cosim.registry.
+"""
 from pathlib import Path
 
 import yaml
 
+from . import registry as registries
 from .errors import ScenarioError
 from .fmu import read_fmu, type_family
 from .units import UnitMismatch, conversion
 
-REPO = Path(__file__).resolve().parent.parent
 
-# backend used for `block:` components that do not name one
-DEFAULT_BACKEND = "native"
-DEFAULT_NATIVE_FMI_VERSION = 2
-
-
-def contracts_dir():
-    """Folder of the block contracts: $EPS_CONTRACTS_DIR or <repo>/fmus/contracts."""
-    return Path(os.environ.get("EPS_CONTRACTS_DIR") or REPO / "fmus" / "contracts")
-
-
-def fmu_dir():
-    """Folder of the built block FMUs: $EPS_FMU_DIR or <repo>/build/fmus."""
-    return Path(os.environ.get("EPS_FMU_DIR") or REPO / "build" / "fmus")
-
-
-def load_contracts():
-    """{block name: contract dict} of every contracts_dir()/*.yaml."""
+def load_contracts(base_dir=None, key="block"):
+    """{block name: contract dict} of every *.yaml in the registry's contracts folder."""
     contracts = {}
-    for path in sorted(contracts_dir().glob("*.yaml")):
+    for path in sorted(registries.required(key, base_dir).contracts_dir.glob("*.yaml")):
         with open(path) as f:
             data = yaml.safe_load(f) or {}
         name = data.get("block", path.stem)
@@ -38,21 +25,28 @@ def load_contracts():
     return contracts
 
 
-def contract(block, key):
+def contract(block, key, base_dir=None):
     """The contract of `block`; unknown blocks raise a ScenarioError naming `key`."""
-    contracts = load_contracts()
+    contracts = load_contracts(base_dir, key)
     if block not in contracts:
         known = ", ".join(sorted(contracts)) or "none"
-        raise ScenarioError(key, f"unknown block '{block}' (blocks with a contract in {contracts_dir()}: {known})")
+        folder = registries.required(key, base_dir).contracts_dir
+        raise ScenarioError(key, f"unknown block '{block}' (blocks with a contract in {folder}: {known})")
     return contracts[block]
 
 
-def built_block_path(block, backend=None, fmi_version=None):
-    """Where build.py puts a block's FMU: python/<Block>.fmu or native/fmi<V>/<Block>.fmu under fmu_dir()."""
-    backend = backend or DEFAULT_BACKEND
-    if backend == "python":
-        return fmu_dir() / "python" / f"{block}.fmu"
-    return fmu_dir() / "native" / f"fmi{fmi_version or DEFAULT_NATIVE_FMI_VERSION}" / f"{block}.fmu"
+def built_block_path(block, backend, fmi_version, key, base_dir=None):
+    """Where the project builds `block` for `backend` (None: its default) and `fmi_version` (None: the first)."""
+    reg = registries.required(key, base_dir)
+    backend = backend or reg.default_backend
+    if backend not in reg.backends:
+        raise ScenarioError(f"{key}.backend", f"unknown backend '{backend}' (backends in {reg.source}: "
+                                              f"{', '.join(reg.backends) or 'none'})")
+    if fmi_version is not None and fmi_version not in reg.backends[backend].fmi_versions:
+        having = [n for n, b in reg.backends.items() if fmi_version in b.fmi_versions]
+        raise ScenarioError(f"{key}.fmi_version", f"FMI {fmi_version} builds exist for backend "
+                                                  f"{', '.join(having) or 'none'} only, got backend {backend}")
+    return reg.built_path(block, backend, fmi_version)
 
 
 def parse_port_map(text):

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import graph
-from .blocks import DEFAULT_BACKEND, REPO, built_block_path, contract
+from . import registry as registries
+from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
 from .scenario import DEFAULT_ALGORITHM
@@ -141,16 +142,14 @@ def _component(name, spec, base_dir):
         path = (Path(base_dir) / spec["fmu"]).resolve()
         info = read_fmu(path, f"{key}.fmu")
     else:
-        backend = spec.get("backend", DEFAULT_BACKEND)
-        if spec.get("fmi_version", 2) == 3 and backend != "native":
-            raise ScenarioError(f"{key}.fmi_version", f"FMI 3 builds exist for backend native only, got backend {backend}")
-        contract(block, f"{key}.block")
-        path = built_block_path(block, backend, spec.get("fmi_version"))
+        path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
+        contract(block, f"{key}.block", base_dir)
         if not path.is_file():
-            raise ScenarioError(key, f"built block {block} not found at {path}; run `python build.py`")
+            build = registries.required(key, base_dir).build_command
+            raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
         info = read_fmu(path, key)
     comp = Component(name=name, path=path, info=info, block=block,
-                     contract=contract(block, f"{key}.block") if block else None, ports=dict(spec.get("ports", {})))
+                     contract=contract(block, f"{key}.block", base_dir) if block else None, ports=dict(spec.get("ports", {})))
     for port, var in comp.ports.items():
         if var not in info.variables:
             raise ScenarioError(f"{key}.ports.{port}", f"no variable '{var}' in {path.name}"
@@ -237,7 +236,9 @@ def _design(spec, components, base_dir):
                                 + close_names(d["apply_to"], components))
         comp = components[d["apply_to"]]
         module_name, func_name = d["function"].split(":")
-        added = [p for p in (str(REPO), str(base_dir)) if p not in sys.path]
+        project = registries.registry(base_dir)
+        paths = [str(p) for p in (project.python_path if project else [])] + [str(base_dir)]
+        added = [p for p in dict.fromkeys(paths) if p not in sys.path]
         sys.path[:0] = added
         try:
             try:

@@ -1,0 +1,105 @@
+"""The block registry: where block contracts and built block FMUs live, injected by the project using cosim.
+
+cosim knows no folder of any project. A project declares its blocks in its pyproject.toml:
+
+    [tool.cosim.blocks]
+    contracts = "fmus/contracts"            # folder of <Block>.yaml port contracts
+    fmus = "build/fmus"                     # root of the built block FMUs
+    contracts_env = "MY_CONTRACTS_DIR"      # optional: environment variables that replace the two folders
+    fmus_env = "MY_FMU_DIR"
+    python_path = ["."]                     # put on sys.path while a design hook is imported
+    default_backend = "native"
+    build_command = "make fmus"             # optional: named when a built block is missing
+    [tool.cosim.blocks.backends]            # backend -> FMU path under `fmus` and the FMI versions built
+    native = {path = "native/fmi{fmi_version}/{block}.fmu", fmi_versions = [2, 3]}
+
+Paths are relative to that pyproject.toml. The registry is found from the scenario's folder, then from the
+working directory, walking up to the first pyproject.toml with a [tool.cosim.blocks] table; use(registry)
+injects one from Python instead.
+"""
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import ScenarioError
+
+
+@dataclass
+class Backend:
+    path: str                  # pattern with {block} and {fmi_version}, relative to Registry.fmu_dir
+    fmi_versions: tuple = (2,)
+
+
+@dataclass
+class Registry:
+    contracts_dir: Path
+    fmu_dir: Path
+    backends: dict = field(default_factory=dict)   # name -> Backend
+    default_backend: str = None
+    python_path: list = field(default_factory=list)
+    build_command: str = None  # how the project builds its blocks, named when one is missing
+    source: str = "python"     # where it was configured, for messages
+
+    def built_path(self, block, backend, fmi_version):
+        """Path of a built block FMU; fmi_version None means the backend's first version."""
+        b = self.backends[backend]
+        return self.fmu_dir / b.path.format(block=block, fmi_version=fmi_version or b.fmi_versions[0])
+
+
+_INJECTED = None
+
+
+def use(registry):
+    """Use `registry` for every later lookup (None: discover from pyproject.toml again)."""
+    global _INJECTED
+    _INJECTED = registry
+
+
+def _from_pyproject(path):
+    with open(path, "rb") as f:
+        table = tomllib.load(f).get("tool", {}).get("cosim", {}).get("blocks")
+    if table is None:
+        return None
+    root = path.parent
+    where = f"{path} [tool.cosim.blocks]"
+
+    def folder(key):
+        env = table.get(f"{key}_env")
+        if env and os.environ.get(env):
+            return Path(os.environ[env])
+        if key not in table:
+            raise ScenarioError(where, f"missing key '{key}'")
+        return root / table[key]
+    backends = {name: Backend(path=spec["path"], fmi_versions=tuple(spec.get("fmi_versions", [2])))
+                for name, spec in table.get("backends", {}).items()}
+    default = table.get("default_backend", next(iter(backends), None))
+    if default is not None and default not in backends:
+        raise ScenarioError(where, f"default_backend '{default}' is not one of the backends ({', '.join(backends)})")
+    return Registry(contracts_dir=folder("contracts"), fmu_dir=folder("fmus"), backends=backends,
+                    default_backend=default, python_path=[root / p for p in table.get("python_path", [])],
+                    build_command=table.get("build_command"), source=where)
+
+
+def registry(base_dir=None):
+    """The injected registry, else the one of the first pyproject.toml up from base_dir or the cwd, else None."""
+    if _INJECTED is not None:
+        return _INJECTED
+    for start in ([Path(base_dir)] if base_dir else []) + [Path.cwd()]:
+        for folder in [start.resolve(), *start.resolve().parents]:
+            candidate = folder / "pyproject.toml"
+            if candidate.is_file():
+                found = _from_pyproject(candidate)
+                if found is not None:
+                    return found
+    return None
+
+
+def required(key, base_dir=None):
+    """The registry, or a ScenarioError naming `key` when no project declares blocks."""
+    found = registry(base_dir)
+    if found is None:
+        raise ScenarioError(key, "no block registry: block: components need a pyproject.toml with a "
+                                 "[tool.cosim.blocks] table in the scenario's folder, the working directory or "
+                                 "a parent of either (or cosim.registry.use(...))")
+    return found
