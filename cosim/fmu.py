@@ -79,14 +79,17 @@ class FmuInfo:
 _CACHE = {}
 
 
-def read_fmu(path, key=None):
-    """FmuInfo of the FMU at `path` (cached by path and mtime); errors name `key`."""
+def read_fmu(path, key=None, interface="co_simulation"):
+    """FmuInfo of the FMU at `path` (cached by path and mtime); errors name `key`.
+
+    interface: 'co_simulation' or 'model_exchange', the interface the FMU must offer."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(key, f"FMU file not found: {path}")
     stamp = (str(path.resolve()), path.stat().st_mtime_ns)
-    if stamp in _CACHE:
-        return _CACHE[stamp]
+    info = _CACHE.get(stamp)
+    if info is not None:
+        return _offers(info, interface, key)
     try:
         md = read_model_description(str(path))
     except ValidationError as e:
@@ -95,9 +98,16 @@ def read_fmu(path, key=None):
     except Exception as e:  # not a zip, no modelDescription.xml, unsupported version, ...
         raise ScenarioError(key, f"cannot read FMU {path.name}: {e}") from None
     info = FmuInfo(path, md)
-    if not info.supports_co_simulation():
-        raise ScenarioError(key, f"{path.name} is not a co-simulation FMU")
     _CACHE[stamp] = info
+    return _offers(info, interface, key)
+
+
+def _offers(info, interface, key):
+    """`info`, or a ScenarioError naming `key` when the FMU lacks `interface`."""
+    if interface == "model_exchange" and info.model_description.modelExchange is None:
+        raise ScenarioError(key, f"{info.path.name} has no Model Exchange interface (interface: model_exchange)")
+    if interface != "model_exchange" and not info.supports_co_simulation():
+        raise ScenarioError(key, f"{info.path.name} is not a co-simulation FMU")
     return info
 
 

@@ -9,9 +9,9 @@ from ctypes import byref, c_bool, c_char_p, c_double, c_float, c_int, c_uint
 from ctypes import c_int8, c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64
 
 from fmpy import calloc, extract, free
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.fmi3 import FMU3Slave
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 from .fmu import type_family
 
@@ -55,6 +55,7 @@ class Instance:
         self.info = info
         self.version = info.fmi_version
         self.prefix = f"fmi{self.version}"
+        self.model_exchange = getattr(component, "interface", "co_simulation") == "model_exchange"
         self.log = deque(maxlen=200)
         self.dead = False      # after fatal only freeInstance is allowed
         self.failed = False    # after error: no terminate
@@ -63,8 +64,11 @@ class Instance:
         self.fmu = None
         try:
             self.unzip = extract(str(component.path))
-            cls = FMU2Slave if self.version == 2 else FMU3Slave
-            self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+            if self.model_exchange:
+                cls, identifier = (FMU2Model, FMU3Model)[self.version - 2], md.modelExchange.modelIdentifier
+            else:
+                cls, identifier = (FMU2Slave, FMU3Slave)[self.version - 2], md.coSimulation.modelIdentifier
+            self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=identifier,
                            instanceName=component.name)
         except Exception as e:
             raise FmiFailure(self, "load", 3, detail=str(e)) from None

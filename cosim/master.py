@@ -14,6 +14,7 @@ from .algorithms import ALGORITHMS, Slave
 from .exchange import Layout
 from .instance import TERMINATED, FmiFailure, Instance, failure_text
 from .manipulators import Signals, TimedEvents, fill_signals
+from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .results import Result
 
@@ -58,7 +59,9 @@ def simulate(plan, progress=None):
             inst.exit_initialization(plan.start)
         for inst in instances:
             inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
-        slaves = [_slave(by_name[name], layout, plan.step) for name in plan.order]
+        partition = _partition(plan, by_name, layout)
+        slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
+                  for name in plan.order]
         algorithm = ALGORITHMS[plan.algorithm](slaves)
         loop0 = clock.perf_counter()
         steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress)
@@ -88,8 +91,20 @@ def _slave(inst, layout, h):
                  step_name=f"{inst.prefix}DoStep", get_name=layout.names[(name, "get")])
 
 
+def _partition(plan, instances, layout):
+    """The Model Exchange partition, started in continuous-time mode, or None without ME components."""
+    if not plan.me_order:
+        return None
+    partition = Partition(plan, [instances[n] for n in plan.me_order], layout)
+    partition.start(plan.start)
+    partition.record_get(plan.start)
+    return partition
+
+
 def _failure(failure, plan, instances, recorder, columns, t_now):
-    """(status, error text) of a loop that stopped on `failure` = (who, function, status)."""
+    """(status, error text) of a loop that stopped on `failure`: (who, function, status) or an FmiFailure."""
+    if isinstance(failure, FmiFailure):
+        return "failed", failure_text(failure, failure.time)
     who, function, code = failure
     if who == LIMIT:
         row = recorder.rows[recorder.row - 1]
@@ -152,7 +167,10 @@ def _loop(plan, algorithm, instances, layout, recorder, progress):
                     return n, failure
         if n == steps:
             break
-        failure = step(t, n + 1 == next_row)
+        try:
+            failure = step(t, n + 1 == next_row)
+        except FmiFailure as f:       # raised inside the Model Exchange partition
+            failure = f
         if failure:
             return n, failure
         if n == ticker.next:

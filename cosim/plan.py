@@ -16,8 +16,9 @@ from . import registry as registries
 from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
+from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
-from .signals import make_signal
+from .signals import make_signal, signal_breaks
 from .units import UnitMismatch, conversion
 
 EXCHANGEABLE = {"float", "int", "enum", "bool"}
@@ -34,6 +35,7 @@ class Component:
     ports: dict = field(default_factory=dict)       # contract port -> FMU variable
     parameters: dict = field(default_factory=dict)  # FMU variable -> typed value
     start: dict = field(default_factory=dict)
+    interface: str = "co_simulation"                # or "model_exchange": integrated in the ME partition
 
     def variable(self, port):
         """FMU variable name for a port or variable name."""
@@ -56,6 +58,7 @@ class Link:
     signal: object = None      # function of the time array, already in the input's unit
     scale: float = 1.0
     offset: float = 0.0
+    breaks: tuple = ()         # times where the signal jumps or has a kink
 
 
 @dataclass
@@ -87,6 +90,8 @@ class Plan:
     init_tolerance: float = 1e-10
     abort_above: float = None   # stop the run when a recorded value's magnitude exceeds this (or is NaN)
     warnings: list = field(default_factory=list)
+    model_exchange: dict = None  # ME partition settings (solver, rtol, atol, loop_iterations); None without ME
+    me_order: list = field(default_factory=list)     # ME components in feedthrough order
 
     @property
     def stop(self):
@@ -121,13 +126,14 @@ def build_plan(scenario):
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
     order, warnings = _order(components, links, algorithm)
+    me_order, model_exchange = _model_exchange(components, links, data["components"])
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
-                abort_above=run.get("abort_above"))
+                abort_above=run.get("abort_above"), model_exchange=model_exchange, me_order=me_order)
 
 
 # --- components ---------------------------------------------------------------------------------------------
@@ -135,20 +141,21 @@ def build_plan(scenario):
 def _component(name, spec, base_dir):
     key = f"components.{name}"
     block = spec.get("block")
+    interface = spec.get("interface", "co_simulation")
     if "fmu" in spec:
         for option in ("backend", "fmi_version"):
             if option in spec:
                 raise ScenarioError(f"{key}.{option}", "only applies to built blocks (block: without fmu:)")
         path = (Path(base_dir) / spec["fmu"]).resolve()
-        info = read_fmu(path, f"{key}.fmu")
+        info = read_fmu(path, f"{key}.fmu", interface)
     else:
         path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
         contract(block, f"{key}.block", base_dir)
         if not path.is_file():
             build = registries.required(key, base_dir).build_command
             raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
-        info = read_fmu(path, key)
-    comp = Component(name=name, path=path, info=info, block=block,
+        info = read_fmu(path, key, interface)
+    comp = Component(interface=interface, name=name, path=path, info=info, block=block,
                      contract=contract(block, f"{key}.block", base_dir) if block else None, ports=dict(spec.get("ports", {})))
     for port, var in comp.ports.items():
         if var not in info.variables:
@@ -332,11 +339,12 @@ def _signal(i, s, components, drivers, base_dir):
             raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{s['unit']}] -> "
                                                f"{_label(comp, var, s['to'])} [{target}] ({e})") from None
     function = make_signal(s, key, base_dir)
+    breaks = signal_breaks(s, getattr(function, "times", None))
     _drive(drivers, comp, var, key, s["to"])
     if scale != 1.0 or offset != 0.0:
         raw = function
         function = lambda t: scale * raw(t) + offset  # noqa: E731 (converted once per chunk, not per step)
-    return Link(key=key, to=(comp.name, var), signal=function)
+    return Link(key=key, to=(comp.name, var), signal=function, breaks=breaks)
 
 
 def _check_contract(comp, drivers):
@@ -395,10 +403,18 @@ def _event(i, e, components, start, step, steps):
 # --- order, outputs, metrics ----------------------------------------------------------------------------------
 
 def _order(components, links, algorithm):
-    """(component order, warnings); a direct-feedthrough loop is an error for gauss_seidel."""
-    names = list(components)
-    edges = [(l.source[0], l.source[1], l.to[0], l.to[1]) for l in links if l.source]
-    feedthrough = {c.name: {y: c.info.feedthrough(y) for y in c.info.outputs} for c in components.values()}
+    """(slave order, warnings); a direct-feedthrough loop is an error for gauss_seidel.
+
+    The Model Exchange components count as one slave, the partition (cosim.model_exchange.PARTITION), whose
+    outputs at the end of a step depend on its inputs over the step only: no direct feedthrough.
+    """
+    me = {n for n, c in components.items() if c.interface == "model_exchange"}
+    slave = {n: (PARTITION if n in me else n) for n in components}
+    names = list(dict.fromkeys(slave[n] for n in components))
+    edges = [(slave[l.source[0]], l.source[1], slave[l.to[0]], l.to[1]) for l in links
+             if l.source and not (l.source[0] in me and l.to[0] in me)]
+    feedthrough = {c.name: {y: c.info.feedthrough(y) for y in c.info.outputs} for c in components.values()
+                   if c.name not in me}
     loop = graph.algebraic_loop(edges, feedthrough)
     warnings = []
     if loop:
@@ -412,6 +428,39 @@ def _order(components, links, algorithm):
     if algorithm == "jacobi":
         return names, warnings
     return graph.gauss_seidel_order(names, edges, feedthrough), warnings
+
+
+def _model_exchange(components, links, specs):
+    """(ME components in feedthrough order, partition settings) or ([], None) without ME components."""
+    me = [n for n, c in components.items() if c.interface == "model_exchange"]
+    given = {}
+    for name, spec in specs.items():
+        if "solver" in spec and name not in me:
+            raise ScenarioError(f"components.{name}.solver", "applies to interface: model_exchange only")
+        if "solver" in spec:
+            given[name] = spec["solver"]
+    if not me:
+        return [], None
+    chosen = next(iter(given.values()), {})
+    for name, solver in given.items():
+        if solver != chosen:
+            first = next(iter(given))
+            raise ScenarioError(f"components.{name}.solver", f"differs from components.{first}.solver: all Model "
+                                                             f"Exchange components are integrated by one solver")
+    edges = [(l.source[0], l.source[1], l.to[0], l.to[1]) for l in links
+             if l.source and l.source[0] in me and l.to[0] in me]
+    feedthrough = {n: {y: components[n].info.feedthrough(y) for y in components[n].info.outputs} for n in me}
+    order = graph.gauss_seidel_order(me, edges, feedthrough)
+    settings = {"solver": chosen.get("method", "cvode"), "rtol": float(chosen.get("rtol", 1e-6)),
+                "atol": float(chosen.get("atol", 1e-10)), "loop_iterations": int(chosen.get("loop_iterations", 50)),
+                "max_step": chosen.get("max_step")}
+    key = f"components.{next(iter(given))}.solver.method" if given else "components"
+    with_indicators = [n for n in me if components[n].info.model_description.numberOfEventIndicators]
+    if settings["solver"] != "cvode" and with_indicators:
+        count = components[with_indicators[0]].info.model_description.numberOfEventIndicators
+        raise ScenarioError(key, f"solver {settings['solver']} does not handle event indicators (component "
+                                 f"{with_indicators[0]} has {count}); use method: cvode")
+    return order, settings
 
 
 def _outputs(requested, components, links):

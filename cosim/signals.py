@@ -109,8 +109,27 @@ def make_signal(spec, key, base_dir="."):
     if kind == "table":
         times, values = read_table(Path(base_dir) / spec["file"], key, spec.get("column"), spec.get("time_column"))
         interpolation = spec.get("interpolation", "linear")
-        return lambda t: table(t, times, values, interpolation)
+        function = lambda t: table(t, times, values, interpolation)  # noqa: E731
+        function.times = times
+        return function
     if kind == "chirp" and params.get("duration", 10.0) <= 0.0:
         raise ScenarioError(f"{key}.duration", f"must be > 0, got {params['duration']}")
     function = SIGNALS[kind]
     return lambda t: np.asarray(function(t, **params), dtype=float)
+
+
+def signal_breaks(spec, table_times=None):
+    """Times where the signal of an `inputs:` entry jumps or has a kink (a solver restarts there)."""
+    kind = spec["type"]
+    start = spec.get("start_time", 0.0)
+    if kind == "step" or kind == "sine":
+        return (start,)
+    if kind == "ramp":
+        return (start, start + spec.get("duration", 1.0))
+    if kind == "chirp":
+        return (start, start + spec.get("duration", 10.0))
+    if kind == "driver_profile":
+        return (spec.get("t_release", 16.0),)
+    if kind == "table":
+        return tuple(float(t) for t in table_times)
+    return ()

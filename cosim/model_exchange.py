@@ -1,0 +1,408 @@
+"""The Model Exchange partition: every ME component of a scenario integrated as one ODE by one solver.
+
+The states of all ME instances are concatenated. At every derivative (or event indicator) evaluation the
+partition sets time and states, then resolves the connections among its instances: in feedthrough order each
+instance gets its inputs from the store and writes its connected outputs back. The sweep repeats until the
+connected values settle, so an algebraic loop, or a direct feedthrough an FMU does not declare, is iterated
+to tolerance (or the run fails naming the instances). Input signals that drive ME inputs are evaluated at the
+solver's time; outputs of Co-Simulation slaves are held over the communication step (zero-order hold).
+
+Towards the co-simulation loop the partition is one slave: its step integrates from t to t + h, stopping at
+time events (nextEventTime, event times of the run, signal breakpoints), state events (event indicators
+changing sign, found by the solver's root finding) and step events (completedIntegratorStep), with event
+iteration through fmi2NewDiscreteStates / fmi3UpdateDiscreteStates.
+Solvers: CVode through fmpy's SUNDIALS binding (fmpy.sundials), or scipy's solve_ivp (BDF, LSODA, Radau).
+"""
+from ctypes import byref, c_bool, c_double, c_int, c_void_p
+
+import numpy as np
+from fmpy.fmi2 import fmi2EventInfo
+
+from .algorithms import Slave
+from .instance import TERMINATED, FmiFailure
+
+PARTITION = "model_exchange"     # the partition's name as a slave in plan.order and in messages
+SOLVERS = ("cvode", "bdf", "lsoda", "radau")
+LOOP_TOLERANCE = 1e-12           # relative change at which connected values count as settled
+EVENT_ITERATIONS = 100
+
+
+class MeModel:
+    """The Model Exchange calls of one instance: time, states, derivatives, event indicators, event mode."""
+
+    def __init__(self, inst):
+        md = inst.info.model_description
+        self.inst, self.name, self.version = inst, inst.name, inst.version
+        self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
+        self.x = (c_double * max(self.nx, 1))()
+        self.dx = (c_double * max(self.nx, 1))()
+        self.z = (c_double * max(self.nz, 1))()
+        self.x_np = np.ctypeslib.as_array(self.x)[:self.nx]
+        self.dx_np = np.ctypeslib.as_array(self.dx)[:self.nx]
+        self.z_np = np.ctypeslib.as_array(self.z)[:self.nz]
+        p, h = inst.prefix, inst.handle
+        self.handle = h
+        self._names = {"time": f"{p}SetTime", "set_x": f"{p}SetContinuousStates",
+                       "get_x": f"{p}GetContinuousStates", "z": f"{p}GetEventIndicators",
+                       "dx": f"{p}GetDerivatives" if self.version == 2 else "fmi3GetContinuousStateDerivatives"}
+        self._fn = {k: inst.raw(v) for k, v in self._names.items()}
+
+    def call(self, key, *args, t=None):
+        self.inst.check(self._names[key], self._fn[key](self.handle, *args), t)
+
+    def set_time(self, t):
+        self.call("time", t, t=t)
+
+    def set_states(self, values, t):
+        if self.nx:
+            self.x_np[:] = values
+            self.call("set_x", self.x, self.nx, t=t)
+
+    def get_states(self, t):
+        if self.nx:
+            self.call("get_x", self.x, self.nx, t=t)
+        return self.x_np
+
+    def derivatives(self, t):
+        if self.nx:
+            self.call("dx", self.dx, self.nx, t=t)
+        return self.dx_np
+
+    def indicators(self, t):
+        if self.nz:
+            self.call("z", self.z, self.nz, t=t)
+        return self.z_np
+
+    def completed_step(self, t):
+        """(enter event mode, terminate) after an accepted solver step."""
+        enter, terminate = (c_int(), c_int()) if self.version == 2 else (c_bool(), c_bool())
+        name = f"{self.inst.prefix}CompletedIntegratorStep"
+        self.inst.check(name, self.inst.raw(name)(self.handle, 1, byref(enter), byref(terminate)), t)
+        return bool(enter.value), bool(terminate.value)
+
+    def enter_event_mode(self, t):
+        name = f"{self.inst.prefix}EnterEventMode"
+        self.inst.check(name, self.inst.raw(name)(self.handle), t)
+
+    def enter_continuous_mode(self, t):
+        name = f"{self.inst.prefix}EnterContinuousTimeMode"
+        self.inst.check(name, self.inst.raw(name)(self.handle), t)
+
+    def update_discrete(self, t):
+        """One discrete update: (more needed, terminate, state values changed, next event time or inf)."""
+        if self.version == 2:
+            info = fmi2EventInfo()
+            self.inst.check("fmi2NewDiscreteStates", self.inst.raw("fmi2NewDiscreteStates")(self.handle, byref(info)), t)
+            more, term, changed = info.newDiscreteStatesNeeded, info.terminateSimulation, info.valuesOfContinuousStatesChanged
+            defined, next_time = info.nextEventTimeDefined, info.nextEventTime
+        else:
+            flags = [c_bool() for _ in range(5)]
+            next_t = c_double()
+            fn = self.inst.raw("fmi3UpdateDiscreteStates")
+            self.inst.check("fmi3UpdateDiscreteStates", fn(self.handle, *map(byref, flags), byref(next_t)), t)
+            more, term, _, changed, defined = (f.value for f in flags)
+            next_time = next_t.value
+        return bool(more), bool(term), bool(changed), (next_time if defined else np.inf)
+
+
+class Partition:
+    """The ME components as one slave: one ODE over their concatenated states, integrated from t to t + h."""
+
+    def __init__(self, plan, instances, layout):
+        self.plan, self.layout, self.store = plan, layout, layout.store
+        self.models = [MeModel(i) for i in instances]        # in feedthrough order
+        self.setters = [layout.setters[m.name] for m in self.models]
+        self.getters = [layout.getters[m.name] for m in self.models]
+        self.record_getters = [layout.record_getters[m.name] for m in self.models]
+        offsets = np.cumsum([0] + [m.nx for m in self.models])
+        self.x_slices = [slice(a, b) for a, b in zip(offsets[:-1], offsets[1:])]
+        zoff = np.cumsum([0] + [m.nz for m in self.models])
+        self.z_slices = [slice(a, b) for a, b in zip(zoff[:-1], zoff[1:])]
+        self.nx, self.nz = int(offsets[-1]), int(zoff[-1])
+        names = {m.name for m in self.models}
+        internal = [l for l in plan.links if l.source and l.source[0] in names and l.to[0] in names]
+        self.loop_slots = np.array(sorted({layout.slot[l.source] for l in internal}), dtype=np.intp)
+        self.iterate = len(self.loop_slots) > 0
+        me_signals = [l for l in layout.signals if l.to[0] in names]
+        self.signal_slots = np.array([layout.signal_slot[id(l)] for l in me_signals], dtype=np.intp)
+        self.signal_functions = [l.signal for l in me_signals]
+        self.saved_signals = np.zeros(len(me_signals))
+        self.external = np.array(sorted({layout.slot[l.source] for l in plan.links if l.source
+                                         and l.to[0] in names and l.source[0] not in names}
+                                        | {s for (c, _), s in layout.constant.items() if c in names}), dtype=np.intp)
+        self.external_before = self.store[self.external].copy()
+        self.held = any(l.source and l.to[0] in names and l.source[0] not in names for l in plan.links)
+        self.breaks = sorted({b for l in me_signals for b in l.breaks}
+                             | {plan.start + e.tick * plan.step for e in plan.events if e.component in names})
+        self.settings = plan.model_exchange
+        self.h = plan.step
+        self.time = plan.start
+        self.next_event = np.inf
+        self.solver = None
+        self.x = np.zeros(self.nx)
+        self.dx = np.zeros(self.nx)
+        self.z = np.zeros(self.nz)
+
+    # evaluation ------------------------------------------------------------------------------------------------
+    def _signals_at(self, t):
+        for j, f in enumerate(self.signal_functions):
+            self.store[self.signal_slots[j]] = f(np.array([t]))[0]
+
+    def propagate(self, t):
+        """Resolve the connections among the ME instances at time t (states and time already set)."""
+        store = self.store
+        if len(self.signal_slots):
+            self._signals_at(t)
+        for sweep in range(self.settings["loop_iterations"]):
+            before = store[self.loop_slots] if self.iterate else None
+            for m, set_inputs, get_outputs in zip(self.models, self.setters, self.getters):
+                m.inst.check(self.layout.names[(m.name, "set")], set_inputs(t), t)
+                m.inst.check(self.layout.names[(m.name, "get")], get_outputs(t), t)
+            if not self.iterate:
+                return
+            after = store[self.loop_slots]
+            if sweep and np.all(np.abs(after - before) <= LOOP_TOLERANCE * (1.0 + np.abs(after))):
+                return
+        raise FmiFailure(self.models[0].inst, "connections", 3, t,
+                         detail=f"the connections among the Model Exchange components "
+                                f"{', '.join(m.name for m in self.models)} did not settle in "
+                                f"{self.settings['loop_iterations']} sweeps (algebraic loop)")
+
+    def set_point(self, t, x):
+        """Set time and states of every instance and resolve the connections."""
+        for m, s in zip(self.models, self.x_slices):
+            m.set_time(t)
+            m.set_states(x[s], t)
+        self.propagate(t)
+
+    def derivatives(self, t, x):
+        self.set_point(t, x)
+        for m, s in zip(self.models, self.x_slices):
+            self.dx[s] = m.derivatives(t)
+        return self.dx
+
+    def indicators(self, t, x):
+        self.set_point(t, x)
+        for m, s in zip(self.models, self.z_slices):
+            self.z[s] = m.indicators(t)
+        return self.z
+
+    def states(self, t):
+        for m, s in zip(self.models, self.x_slices):
+            self.x[s] = m.get_states(t)
+        return self.x
+
+    # lifecycle -------------------------------------------------------------------------------------------------
+    def start(self, t):
+        """After exitInitializationMode: event iteration, continuous-time mode, the solver at the initial state."""
+        if self._event_iteration(t, enter=False):   # FMI 2 and 3 leave initialization in event mode
+            raise FmiFailure(self.models[0].inst, "event iteration", 3, t, detail="terminated at the start")
+        self.solver = make_solver(self, t)
+        self.external_before = self.store[self.external].copy()
+
+    def _event_iteration(self, t, enter=True):
+        """Event mode, discrete updates until none is needed, back to continuous time; the next time event."""
+        if enter:
+            for m in self.models:
+                m.enter_event_mode(t)
+        self.propagate(t)
+        next_event = np.inf
+        for _ in range(EVENT_ITERATIONS):
+            more = False
+            for m in self.models:
+                need, terminate, _, next_time = m.update_discrete(t)
+                if terminate:
+                    return True
+                more |= need
+                next_event = min(next_event, next_time)
+            self.propagate(t)
+            if not more:
+                break
+        else:
+            raise FmiFailure(self.models[0].inst, "event iteration", 3, t,
+                             detail=f"discrete states did not settle in {EVENT_ITERATIONS} iterations")
+        for m in self.models:
+            m.enter_continuous_mode(t)
+        self.next_event = next_event
+        self.propagate(t)
+        return False
+
+    # the slave functions ---------------------------------------------------------------------------------------
+    def slave(self):
+        return Slave(name=PARTITION, set=self.set, step=self.step, get=self.get, record_get=self.record_get,
+                     set_name="", step_name="integrate", get_name="")
+
+    def set(self, t):
+        return 0
+
+    def get(self, t):
+        return 0
+
+    def record_get(self, t):
+        for m, get in zip(self.models, self.record_getters):
+            m.inst.check(self.layout.names[(m.name, "get")], get(t), t)
+        return 0
+
+    def step(self, t):
+        """Integrate from t to t + h; 0, or TERMINATED; FMI failures raise FmiFailure."""
+        t_end = t + self.h
+        if len(self.signal_slots):
+            self.saved_signals[:] = self.store[self.signal_slots]
+        external = self.store[self.external]
+        if not np.array_equal(external, self.external_before) or (self.breaks and self._break_at(t)):
+            self.external_before = external
+            self.set_point(t, self.states(t))
+            self.solver.reset(t, self.states(t))
+        while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):
+            # held inputs jump at every communication point: the solver must not step past one
+            horizon = t_end if self.held else self._next_break(self.time, self.plan.stop)
+            t_stop = min(horizon, self.next_event)
+            root, t_reached, x = self.solver.advance(self.time, min(t_end, t_stop), t_stop)
+            self.time = t_reached
+            self.set_point(t_reached, x)
+            step_event = False
+            for m in self.models:
+                enter, terminate = m.completed_step(t_reached)
+                if terminate:
+                    return TERMINATED
+                step_event |= enter
+            time_event = t_reached >= self.next_event - 1e-12 * max(1.0, abs(t_reached))
+            if root or time_event or step_event:
+                if self._event_iteration(t_reached):
+                    return TERMINATED
+                self.solver.reset(t_reached, self.states(t_reached))
+            elif self._break_at(t_reached):
+                self.solver.reset(t_reached, x)
+        self.time = t_end
+        if len(self.signal_slots):
+            self.store[self.signal_slots] = self.saved_signals
+        return 0
+
+    def _next_break(self, t, limit):
+        """The first signal breakpoint or event time after t, at most `limit`."""
+        for b in self.breaks:
+            if b > t + 1e-12 * max(1.0, abs(t)):
+                return min(b, limit)
+        return limit
+
+    def _break_at(self, t):
+        return any(abs(b - t) <= 1e-12 * max(1.0, abs(t)) for b in self.breaks)
+
+
+# --- solvers -------------------------------------------------------------------------------------------------------
+
+def make_solver(partition, t):
+    name = partition.settings["solver"]
+    if name == "cvode":
+        return CVode(partition, t)
+    return ScipySolver(partition, t, name)
+
+
+class CVode:
+    """fmpy's CVodeSolver (SUNDIALS CVODE, BDF with a dense Jacobian) over the partition's ODE."""
+
+    def __init__(self, partition, t):
+        from fmpy.sundials import CVodeSolver
+        from fmpy.sundials.libraries import sundials_cvode
+        CVodeSetStopTime = sundials_cvode.CVodeSetStopTime   # not bound by fmpy 0.3
+        CVodeSetStopTime.argtypes, CVodeSetStopTime.restype = [c_void_p, c_double], c_int
+        self.p = partition
+        self.t = t
+        self.set_stop = CVodeSetStopTime
+        settings = partition.settings
+        self.failure = None
+        rtol, atol = settings["rtol"], settings["atol"]
+
+        def get_x(px, n):
+            np.ctypeslib.as_array(px, (n,))[:] = partition.states(self.t) if partition.nx else 1.0
+
+        def set_x(px, n):
+            self.x = np.ctypeslib.as_array(px, (n,))[:partition.nx].copy()
+
+        def get_dx(px, n):
+            out = np.ctypeslib.as_array(px, (n,))
+            try:
+                out[:partition.nx] = partition.derivatives(self.t, self.x)
+            except FmiFailure as f:
+                self.failure = self.failure or f
+                out[:] = np.nan
+
+        def get_z(pz, n):
+            out = np.ctypeslib.as_array(pz, (n,))
+            try:
+                out[:] = partition.indicators(self.t, self.x)
+            except FmiFailure as f:
+                self.failure = self.failure or f
+                out[:] = np.nan
+
+        def nominals(pa, n):   # fmpy sets abstol = nominal * rtol: this makes it atol
+            np.ctypeslib.as_array(pa, (n,))[:] = atol / rtol
+
+        def set_time(time):
+            self.t = time
+
+        class NoInput:
+            @staticmethod
+            def apply(time):
+                pass
+
+        self.x = partition.states(t).copy()
+        self.solver = CVodeSolver(nx=partition.nx, nz=partition.nz, get_x=get_x, set_x=set_x, get_dx=get_dx,
+                                  get_z=get_z, get_nominals=nominals, set_time=set_time, input=NoInput(),
+                                  startTime=t, maxStep=settings.get("max_step") or float("inf"),
+                                  relativeTolerance=rtol, maxNumSteps=1_000_000)
+
+    def advance(self, t, t_out, t_stop):
+        """Integrate from t to t_out, never past t_stop; (root found, time reached, states there)."""
+        self.set_stop(self.solver.cvode_mem, t_stop)
+        try:
+            root, _, t_reached = self.solver.step(t, t_out)
+        except RuntimeError as e:
+            if self.failure:
+                raise self.failure from None
+            raise FmiFailure(self.p.models[0].inst, "CVode", 3, t, detail=str(e)) from None
+        if self.failure:
+            raise self.failure
+        return root, t_reached, self.x[:self.p.nx].copy()
+
+    def reset(self, t, x):
+        self.t = t
+        self.x = np.array(x, dtype=float)
+        self.solver.reset(t)
+
+
+class ScipySolver:
+    """scipy.integrate.solve_ivp over one segment up to the next stop, with dense output between.
+
+    State events are left to CVode: solve_ivp re-detects an indicator that is zero at a restart, so plan.py
+    refuses event indicators with these solvers.
+    """
+
+    METHODS = {"bdf": "BDF", "lsoda": "LSODA", "radau": "Radau"}
+
+    def __init__(self, partition, t, name):
+        self.p, self.method = partition, self.METHODS[name]
+        self.x = partition.states(t).copy()
+        self.segment = None
+
+    def advance(self, t, t_out, t_stop):
+        """Integrate from t to t_out, never past t_stop; (False, time reached, states there)."""
+        from scipy.integrate import solve_ivp
+        p, s = self.p, self.p.settings
+        if self.segment is None or t_out > self.segment.t[-1]:
+            self.segment = solve_ivp(lambda time, x: p.derivatives(time, x).copy(), (t, t_stop), self.x,
+                                     method=self.method, rtol=s["rtol"], atol=s["atol"], dense_output=True,
+                                     max_step=s.get("max_step") or np.inf)
+            if self.segment.status < 0:
+                raise FmiFailure(p.models[0].inst, f"solve_ivp({self.method})", 3, t, detail=self.segment.message)
+        if t_out >= self.segment.t[-1]:
+            self.x = self.segment.y[:, -1].copy()
+            t_out = float(self.segment.t[-1])
+            self.segment = None
+        else:
+            self.x = self.segment.sol(t_out)
+        return False, t_out, self.x
+
+    def reset(self, t, x):
+        self.x = np.array(x, dtype=float)
+        self.segment = None
