@@ -29,7 +29,9 @@ FMI3_ACCESS = {"Float64": ("Float64", c_double), "Float32": ("Float32", c_float)
 
 
 class FmiFailure(Exception):
-    """An FMI call returned discard, error or fatal (or fmpy raised while loading/instantiating)."""
+    """An FMI call returned discard, error or fatal (or fmpy raised while loading/instantiating).
+
+    instance None: a failure of the master's own (function names the part, detail the reason)."""
 
     def __init__(self, instance, function, status, time=None, detail=None):
         self.instance, self.function, self.status, self.time, self.detail = instance, function, status, time, detail
@@ -194,6 +196,8 @@ def failure_text(failure, t):
     """The error text of a failed run: who, which call, what status, when, and the FMU's last error messages."""
     inst = failure.instance
     when = f" at t = {t:.6g}" if t is not None else ""
+    if inst is None:   # not an FMI call: `function` names what failed, `detail` says how
+        return f"{failure.function}{when}: {failure.detail}"
     status = STATUS[failure.status] if 0 <= failure.status < len(STATUS) else str(failure.status)
     text = f"{inst.name}: {failure.function} returned {status}{when}"
     if failure.detail:

@@ -163,10 +163,9 @@ class Partition:
             after = store[self.loop_slots]
             if sweep and np.all(np.abs(after - before) <= LOOP_TOLERANCE * (1.0 + np.abs(after))):
                 return
-        raise FmiFailure(self.models[0].inst, "connections", 3, t,
-                         detail=f"the connections among the Model Exchange components "
-                                f"{', '.join(m.name for m in self.models)} did not settle in "
-                                f"{self.settings['loop_iterations']} sweeps (algebraic loop)")
+        raise FmiFailure(None, PARTITION, 3, t, detail=f"the connections among the Model Exchange components "
+                                                       f"{', '.join(m.name for m in self.models)} did not settle in "
+                                                       f"{self.settings['loop_iterations']} sweeps (an algebraic loop)")
 
     def set_point(self, t, x):
         """Set time and states of every instance and resolve the connections."""
@@ -196,7 +195,7 @@ class Partition:
     def start(self, t):
         """After exitInitializationMode: event iteration, continuous-time mode, the solver at the initial state."""
         if self._event_iteration(t, enter=False):   # FMI 2 and 3 leave initialization in event mode
-            raise FmiFailure(self.models[0].inst, "event iteration", 3, t, detail="terminated at the start")
+            raise FmiFailure(None, PARTITION, 3, t, detail="an FMU asked to terminate in the initial event iteration")
         self.solver = make_solver(self, t)
         self.external_before = self.store[self.external].copy()
 
@@ -219,8 +218,8 @@ class Partition:
             if not more:
                 break
         else:
-            raise FmiFailure(self.models[0].inst, "event iteration", 3, t,
-                             detail=f"discrete states did not settle in {EVENT_ITERATIONS} iterations")
+            raise FmiFailure(None, PARTITION, 3, t,
+                             detail=f"the event iteration did not settle in {EVENT_ITERATIONS} iterations")
         for m in self.models:
             m.enter_continuous_mode(t)
         self.next_event = next_event
@@ -360,7 +359,7 @@ class CVode:
         except RuntimeError as e:
             if self.failure:
                 raise self.failure from None
-            raise FmiFailure(self.p.models[0].inst, "CVode", 3, t, detail=str(e)) from None
+            raise FmiFailure(None, PARTITION, 3, t, detail=f"CVode failed: {e}") from None
         if self.failure:
             raise self.failure
         return root, t_reached, self.x[:self.p.nx].copy()
@@ -394,7 +393,7 @@ class ScipySolver:
                                      method=self.method, rtol=s["rtol"], atol=s["atol"], dense_output=True,
                                      max_step=s.get("max_step") or np.inf)
             if self.segment.status < 0:
-                raise FmiFailure(p.models[0].inst, f"solve_ivp({self.method})", 3, t, detail=self.segment.message)
+                raise FmiFailure(None, PARTITION, 3, t, detail=f"solve_ivp({self.method}) failed: {self.segment.message}")
         if t_out >= self.segment.t[-1]:
             self.x = self.segment.y[:, -1].copy()
             t_out = float(self.segment.t[-1])
