@@ -34,6 +34,7 @@ class MeModel:
         md = inst.info.model_description
         self.inst, self.name, self.version = inst, inst.name, inst.version
         self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
+        self.needs_completed_step = bool(md.modelExchange.needsCompletedIntegratorStep)
         self.x = (c_double * max(self.nx, 1))()
         self.dx = (c_double * max(self.nx, 1))()
         self.z = (c_double * max(self.nz, 1))()
@@ -74,7 +75,9 @@ class MeModel:
         return self.z_np
 
     def completed_step(self, t):
-        """(enter event mode, terminate) after an accepted solver step."""
+        """(enter event mode, terminate) after an accepted solver step (not called when the FMU says so)."""
+        if not self.needs_completed_step:
+            return False, False
         enter, terminate = (c_int(), c_int()) if self.version == 2 else (c_bool(), c_bool())
         name = f"{self.inst.prefix}CompletedIntegratorStep"
         self.inst.check(name, self.inst.raw(name)(self.handle, 1, byref(enter), byref(terminate)), t)

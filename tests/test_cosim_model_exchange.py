@@ -187,3 +187,26 @@ def test_mixed_me_and_cs_converge_first_order(fmu_dir):
               for h in (4e-3, 2e-3, 1e-3)]
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(1.5 < q < 2.5 for q in ratios), (errors, ratios)
+
+
+def test_parameter_events_on_me_components_are_refused(ball):
+    data = ball_scenario(ball, stop=0.2)
+    data["events"] = [{"time": 0.1, "set": "ball.e", "value": 0.5}]
+    with pytest.raises(cosim.ScenarioError) as e:
+        cosim.validate(cosim.from_dict(data))
+    assert str(e.value) == ("events[0].set: 'ball' runs through Model Exchange: events on its parameters are not "
+                            "supported, only on its inputs")
+
+
+def test_an_input_event_on_an_me_component_restarts_the_solver(fmu_dir):
+    """tau_driver set to 0 at 0.5 s by an event is the driver profile released at 0.5 s."""
+    data = eps_scenario(stop=1.0).data
+    data["events"] = [{"time": 0.5, "set": "column.tau_driver", "value": 0.0}]
+    r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS))
+    assert r.status == "ok", r.error
+    assert rel_rms(r, tight_reference(1.0, 0.5)) <= 1e-6
+
+
+def test_bench_times_the_cs_components_only(fmu_dir):
+    b = cosim.bench(eps_scenario(ecu="co_simulation"), steps=200)
+    assert list(b["per_fmu_us"]) == ["ecu"] and b["steps"] == 200 and b["master_us"] > 0
