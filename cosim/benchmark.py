@@ -21,7 +21,8 @@ def bench(scenario, steps=2000):
         raise RuntimeError(result.error)
     n = max(result.steps, 1)
     master_us = result.loop_time / n * 1e6
-    per_fmu = {name: _bare_dostep(comp, plan, n) for name, comp in plan.components.items()}
+    per_fmu = {name: _bare_dostep(comp, plan, n) for name, comp in plan.components.items()
+               if comp.interface != "model_exchange"}   # ME components have no doStep of their own
     bare = sum(per_fmu.values())
     return {"steps": n, "master_us": master_us,
             "real_time_factor": plan.step / (master_us * 1e-6) if master_us > 0 else float("inf"),

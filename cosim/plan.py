@@ -122,6 +122,10 @@ def build_plan(scenario):
     for comp in components.values():
         _check_contract(comp, drivers)
     events = [_event(i, e, components, start, step, steps) for i, e in enumerate(data.get("events", []))]
+    for e in events:
+        if e.kind == "parameter" and components[e.component].interface == "model_exchange":
+            raise ScenarioError(f"{e.key}.set", f"'{e.component}' runs through Model Exchange: events on its "
+                                                f"parameters are not supported, only on its inputs")
     events.sort(key=lambda e: e.tick)
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
