@@ -251,7 +251,7 @@ class Partition:
         if len(self.signal_slots):
             self.saved_signals[:] = self.store[self.signal_slots]
         external = self.store[self.external]
-        if not np.array_equal(external, self.external_before) or (self.breaks and self._break_at(t)):
+        if not np.array_equal(external, self.external_before):   # a CS output or an input event moved an input
             self.external_before = external
             self.set_point(t, self.states(t))
             self.solver.reset(t, self.states(t))

@@ -243,7 +243,7 @@ class Report:
                   "Errors are relative: RMS error / RMS of the reference, max error / max of the reference.", "",
                   "| run | signal | step [ms] | RMS error | max error |", "|---|---|---|---|---|"]
         for run, rec, h, rel, mx in self.accuracy:
-            lines.append(f"| {run} | {rec} | {1000 * h:g} | {100 * rel:.3f} % | {100 * mx:.3f} % |")
+            lines.append(f"| {run} | {rec} | {1000 * h:g} | {_percent(rel)} | {_percent(mx)} |")
         if self.convergence:
             lines += ["", "## Convergence as the step halves", "",
                       "| run | signal | algorithm | step [ms] | RMS error | max error | note |",
@@ -274,6 +274,11 @@ class Report:
                                 for c in self.convergence]}
         (out / "report.json").write_text(json.dumps(data, indent=2, default=float))
         return out / "report.md"
+
+
+def _percent(fraction):
+    """'0.185 %', or two significant digits below 0.001 % ('5.8e-06 %')."""
+    return f"{100 * fraction:.3f} %" if abs(fraction) >= 1e-5 else f"{100 * fraction:.2g} %"
 
 
 def make_report(spec=DEFAULT_SPEC, out="report", quick=False, log=print):

@@ -12,6 +12,7 @@ runs:
   lqr: {scenario: closed_loop_lqr.yaml}
   observer: {scenario: closed_loop_observer.yaml}
   torque: {scenario: torque_estimation.yaml}
+  torque_me: {scenario: torque_estimation_me.yaml}
   sweep: {scenario: tire_speed_sweep.yaml}
   sweep_paper:
     scenario: tire_speed_sweep.yaml
@@ -57,6 +58,13 @@ references:
       signal: column.omega_sw
       steps: [0.002, 0.001, 0.0005, 0.00025]
 
+  - run: torque_me
+    function: "models.reference:simulate"
+    args: {t_end: 20.0, controller: extended_observer, tire: true, speed: 2.7777777777777777, rtol: 1.0e-11,
+           atol: 1.0e-13}
+    compare: {column.omega_sw: omega_sw, tire.tau_load: tau_load, ecu.tau_driver_hat: tau_driver_hat,
+              ecu.tau_load_hat: tau_load_hat}
+
 accuracy_notes: |
   Target: omega_sw RMS error <= 0.5 % of its RMS at 1 ms in the closed loop. The default coupling
   (Gauss-Seidel, column before the ECU, the ECU holding its command over the step and interpolating
@@ -64,6 +72,9 @@ accuracy_notes: |
   order in the step (held inputs). Under Jacobi the ECU reads sensors one step old: state feedback
   still converges (0.31 % at 1 ms), but the observer loops (poles -300..-360 rad/s) diverge at 0.5 ms
   and above and converge only below; use Gauss-Seidel, or a step of 0.25 ms with Jacobi.
+  Run torque_me is torque_estimation with column, tire and ECU all through Model Exchange, one ODE under
+  CVode (rtol 1e-8, compared with a reference at rtol 1e-11): no input is held, so its error is the
+  solvers' tolerance, not a coupling error; its step column is the recording interval only.
 figures:
   - file: fig3_frequency_response.png
     caption: "Fig. 3: |theta_v''/tau_v| open loop and with the LQR, measured through the co-simulation (chirp), against the analytic curves"
