@@ -1,4 +1,5 @@
-"""cosim: a generic fixed-step FMI 2.0 / 3.0 co-simulation master on fmpy.
+"""cosim: a generic fixed-step FMI 2.0 / 3.0 co-simulation master on fmpy; Model Exchange components are
+integrated together as one partition (cosim.model_exchange).
 
 Python API:
     scenario = cosim.load_scenario("scenario.yaml", overrides={"run.step": 0.0005})

@@ -15,20 +15,24 @@ def fill_signals(layout, plan, first, chunk):
 
 
 class Signals:
-    """Writes every input signal's value at tick n into its store slot; evaluated SIGNAL_CHUNK ticks at a time."""
+    """Writes every input signal's value at tick n into its store slot; evaluated SIGNAL_CHUNK ticks at a time.
+
+    at(n) is a closure over local state: it runs once per step.
+    """
 
     def __init__(self, plan, layout):
-        self.plan, self.layout = plan, layout
-        self.count = len(layout.signals)
-        self.view = layout.store[layout.signal_first:layout.signal_first + self.count]
-        self.chunk = np.zeros((SIGNAL_CHUNK, self.count))
-        self.first, self.end = 0, 0
+        count = len(layout.signals)
+        view = layout.store[layout.signal_first:layout.signal_first + count]
+        chunk = np.zeros((SIGNAL_CHUNK, count))
+        window = [0, 0]          # first and end tick of the evaluated chunk
+        copyto = np.copyto
 
-    def at(self, n):
-        if n >= self.end:
-            self.first, self.end = n, n + SIGNAL_CHUNK
-            fill_signals(self.layout, self.plan, n, self.chunk)
-        np.copyto(self.view, self.chunk[n - self.first])
+        def at(n):
+            if n >= window[1]:
+                window[0], window[1] = n, n + SIGNAL_CHUNK
+                fill_signals(layout, plan, n, chunk)
+            copyto(view, chunk[n - window[0]])
+        self.at = at
 
 
 class TimedEvents:

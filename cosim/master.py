@@ -143,22 +143,23 @@ def _initialize(plan, instances, layout):
 
 
 def _loop(plan, algorithm, instances, layout, recorder, progress):
-    """The stepping loop; returns (steps done, None or (component, function, status))."""
+    """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure)."""
     t0, h, steps = plan.start, plan.step, plan.steps
     events = TimedEvents(plan, instances, layout)
-    signals = Signals(plan, layout) if layout.signals else None
+    signals_at = Signals(plan, layout).at if layout.signals else None
     abort = AbortCheck(plan.abort_above) if plan.abort_above is not None else None
     ticker = Progress(progress, steps)
     step, record, rows = algorithm.step, recorder.record, recorder.rows
-    next_row = 0
+    next_row, next_event, next_tick = 0, events.next, ticker.next
     for n in range(steps + 1):
-        if n == events.next:
+        if n == next_event:
             failure = events.apply(n)
             if failure:
                 return n, failure
+            next_event = events.next
         t = t0 + n * h
-        if signals:
-            signals.at(n)
+        if signals_at:
+            signals_at(n)
         if n == next_row:
             next_row = record(n, t)
             if abort:
@@ -173,8 +174,9 @@ def _loop(plan, algorithm, instances, layout, recorder, progress):
             failure = f
         if failure:
             return n, failure
-        if n == ticker.next:
+        if n == next_tick:
             ticker.at(n, n / steps, t)
+            next_tick = ticker.next
     if progress:
         progress(1.0, t0 + steps * h)
     return steps, None
