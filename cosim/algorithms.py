@@ -30,25 +30,26 @@ class FixedSequence:
     """
 
     def __init__(self, slaves):
-        self.plain_calls = self.sequence(slaves, lambda s: (s.get, s.name, s.get_name))
-        self.record_calls = self.sequence(slaves, lambda s: (s.record_get, s.name, s.get_name))
-        self.plain = tuple(c[0] for c in self.plain_calls)
-        self.recording = tuple(c[0] for c in self.record_calls)
+        plain_calls = self.sequence(slaves, lambda s: (s.get, s.name, s.get_name))
+        record_calls = self.sequence(slaves, lambda s: (s.record_get, s.name, s.get_name))
+        plain = tuple(c[0] for c in plain_calls)
+        recording_ = tuple(c[0] for c in record_calls)
+
+        def step(t, recording):
+            """Advance every slave from t; None or (slave, FMI function, status) of the first failed call."""
+            functions = recording_ if recording else plain
+            for f in functions:
+                status = f(t)
+                if status > 1:
+                    calls = record_calls if recording else plain_calls
+                    _, who, function = calls[functions.index(f)]
+                    return who, function, status
+            return None
+        self.step = step   # a closure: it runs once per communication step
 
     @staticmethod
     def sequence(slaves, get):
         raise NotImplementedError
-
-    def step(self, t, recording):
-        """Advance every slave from t; None or (slave, FMI function, status) of the first failed call."""
-        functions = self.recording if recording else self.plain
-        for f in functions:
-            status = f(t)
-            if status > 1:
-                calls = self.record_calls if recording else self.plain_calls
-                _, who, function = calls[functions.index(f)]
-                return who, function, status
-        return None
 
 
 class Jacobi(FixedSequence):

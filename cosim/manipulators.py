@@ -24,14 +24,15 @@ class Signals:
         count = len(layout.signals)
         view = layout.store[layout.signal_first:layout.signal_first + count]
         chunk = np.zeros((SIGNAL_CHUNK, count))
-        window = [0, 0]          # first and end tick of the evaluated chunk
+        first, end = 0, 0        # first and end tick of the evaluated chunk
         copyto = np.copyto
 
         def at(n):
-            if n >= window[1]:
-                window[0], window[1] = n, n + SIGNAL_CHUNK
+            nonlocal first, end
+            if n >= end:
+                first, end = n, n + SIGNAL_CHUNK
                 fill_signals(layout, plan, n, chunk)
-            copyto(view, chunk[n - window[0]])
+            copyto(view, chunk[n - first])
         self.at = at
 
 

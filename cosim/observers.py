@@ -15,21 +15,22 @@ class Recorder:
     """Records column j = store[src] * scale + offset (column 0 is time) at ticks 0, every, 2 every, ..., steps."""
 
     def __init__(self, plan, layout):
-        self.store = layout.store
-        self.src, self.scale, self.offset = layout.rec_src, layout.rec_scale, layout.rec_offset
-        self.tmp = np.zeros(len(self.src))
-        self.rows = np.zeros((row_count(plan.steps, plan.every), len(self.src)))
+        store, src, scale, offset = layout.store, layout.rec_src, layout.rec_scale, layout.rec_offset
+        tmp = np.zeros(len(src))
+        self.rows = rows = np.zeros((row_count(plan.steps, plan.every), len(src)))
         self.row = 0
-        self.steps, self.every = plan.steps, plan.every
+        steps, every = plan.steps, plan.every
+        take, multiply, add = np.take, np.multiply, np.add
 
-    def record(self, n, t):
-        """Record tick n at time t; returns the next tick to record (-1 after the last)."""
-        self.store[0] = t
-        np.take(self.store, self.src, out=self.tmp, mode="clip")
-        np.multiply(self.tmp, self.scale, out=self.tmp)
-        np.add(self.tmp, self.offset, out=self.rows[self.row])
-        self.row += 1
-        return -1 if n == self.steps else min(n + self.every, self.steps)
+        def record(n, t):
+            """Record tick n at time t; returns the next tick to record (-1 after the last)."""
+            store[0] = t
+            take(store, src, out=tmp, mode="clip")
+            multiply(tmp, scale, out=tmp)
+            add(tmp, offset, out=rows[self.row])
+            self.row += 1
+            return -1 if n == steps else min(n + every, steps)
+        self.record = record   # a closure: it runs once per recorded tick
 
 
 class AbortCheck:
@@ -37,13 +38,15 @@ class AbortCheck:
 
     def __init__(self, limit):
         self.limit = limit
+        np_abs = np.abs
 
-    def check(self, row):
-        """None, or (LIMIT, index of the first offending column (time excluded), None) for a recorded row."""
-        values = np.abs(row[1:])
-        if values.max() <= self.limit:
-            return None
-        return LIMIT, int(np.argmax(~(values <= self.limit))), None
+        def check(row):
+            """None, or (LIMIT, index of the first offending column (time excluded), None) for a recorded row."""
+            values = np_abs(row[1:])
+            if values.max() <= limit:
+                return None
+            return LIMIT, int(np.argmax(~(values <= limit))), None
+        self.check = check   # a closure: it runs once per recorded tick
 
     def message(self, column, value, t):
         return (f"{column} = {value:.6g} at t = {t:.6g}: magnitude above run.abort_above = {self.limit:g} "
