@@ -61,6 +61,22 @@ def test_bouncing_ball_state_and_time_events(ball):
     assert np.interp(apex, r.time, r.values("ball.h")) == pytest.approx(E ** 2, abs=1e-4)  # 10 ms samples
 
 
+def test_fixture_is_valid(ball):
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(ball)) == []
+
+
+def test_step_event_from_completed_integrator_step(ball):
+    """The ball asks for event mode after the first accepted step ending at t >= 0.2; the partition returns
+    from the solver at every 10 ms communication point, so the event lands on 0.2."""
+    r = cosim.run(ball_scenario(ball, stop=0.4, step_event_time=0.2))
+    assert r.status == "ok", r.error
+    events = r.values("ball.step_events")
+    assert events[-1] == 1
+    assert r.time[np.argmax(events > 0)] == pytest.approx(0.2, abs=1e-12)
+    np.testing.assert_allclose(r.values("ball.h"), 1.0 - G * r.time ** 2 / 2, atol=1e-9)  # nothing else moved
+
+
 def test_me_failure_keeps_the_rows_so_far(ball):
     r = cosim.run(ball_scenario(ball, fail_time=0.3))
     assert r.status == "failed"
