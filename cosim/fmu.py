@@ -56,6 +56,11 @@ class FmuInfo:
             return set(self._inputs)
         return deps & set(self._inputs)
 
+    def declared_dependencies(self, output):
+        """Set of variables `output` declares it depends on directly, or None when it declares nothing."""
+        deps = self._dependencies.get(output)
+        return None if deps is None else set(deps)
+
     def unit(self, name):
         """The unit of a variable (its own or its declared type's), or None."""
         v = self.variables[name]

@@ -4,7 +4,8 @@ simulate(plan) instantiates every FMU, sets parameters and start values, initial
 connected outputs to inputs until they settle), then steps them with Jacobi or Gauss-Seidel.
 
 Exchange is done on one float64 array, the *store*: slot 0 is time, then every FMU's read variables, the input
-signals and constant slots. Per step and FMU there is one raw get and one raw set call per variable type
+signals and constant slots, all in the FMUs' units; results are recorded in the plan's boundary units (a
+contract's, for a block). Per step and FMU there is one raw get and one raw set call per variable type
 (Real only, in the usual case), into preallocated ctypes buffers; input values are gathered from the store
 with np.take and unit-converted with one multiply/add when needed. Time is t = t0 + n h for tick n.
 """
@@ -379,19 +380,21 @@ class _Layout:
             self.names[(name, "get")] = inst.prefix + "Get" + "/".join(k for k, _ in read_groups[name])
             self.steppers[name] = inst.stepper(plan.step)
 
-        # recording: column j = store[src] * scale + offset; column 0 is time
+        # recording: column j = store[src] * scale + offset, in the plan's boundary unit; column 0 is time
         rec = [(0, 1.0, 0.0)]
         self.recorded_input = {}
+        self.record_boundary = {}
         for j, (_, c, v) in enumerate(plan.outputs, start=1):
+            k, o = self.record_boundary[(c, v)] = plan.boundary(c, v)
             if (c, v) in self.slot:
-                rec.append((self.slot[(c, v)], 1.0, 0.0))
+                rec.append((self.slot[(c, v)], k, o))
             elif (c, v) in links_to:
                 l = links_to[(c, v)]
-                rec.append((self.slot[l.source], l.scale, l.offset) if l.source else
-                           (signal_slot[id(l)], 1.0, 0.0))
+                rec.append((self.slot[l.source], k * l.scale, k * l.offset + o) if l.source else
+                           (signal_slot[id(l)], k, o))
                 self.recorded_input[(c, v)] = j
             else:
-                rec.append((self.constant[(c, v)], 1.0, 0.0))
+                rec.append((self.constant[(c, v)], k, o))
                 self.recorded_input[(c, v)] = j
         self.rec_src = np.array([r[0] for r in rec], dtype=np.intp)
         self.rec_scale = np.array([r[1] for r in rec])
@@ -406,7 +409,8 @@ class _Layout:
         inputs.src[i], inputs.scale[i], inputs.offset[i] = s, 1.0, 0.0
         j = self.recorded_input.get((component, variable))
         if j is not None:
-            self.rec_src[j], self.rec_scale[j], self.rec_offset[j] = s, 1.0, 0.0
+            self.rec_src[j] = s
+            self.rec_scale[j], self.rec_offset[j] = self.record_boundary[(component, variable)]
 
 
 # --- the run --------------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import graph
+from . import coupling, graph
 from .blocks import DEFAULT_BACKEND, REPO, built_block_path, contract
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
@@ -33,6 +33,10 @@ class Component:
     ports: dict = field(default_factory=dict)       # contract port -> FMU variable
     parameters: dict = field(default_factory=dict)  # FMU variable -> typed value
     start: dict = field(default_factory=dict)
+    feedthrough: dict = field(default_factory=dict)  # FMU output -> FMU inputs it depends on directly
+    boundary: dict = field(default_factory=dict)     # FMU variable -> (scale, offset) to the contract unit
+    assumed: dict = field(default_factory=dict)      # FMU variable without a unit -> contract unit assumed
+    forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
 
     def variable(self, port):
         """FMU variable name for a port or variable name."""
@@ -44,6 +48,21 @@ class Component:
             if var == variable:
                 return port
         return variable
+
+    def fmu_unit(self, var):
+        """The FMU's unit of `var`, or the contract unit assumed when the FMU declares none."""
+        return self.info.unit(var) or self.assumed.get(var)
+
+    def scenario_unit(self, var):
+        """The unit the scenario uses for `var`: the contract's for a contract port, else the FMU's."""
+        if var in self.boundary or var in self.assumed:
+            return coupling.ports(self.contract)[self.display(var)][1]["unit"]
+        return self.info.unit(var)
+
+    def to_fmu(self, var, value):
+        """A float value in the scenario unit of `var`, converted to the FMU's unit."""
+        scale, offset = self.boundary.get(var, (1.0, 0.0))
+        return (value - offset) / scale
 
 
 @dataclass
@@ -91,11 +110,17 @@ class Plan:
     def stop(self):
         return self.start + self.steps * self.step
 
+    def boundary(self, component, variable):
+        """(scale, offset) from the FMU's unit of a variable to the unit results are recorded in."""
+        return self.components[component].boundary.get(variable, (1.0, 0.0))
+
 
 def build_plan(scenario):
     """Resolve and check `scenario` (a cosim.scenario.Scenario); returns a Plan or raises ScenarioError."""
     data = scenario.data
-    components = {name: _component(name, spec, scenario.base_dir) for name, spec in data["components"].items()}
+    notes = []
+    components = {name: _component(name, spec, scenario.base_dir, notes)
+                  for name, spec in data["components"].items()}
     designed = _design(data.get("design"), components, scenario.base_dir)
     for name, spec in data["components"].items():
         _values(components[name], spec.get("parameters", {}), f"components.{name}.parameters", "parameters")
@@ -114,12 +139,13 @@ def build_plan(scenario):
     for i, s in enumerate(data.get("inputs", [])):
         links.append(_signal(i, s, components, drivers, scenario.base_dir))
     for comp in components.values():
-        _check_contract(comp, drivers)
+        _check_contract(comp, drivers, links, components)
     events = [_event(i, e, components, start, step, steps) for i, e in enumerate(data.get("events", []))]
     events.sort(key=lambda e: e.tick)
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
     order, warnings = _order(components, links, algorithm)
+    warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
@@ -131,7 +157,7 @@ def build_plan(scenario):
 
 # --- components ---------------------------------------------------------------------------------------------
 
-def _component(name, spec, base_dir):
+def _component(name, spec, base_dir, notes):
     key = f"components.{name}"
     block = spec.get("block")
     if "fmu" in spec:
@@ -151,11 +177,52 @@ def _component(name, spec, base_dir):
         info = read_fmu(path, key)
     comp = Component(name=name, path=path, info=info, block=block,
                      contract=contract(block, f"{key}.block") if block else None, ports=dict(spec.get("ports", {})))
+    if comp.contract:
+        coupling.check_port_map(comp.ports, comp.contract, f"{key}.ports")
     for port, var in comp.ports.items():
         if var not in info.variables:
             raise ScenarioError(f"{key}.ports.{port}", f"no variable '{var}' in {path.name}"
                                 + close_names(var, info.variables))
+    _coupling(comp, spec.get("feedthrough"), key, notes)
     return comp
+
+
+def _coupling(comp, stated, key, notes):
+    """The component's direct feedthrough and its unit conversions at the boundary, with their warnings."""
+    if stated is not None and comp.contract:
+        raise ScenarioError(f"{key}.feedthrough", f"a component with block: takes its feedthrough from the "
+                                                  f"contract of {comp.block}; remove feedthrough:")
+    resolved = {}
+    for y, us in (stated or {}).items():
+        where = f"{key}.feedthrough.{y}"
+        var = _variable(comp, y, where)
+        if comp.info.variables[var].causality != "output":
+            raise ScenarioError(where, f"'{y}' is not an output of {comp.path.name}")
+        resolved[var] = set()
+        for u in us:
+            uvar = _variable(comp, u, where)
+            if comp.info.variables[uvar].causality != "input":
+                raise ScenarioError(where, f"'{u}' is not an input of {comp.path.name}")
+            resolved[var].add(uvar)
+    comp.feedthrough, undeclared, forbidden = coupling.feedthrough(comp.info, comp.contract, comp.ports, resolved)
+    if not comp.contract:
+        return
+    if forbidden:
+        comp.forbidden = forbidden
+    if undeclared:
+        notes.append(f"{key}: {comp.path.name} declares no output dependencies for {', '.join(undeclared)}; "
+                     f"coupled with the direct feedthrough of contract {comp.block} "
+                     f"({coupling.describe_allowed(comp.contract, undeclared)})")
+    try:
+        comp.boundary, missing = coupling.boundary(comp.info, comp.contract, comp.ports)
+    except UnitMismatch as e:
+        raise ScenarioError(f"{key}.ports.{e.port}" if e.port in comp.ports else key, str(e)) from None
+    for port, unit in missing:
+        var = comp.variable(port)
+        comp.assumed[var] = unit
+        where = f"{key}.ports.{port}" if port in comp.ports else key
+        notes.append(f"{where}: FMU variable '{var}' declares no unit; assumed {unit} (contract {comp.block}), "
+                     f"unverified")
 
 
 def _variable(comp, name, key):
@@ -215,7 +282,8 @@ def _set_value(comp, var, value, key, kind):
                                  f"initial {v.initial})")
     if v.variability == "constant":
         raise ScenarioError(key, f"'{var}' is a constant")
-    getattr(comp, kind)[var] = _typed(comp, var, value, key)
+    value = _typed(comp, var, value, key)
+    getattr(comp, kind)[var] = comp.to_fmu(var, value) if var in comp.boundary else value
 
 
 def _values(comp, values, key, kind):
@@ -299,7 +367,7 @@ def _connection(i, c, components, drivers):
         raise ScenarioError(key, f"{vy.type} connections are not supported")
     scale, offset = 1.0, 0.0
     if fy == "float":
-        uy, uu = a.info.unit(y), b.info.unit(u)
+        uy, uu = a.fmu_unit(y), b.fmu_unit(u)
         try:
             scale, offset = conversion(uy, uu, a.info.units, b.info.units)
         except UnitMismatch as e:
@@ -323,12 +391,13 @@ def _signal(i, s, components, drivers, base_dir):
     if type_family(v.type) not in EXCHANGEABLE:
         raise ScenarioError(f"{key}.to", f"signals cannot drive {v.type} inputs")
     scale, offset = 1.0, 0.0
-    if "unit" in s:
-        target = comp.info.unit(var)
+    unit = s.get("unit") or comp.scenario_unit(var)  # signals are in the contract's unit unless they say
+    if unit:
+        target = comp.fmu_unit(var)
         try:
-            scale, offset = conversion(s["unit"], target, None, comp.info.units)
+            scale, offset = conversion(unit, target, None if "unit" in s else comp.info.units, comp.info.units)
         except UnitMismatch as e:
-            raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{s['unit']}] -> "
+            raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{unit}] -> "
                                                f"{_label(comp, var, s['to'])} [{target}] ({e})") from None
     function = make_signal(s, key, base_dir)
     _drive(drivers, comp, var, key, s["to"])
@@ -338,26 +407,25 @@ def _signal(i, s, components, drivers, base_dir):
     return Link(key=key, to=(comp.name, var), signal=function)
 
 
-def _check_contract(comp, drivers):
-    """Required inputs driven, and contract units compatible with the FMU's, for blocks with a contract."""
+def _check_contract(comp, drivers, links, components):
+    """Required inputs driven and no feedthrough the contract forbids, for blocks with a contract."""
     if not comp.contract:
         return
     key = f"components.{comp.name}"
+    for output, input_ in comp.forbidden:
+        loop = _scenario_loop(comp, output, input_, links, components)
+        where = f"in this scenario it closes the loop {' -> '.join(loop)}" if loop else "it is on no loop here"
+        raise ScenarioError(key, f"not a drop-in for block {comp.block}: {comp.path.name} declares that output "
+                                 f"'{output}' depends directly on input '{input_}', which the contract does not "
+                                 f"allow ({coupling.describe_allowed(comp.contract, [output])}); {where}")
     ports = [(d, p) for d in ("inputs", "outputs") for p in comp.contract.get(d, [])]
     for direction, port in ports:  # mapping and units first, then drivers
         name = port["name"]
         var = comp.variable(name)
         where = f"{key}.ports.{name}" if name in comp.ports else key
-        if var not in comp.info.variables:
-            if direction == "inputs" and port.get("required"):
-                raise ScenarioError(where, f"FMU {comp.path.name} has no variable '{var}' for required input "
-                                           f"'{name}' of block {comp.block}" + close_names(var, comp.info.variables))
-            continue
-        try:
-            conversion(comp.info.unit(var), port.get("unit"), comp.info.units, None)
-        except UnitMismatch as e:
-            raise ScenarioError(where, f"port '{name}' of block {comp.block} has unit [{port.get('unit')}] but "
-                                       f"FMU variable '{var}' has [{comp.info.unit(var)}] ({e})") from None
+        if var not in comp.info.variables and direction == "inputs" and port.get("required"):
+            raise ScenarioError(where, f"FMU {comp.path.name} has no variable '{var}' for required input "
+                                       f"'{name}' of block {comp.block}" + close_names(var, comp.info.variables))
     for direction, port in ports:
         name = port["name"]
         var = comp.variable(name)
@@ -365,6 +433,19 @@ def _check_contract(comp, drivers):
         if direction == "inputs" and port.get("required") and (comp.name, var) not in drivers:
             raise ScenarioError(key, f"required input '{name}'{mapped} of block {comp.block} is not connected "
                                      f"and has no input signal")
+
+
+def _scenario_loop(comp, output, input_, links, components):
+    """The signal loop comp.input -> comp.output -> ... -> comp.input through the scenario, or None."""
+    def node(c, var):
+        return f"{c}.{components[c].display(var)}"
+    connections = [(node(*l.source), node(*l.to)) for l in links if l.source]
+    blocks = {c.name: (c.info.inputs, c.info.outputs) for c in components.values() if c.name != comp.name}
+    blocks = {name: ([components[name].display(u) for u in us], [components[name].display(y) for y in ys])
+              for name, (us, ys) in blocks.items()}
+    path = coupling.find_loop(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}",
+                              f"{comp.name}.{input_}")
+    return [f"{comp.name}.{input_}"] + path if path else None
 
 
 def _event(i, e, components, start, step, steps):
@@ -388,6 +469,8 @@ def _event(i, e, components, start, step, steps):
                                           f"(only tunable parameters and inputs change during a run)")
     tick = max(0, math.ceil((e["time"] - start) / step - 1e-9))
     value = _typed(comp, var, e["value"], f"{key}.value")
+    if var in comp.boundary:
+        value = comp.to_fmu(var, value)  # events are in the contract's unit
     return Event(key=key, tick=tick, component=comp.name, variable=var, value=value, kind=kind)
 
 
@@ -397,7 +480,7 @@ def _order(components, links, algorithm):
     """(component order, warnings); a direct-feedthrough loop is an error for gauss_seidel."""
     names = list(components)
     edges = [(l.source[0], l.source[1], l.to[0], l.to[1]) for l in links if l.source]
-    feedthrough = {c.name: {y: c.info.feedthrough(y) for y in c.info.outputs} for c in components.values()}
+    feedthrough = {c.name: c.feedthrough for c in components.values()}
     loop = graph.algebraic_loop(edges, feedthrough)
     warnings = []
     if loop:
@@ -406,7 +489,8 @@ def _order(components, links, algorithm):
         message = f"algebraic loop through direct feedthrough: {shown}"
         if algorithm == "gauss_seidel":
             raise ScenarioError("connections", f"{message}; declare output dependencies in the FMUs "
-                                               f"(missing ones mean 'depends on all inputs') or use run.algorithm: jacobi")
+                                               f"(missing ones mean 'depends on all inputs'), state them with "
+                                               f"components.<name>.feedthrough or use run.algorithm: jacobi")
         warnings.append(message + " (jacobi delays every connection by one step)")
     if algorithm == "jacobi":
         return names, warnings

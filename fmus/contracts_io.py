@@ -13,12 +13,12 @@ def load_contract(block):
         return yaml.safe_load(f)
 
 
-def contract_vars(block, depends):
-    """Vars for the contract's ports; ``depends`` gives each output's direct-feedthrough inputs."""
+def contract_vars(block):
+    """Vars for the contract's ports; each output's direct feedthrough is the contract's ``depends_on``."""
     from fmus.runtime import Var
     c = load_contract(block)
     out = [Var(p["name"], "input", p["unit"], p["description"], 0.0, min=p.get("min"), max=p.get("max"))
            for p in c["inputs"]]
-    out += [Var(p["name"], "output", p["unit"], p["description"], 0.0, depends_on=tuple(depends.get(p["name"], ())))
+    out += [Var(p["name"], "output", p["unit"], p["description"], 0.0, depends_on=tuple(p.get("depends_on", ())))
             for p in c["outputs"]]
     return out

@@ -44,8 +44,7 @@ class EpsEcu(BlockSlave):
     DESCRIPTION = ("EPS controller/observer: sampled LQR oscillation damping (default gains: the paper's "
                    "q1=3, q2=12, r=1) on measured or estimated states, with a known-input and an extended "
                    "torque observer")
-    VARIABLES = (contract_vars("EpsEcu", depends={"tau_driver_hat": ("tau_driver_known",),
-                                                  "tau_load_hat": ("tau_load_known",)})
+    VARIABLES = (contract_vars("EpsEcu")
                  + [Var("mode", "parameter", "1", "Control mode: " + ", ".join(MODES), "extended_observer",
                         variability="tunable", enum=MODES)]
                  + gain_vars(DEFAULT)

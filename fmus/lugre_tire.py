@@ -12,10 +12,7 @@ REAL_PARAMS = {k: v for k, v in describe(TireParams).items()}
 class LuGreTire(BlockSlave):
     DESCRIPTION = ("Modified LuGre tire/road torque about the steering axis (self-aligning + sticking), "
                    "paper eqs. (9)-(23); exact exponential step for inputs held over the step")
-    VARIABLES = (contract_vars("LuGreTire", depends={"tau_load": ("delta", "delta_dot", "v"),
-                                                     "M_sa": ("delta", "v"),
-                                                     "M_st": ("delta_dot", "v"),
-                                                     "beta": ("delta", "v")})
+    VARIABLES = (contract_vars("LuGreTire")
                  + params_vars(REAL_PARAMS)
                  + [Var("kappa_nu_mode", "parameter", "1",
                         "kappa/nu of the lumped model: consistent (steady state of the distributed model) "

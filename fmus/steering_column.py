@@ -16,7 +16,7 @@ INITIAL = [
 
 class SteeringColumn(BlockSlave):
     DESCRIPTION = "EPS steering column, paper eqs. (1)-(2); exact step for inputs held over the step"
-    VARIABLES = (contract_vars("SteeringColumn", depends={"alpha_sw": ("tau_driver",)})
+    VARIABLES = (contract_vars("SteeringColumn")
                  + params_vars(describe(ColumnParams)) + INITIAL)
     INTERNAL = ("s",)
 

@@ -105,7 +105,7 @@ def contracts(tmp_path, monkeypatch):
         "  - {name: delta, unit: rad, required: true, description: angle}\n"
         "  - {name: delta_dot, unit: rad/s, required: false, description: speed}\n"
         "outputs:\n"
-        "  - {name: tau_load, unit: N.m, description: torque}\n")
+        "  - {name: tau_load, unit: N.m, depends_on: [delta, delta_dot], description: torque}\n")
     monkeypatch.setenv("EPS_CONTRACTS_DIR", str(folder))
 
 

@@ -74,14 +74,23 @@ def test_fmu_algebraic_loop_is_an_error_for_gauss_seidel():
     with pytest.raises(cosim.ScenarioError) as e:
         cosim.validate(cosim.from_dict(gain_loop(fixture_fmus(), "gain", "gain")))
     assert str(e.value) == ("connections: algebraic loop through direct feedthrough: g1.y -> g2.u -> g2.y -> g1.u; "
-                            "declare output dependencies in the FMUs (missing ones mean 'depends on all inputs') "
-                            "or use run.algorithm: jacobi")
+                            "declare output dependencies in the FMUs (missing ones mean 'depends on all inputs'), "
+                            "state them with components.<name>.feedthrough or use run.algorithm: jacobi")
 
 
 def test_undeclared_dependencies_mean_feedthrough():
     # lag_nodeps is the lag with y depending on u declared, like an FMU without dependency information
     with pytest.raises(cosim.ScenarioError, match=r"g1\.y -> g2\.u -> g2\.y -> g1\.u"):
         cosim.validate(cosim.from_dict(gain_loop(fixture_fmus(), "gain", "lag_nodeps")))
+
+
+def test_scenario_states_feedthrough_of_a_contractless_fmu():
+    data = gain_loop(fixture_fmus(), "gain", "lag_nodeps")
+    data["components"]["g2"]["feedthrough"] = {"y": []}  # the lag's y is a state: no direct feedthrough
+    assert cosim.validate(cosim.from_dict(data)).order == ["g2", "g1"]
+    data["components"]["g2"]["feedthrough"] = {"y": ["uu"]}
+    with pytest.raises(cosim.ScenarioError, match=r"^components\.g2\.feedthrough\.y: unknown variable 'uu'"):
+        cosim.validate(cosim.from_dict(data))
 
 
 def test_fmu_algebraic_loop_is_a_warning_for_jacobi():
