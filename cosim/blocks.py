@@ -76,21 +76,26 @@ def parse_port_map(text):
 
 
 def check_block(block, fmu_path, ports=None):
-    """Compare an FMU against a block contract, port by port.
+    """Compare an FMU against a block contract, port by port, and its feedthrough against the contract's.
 
-    Returns (ok, rows); each row is a dict with port, direction, variable, present, causality, type, unit,
-    contract_unit, ok and problem.
+    Returns (verdict, rows, notes): verdict 'drop-in', 'unverified' (a mapped port declares no unit) or 'not';
+    each row is a dict with port, direction, variable, present, causality, type, unit, contract_unit, status
+    ('ok', 'unverified' or 'FAIL') and problem; notes are lines about the coupling (undeclared or forbidden
+    feedthrough).
     """
+    from . import coupling
     spec = contract(block, "block")
     info = read_fmu(fmu_path, "FMU")
     ports = ports or {}
+    coupling.check_port_map(ports, spec, "--ports")
     rows = []
     for direction, entries in (("input", spec["inputs"]), ("output", spec["outputs"])):
         for port in entries:
             name = port["name"]
             var = ports.get(name, name)
             row = dict(port=name, direction=direction, variable=var, present=var in info.variables,
-                       causality="", type="", unit="", contract_unit=port.get("unit") or "", ok=False, problem="")
+                       causality="", type="", unit="", contract_unit=port.get("unit") or "", status="FAIL",
+                       problem="")
             if row["present"]:
                 v = info.variables[var]
                 row.update(causality=v.causality, type=v.type, unit=info.unit(var) or "")
@@ -104,26 +109,49 @@ def check_block(block, fmu_path, ports=None):
                 except UnitMismatch as e:
                     problems.append(f"unit [{row['unit']}] incompatible with [{row['contract_unit']}] ({e})")
                 row["problem"] = "; ".join(problems)
-                row["ok"] = not problems
+                row["status"] = "FAIL" if problems else "ok"
+                if not problems and not row["unit"] and row["contract_unit"]:
+                    row.update(status="unverified", problem=f"no unit declared; assumed {row['contract_unit']}")
             elif direction == "input" and not port.get("required", False):
-                row.update(ok=True, problem="optional input absent")
+                row.update(status="ok", problem="optional input absent")
             else:
                 row["problem"] = "missing"
             rows.append(row)
-    return all(r["ok"] for r in rows), rows
+    notes = []
+    _, undeclared, forbidden = coupling.feedthrough(info, spec, ports)
+    if undeclared:
+        notes.append(f"warning: no output dependencies declared for {', '.join(undeclared)}; the master "
+                     f"couples them with the contract's feedthrough ({coupling.describe_allowed(spec, undeclared)})")
+    for output, input_ in forbidden:
+        loop = coupling.reference_loop(load_contracts(), block, output, input_)
+        closes = f"; it would close the loop {' -> '.join(loop)} with no delay in {block}" if loop else ""
+        notes.append(f"FAIL: output '{output}' depends directly on input '{input_}', which the contract "
+                     f"does not allow ({coupling.describe_allowed(spec, [output])}){closes}")
+    if any(r["status"] == "FAIL" for r in rows) or any(n.startswith("FAIL") for n in notes):
+        verdict = "not"
+    elif any(r["status"] == "unverified" for r in rows):
+        verdict = "unverified"
+    else:
+        verdict = "drop-in"
+    return verdict, rows, notes
 
 
-def format_check(block, fmu_path, ok, rows):
+VERDICTS = {"drop-in": "is a drop-in", "not": "is NOT a drop-in",
+            "unverified": "is a drop-in only if its unverified ports are in the contract's units (unverified)"}
+
+
+def format_check(block, fmu_path, verdict, rows, notes=()):
     """The check-block report as text."""
     table = [("port", "dir", "fmu variable", "present", "causality", "type", "unit (contract)", "result")]
     for r in rows:
         unit = f"{r['unit'] or '-'} ({r['contract_unit'] or '-'})"
-        result = "ok" if r["ok"] else "FAIL"
+        result = r["status"]
         if r["problem"]:
             result += f": {r['problem']}"
         table.append((r["port"], r["direction"][:3], r["variable"], "yes" if r["present"] else "no",
                       r["causality"] or "-", r["type"] or "-", unit, result))
     widths = [max(len(row[i]) for row in table) for i in range(len(table[0]) - 1)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(row[:-1], widths)) + "  " + row[-1] for row in table]
-    lines.append(f"{Path(fmu_path).name} {'is' if ok else 'is NOT'} a drop-in for block {block}")
+    lines += list(notes)
+    lines.append(f"{Path(fmu_path).name} {VERDICTS[verdict]} for block {block}")
     return "\n".join(lines)

@@ -111,9 +111,9 @@ def _add_check_block(p):
 
 def _check_block(args):
     from .blocks import check_block, format_check, parse_port_map
-    ok, rows = check_block(args.block, args.fmu, parse_port_map(args.ports))
-    print(format_check(args.block, args.fmu, ok, rows))
-    return 0 if ok else 1
+    verdict, rows, notes = check_block(args.block, args.fmu, parse_port_map(args.ports))
+    print(format_check(args.block, args.fmu, verdict, rows, notes))
+    return 0 if verdict == "drop-in" else 1
 
 
 # bench -----------------------------------------------------------------------------------------------------------

@@ -118,25 +118,25 @@ def contract_dir(tmp_path, monkeypatch):
         "  - {name: delta, unit: rad, required: true}\n"
         "  - {name: delta_dot, unit: rad/s, required: true}\n"
         "  - {name: v, unit: m/s, required: false}\n"
-        "outputs:\n  - {name: tau_load, unit: N.m}\n")
+        "outputs:\n  - {name: tau_load, unit: N.m, depends_on: [delta, delta_dot]}\n")
     monkeypatch.setenv("EPS_CONTRACTS_DIR", str(tmp_path))
 
 
 def test_check_block_api(tmp_path, monkeypatch):
     contract_dir(tmp_path, monkeypatch)
     fmus = fixture_fmus()
-    ok, rows = cosim.check_block("FixtureTire", fmus["tire_deg"],
-                                 {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
-    assert ok
-    assert [(r["port"], r["variable"], r["present"], r["ok"]) for r in rows] == [
-        ("delta", "steer_deg", True, True), ("delta_dot", "steer_rate", True, True), ("v", "v", False, True),
-        ("tau_load", "torque", True, True)]
-    ok, rows = cosim.check_block("FixtureTire", fmus["tire_kg"],
-                                 {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
-    assert not ok
+    verdict, rows, notes = cosim.check_block("FixtureTire", fmus["tire_deg"],
+                                             {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
+    assert verdict == "drop-in" and notes == []
+    assert [(r["port"], r["variable"], r["present"], r["status"]) for r in rows] == [
+        ("delta", "steer_deg", True, "ok"), ("delta_dot", "steer_rate", True, "ok"), ("v", "v", False, "ok"),
+        ("tau_load", "torque", True, "ok")]
+    verdict, rows, _ = cosim.check_block("FixtureTire", fmus["tire_kg"],
+                                         {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
+    assert verdict == "not"
     assert rows[0]["problem"] == "unit [kg] incompatible with [rad] (different dimensions)"
-    ok, rows = cosim.check_block("FixtureTire", fmus["tire_rad"])
-    assert not ok
+    verdict, rows, _ = cosim.check_block("FixtureTire", fmus["tire_rad"])
+    assert verdict == "not"
     assert rows[3]["problem"] == "missing"  # tau_load is called tau there
 
 

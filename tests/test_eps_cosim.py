@@ -81,8 +81,8 @@ def test_jacobi_observer_loop_converges_only_at_small_steps(fmu_dir):
 
 @pytest.mark.parametrize("block", ["SteeringColumn", "LuGreTire", "EpsEcu"])
 def test_built_blocks_are_drop_ins_for_their_contracts(fmu_dir, block):
-    ok, rows = cosim.check_block(block, fmu_dir / "python" / f"{block}.fmu")
-    assert ok, rows
+    verdict, rows, notes = cosim.check_block(block, fmu_dir / "python" / f"{block}.fmu")
+    assert verdict == "drop-in" and notes == [], (rows, notes)
 
 
 def test_golden_check_detects_a_changed_design(fmu_dir):
