@@ -1,4 +1,4 @@
-"""Command line: python -m cosim {run, validate, info, check-block, bench} ...
+"""Command line: python -m cosim {run, validate, info, check-block, certify, bench, report} ...
 
 Subcommands live in the COMMANDS table: name -> (help, add_arguments(parser), handler(args) -> exit code).
 Exit codes: 0 ok, 1 run failure (or not a drop-in), 2 user error (printed as 'error: <message>').
@@ -116,6 +116,21 @@ def _check_block(args):
     return 0 if verdict == "drop-in" else 1
 
 
+# certify ---------------------------------------------------------------------------------------------------------
+def _add_certify(p):
+    p.add_argument("block", help="block name with a contract and reference cases")
+    p.add_argument("fmu")
+    p.add_argument("--ports", help="port map: YAML/JSON file or inline contract=fmu_var,...")
+
+
+def _certify(args):
+    from .blocks import parse_port_map
+    from .certify import certify, format_certify
+    results = certify(args.block, args.fmu, parse_port_map(args.ports))
+    print(format_certify(args.block, args.fmu, results))
+    return 0 if all(r.passed for r in results) else 1
+
+
 # bench -----------------------------------------------------------------------------------------------------------
 def _add_bench(p):
     p.add_argument("scenario")
@@ -160,6 +175,7 @@ COMMANDS = {
     "validate": ("check a scenario without running it", _add_validate, _validate),
     "info": ("show an FMU's variables and capabilities", _add_info, _info),
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
+    "certify": ("run a block's reference cases on an FMU and compare its outputs", _add_certify, _certify),
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),
     "report": ("run a report spec: scenarios, reference errors, figures and claims", _add_report, _report),
 }

@@ -1,8 +1,10 @@
 # Port contract of the EPS controller/observer block (spec sections 2-3).
 # depends_on: the inputs an output may depend on directly (direct feedthrough); source: the block port
 # that drives an input in the EPS system (used to name the loop a forbidden feedthrough would close).
+# Reference cases for `python -m cosim certify`: cases/<block>/, written by `python -m fmus.make_cases`.
 block: EpsEcu
 description: LQR oscillation damping driven by measured states, a known-input observer or the extended torque observer.
+step: 0.001    # communication step the reference cases (cases/<block>/) certify, s
 inputs:
   - {name: omega_s_meas, unit: rad/s, required: true, source: SteeringColumn.omega_s, description: "Measured motor-shaft speed d(theta_s)/dt"}
   - {name: tau_torsion_meas, unit: N.m, required: true, source: SteeringColumn.tau_torsion, description: "Measured torsion-bar torque k (theta_v - theta_s)"}
@@ -17,3 +19,5 @@ outputs:
   - {name: torsion_hat, unit: rad, depends_on: [], description: "Estimated torsion theta_v - theta_s"}
   - {name: tau_driver_hat, unit: N.m, depends_on: [tau_driver_known], description: "Estimated driver torque"}
   - {name: tau_load_hat, unit: N.m, depends_on: [tau_load_known], description: "Estimated load torque"}
+parameters:
+  - {name: mode, description: "Control mode (an enumeration); the reference cases run each mode by its item name"}

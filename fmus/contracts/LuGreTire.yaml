@@ -1,8 +1,10 @@
 # Port contract of the modified-LuGre tire/road torque block (spec section 4).
 # depends_on: the inputs an output may depend on directly (direct feedthrough); source: the block port
 # that drives an input in the EPS system (used to name the loop a forbidden feedthrough would close).
+# Reference cases for `python -m cosim certify`: cases/<block>/, written by `python -m fmus.make_cases`.
 block: LuGreTire
 description: Lumped LuGre self-aligning torque plus speed-weighted sticking torque, paper eqs. (9)-(23).
+step: 0.001    # communication step the reference cases (cases/<block>/) certify, s
 inputs:
   - {name: delta, unit: rad, required: true, source: SteeringColumn.delta, description: "Road-wheel steering angle"}
   - {name: delta_dot, unit: rad/s, required: true, source: SteeringColumn.delta_dot, description: "Road-wheel steering speed (phi_dot)"}

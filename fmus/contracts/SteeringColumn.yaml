@@ -1,8 +1,10 @@
 # Port contract of the steering column block (spec section 1). Names and units are public.
 # depends_on: the inputs an output may depend on directly (direct feedthrough); source: the block port
 # that drives an input in the EPS system (used to name the loop a forbidden feedthrough would close).
+# Reference cases for `python -m cosim certify`: cases/<block>/, written by `python -m fmus.make_cases`.
 block: SteeringColumn
 description: Two-inertia EPS steering column with a torsion bar (Jv, JT, k), paper eqs. (1)-(2).
+step: 0.001    # communication step the reference cases (cases/<block>/) certify, s
 inputs:
   - {name: tau_driver, unit: N.m, required: true, description: "Driver torque tau_v at the steering wheel"}
   - {name: tau_load, unit: N.m, required: false, source: LuGreTire.tau_load, description: "Tire/road torque tau_a about the steering axis at the road wheels; enters the column as tau_a/N1"}
