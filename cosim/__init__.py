@@ -9,13 +9,14 @@ Python API:
 User errors raise cosim.ScenarioError (str: "<key path>: <message>").
 """
 from .blocks import check_block, parse_port_map
+from .certify import certify
 from .errors import ScenarioError
 from .plan import build_plan
 from .results import Result, write_all as write_results
 from .scenario import Scenario, from_dict, load_scenario
 
 __all__ = ["ScenarioError", "Scenario", "Result", "load_scenario", "from_dict", "validate", "run",
-           "write_results", "check_block", "parse_port_map", "bench", "build_plan"]
+           "write_results", "check_block", "certify", "parse_port_map", "bench", "build_plan"]
 
 
 def validate(scenario):
