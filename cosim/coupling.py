@@ -13,9 +13,10 @@ from .units import UnitMismatch, conversion
 
 
 def ports(contract):
-    """{port name: (direction 'input'/'output', port dict)} of a contract."""
-    out = {p["name"]: ("input", p) for p in contract.get("inputs", [])}
-    out.update({p["name"]: ("output", p) for p in contract.get("outputs", [])})
+    """{port name: (direction 'input'/'output'/'parameter', port dict)} of a contract."""
+    out = {}
+    for direction in ("inputs", "outputs", "parameters"):
+        out.update({p["name"]: (direction[:-1], p) for p in contract.get(direction) or []})
     return out
 
 
@@ -40,11 +41,13 @@ def feedthrough(info, contract=None, port_map=None, stated=None):
     a scenario's own statement) wins; then the FMU's declared dependencies; an output that declares none takes
     the contract's depends_on when it is a contract port, else depends on every input (FMI's default).
     undeclared: contract output ports coupled with the contract's feedthrough because the FMU said nothing.
-    forbidden: [(output port, input port)] declared by the FMU but not allowed by the contract.
+    forbidden: [(output port, input port)] declared by the FMU but not allowed by the contract (inputs that
+    are not contract ports are the FMU's own business).
     """
     port_map = port_map or {}
     to_port = {port_map.get(p, p): p for p in ports(contract)} if contract else {}
     rules = allowed(contract) if contract else {}
+    contract_inputs = {p["name"] for p in contract.get("inputs", [])} if contract else set()
     stated = stated or {}
     inputs = set(info.inputs)
     result, undeclared, forbidden = {}, [], []
@@ -55,10 +58,9 @@ def feedthrough(info, contract=None, port_map=None, stated=None):
             result[y] = set(stated[y])
         elif declared is not None:
             result[y] = declared & inputs
-            if port in rules:
-                for u in sorted(result[y]):
-                    if to_port.get(u) not in rules[port]:
-                        forbidden.append((port, to_port.get(u, u)))
+            if port in rules:  # only contract inputs can close the loops the contract rules out
+                forbidden += [(port, to_port[u]) for u in sorted(result[y])
+                              if to_port.get(u) in contract_inputs and to_port[u] not in rules[port]]
         elif port in rules:
             result[y] = {port_map.get(u, u) for u in rules[port]} & inputs
             undeclared.append(port)

@@ -49,13 +49,6 @@ class FmuInfo:
         """Names of the output variables."""
         return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
 
-    def feedthrough(self, output):
-        """Set of inputs `output` depends on directly; all inputs when the FMU declares no dependencies."""
-        deps = self._dependencies.get(output)
-        if deps is None:
-            return set(self._inputs)
-        return deps & set(self._inputs)
-
     def declared_dependencies(self, output):
         """Set of variables `output` declares it depends on directly, or None when it declares nothing."""
         deps = self._dependencies.get(output)

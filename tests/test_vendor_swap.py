@@ -19,15 +19,23 @@ CLOSED_LOOPS = ("closed_loop_lqr", "closed_loop_observer", "torque_estimation")
 _ORIGINAL = {}
 
 
-def original(name, overrides=()):
-    key = (name, tuple(overrides))
-    if key not in _ORIGINAL:
-        _ORIGINAL[key] = cosim.run(SCENARIOS / f"{name}.yaml", list(overrides))
-    return _ORIGINAL[key]
-
-
-def swapped(name, component, entry, overrides=()):
+def shipped(name, overrides=(), metrics=False):
+    """A shipped scenario. Metrics are functions of the recorded columns and the lag metrics cost more than
+    the run itself, so they are dropped on both sides alike; metrics=True keeps the others."""
     scenario = cosim.load_scenario(SCENARIOS / f"{name}.yaml", list(overrides))
+    kept = [m for m in scenario.data.get("metrics", []) if metrics and m["type"] != "lag"]
+    scenario.data["metrics"] = kept
+    return scenario
+
+
+def original(name, metrics=False):
+    if (name, metrics) not in _ORIGINAL:
+        _ORIGINAL[(name, metrics)] = cosim.run(shipped(name, metrics=metrics))
+    return _ORIGINAL[(name, metrics)]
+
+
+def swapped(name, component, entry, overrides=(), metrics=False):
+    scenario = shipped(name, overrides, metrics)
     scenario.data["components"][component] = entry
     return scenario
 
@@ -85,18 +93,19 @@ def tire_entry():
 
 def test_tire_in_vendor_units_reproduces_torque_estimation(fmu_dir):
     # the tire is only in torque_estimation; its v signal (2.78, no unit:) is read in the contract's m/s
-    scenario = swapped("torque_estimation", "tire", tire_entry())
+    scenario = swapped("torque_estimation", "tire", tire_entry(), metrics=True)
     result = cosim.run(scenario)
-    a = original("torque_estimation")
+    a = original("torque_estimation", metrics=True)
     assert_same_columns(a, result)
-    for name, value in a.metrics.items():
+    assert set(a.metrics) == {"tau_driver_rms_error", "tau_load_rms_error"}
+    for name, value in a.metrics.items():  # in N.m, as with the built tire (not kN.m)
         assert result.metrics[name] == pytest.approx(value, rel=1e-6), name
 
 
 def test_events_set_and_start_values_are_in_contract_units(fmu_dir):
     overrides = ["run.stop=1.0", "inputs[1].value=5.0"]  # --set: tire.v in m/s
     events = [{"time": 0.5, "set": "tire.v", "value": 1.0}]  # m/s
-    a_scenario = cosim.load_scenario(SCENARIOS / "torque_estimation.yaml", overrides)
+    a_scenario = shipped("torque_estimation", overrides)
     a_scenario.data["events"] = events
     b_scenario = swapped("torque_estimation", "tire", tire_entry(), overrides)
     b_scenario.data["events"] = events
