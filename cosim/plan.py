@@ -207,8 +207,7 @@ def _coupling(comp, stated, key, notes):
     comp.feedthrough, undeclared, forbidden = coupling.feedthrough(comp.info, comp.contract, comp.ports, resolved)
     if not comp.contract:
         return
-    if forbidden:
-        comp.forbidden = forbidden
+    comp.forbidden = forbidden
     if undeclared:
         notes.append(f"{key}: {comp.path.name} declares no output dependencies for {', '.join(undeclared)}; "
                      f"coupled with the direct feedthrough of contract {comp.block} "
@@ -218,11 +217,11 @@ def _coupling(comp, stated, key, notes):
     except UnitMismatch as e:
         raise ScenarioError(f"{key}.ports.{e.port}" if e.port in comp.ports else key, str(e)) from None
     for port, unit in missing:
-        var = comp.variable(port)
-        comp.assumed[var] = unit
-        where = f"{key}.ports.{port}" if port in comp.ports else key
-        notes.append(f"{where}: FMU variable '{var}' declares no unit; assumed {unit} (contract {comp.block}), "
-                     f"unverified")
+        comp.assumed[comp.variable(port)] = unit
+    if missing:
+        shown = ", ".join(f"{port} [{unit}]" for port, unit in missing)
+        notes.append(f"{key}: {comp.path.name} declares no unit for {len(missing)} contract port(s); assumed the "
+                     f"contract's, unverified: {shown}")
 
 
 def _variable(comp, name, key):
@@ -395,7 +394,7 @@ def _signal(i, s, components, drivers, base_dir):
     if unit:
         target = comp.fmu_unit(var)
         try:
-            scale, offset = conversion(unit, target, None if "unit" in s else comp.info.units, comp.info.units)
+            scale, offset = conversion(unit, target, None, comp.info.units)
         except UnitMismatch as e:
             raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{unit}] -> "
                                                f"{_label(comp, var, s['to'])} [{target}] ({e})") from None

@@ -58,8 +58,8 @@ def test_certify_refuses_a_forbidden_feedthrough_and_warns_on_missing_units(fmu_
     assert "'omega_s' depends directly on input 'tau_motor'" in results[0].problem
     results = certify("SteeringColumn", vendor_fmus()["column_nounits"])
     assert all(r.passed for r in results)
-    assert "components.dut: FMU variable 'tau_torsion' declares no unit; assumed N.m (contract SteeringColumn), " \
-           "unverified" in results[0].warnings
+    assert any(w.startswith("components.dut: column_nounits.fmu declares no unit for 12 contract port(s)")
+               and "tau_torsion [N.m]" in w for w in results[0].warnings)
 
 
 def test_check_block_on_vendor_fmus(fmu_dir):

@@ -71,9 +71,10 @@ def test_column_without_units_runs_unverified_with_warnings_in_metrics(fmu_dir, 
     assert_same_columns(original(name), result)
     cosim.write_results(result, tmp_path, plots=False)
     warnings = json.loads((tmp_path / "metrics.json").read_text())["warnings"]
-    assert "components.column: FMU variable 'tau_driver' declares no unit; assumed N.m (contract SteeringColumn), " \
-           "unverified" in warnings
-    assert sum("declares no unit" in w for w in warnings) == 12  # every port of the contract
+    note = [w for w in warnings if "declares no unit" in w]
+    assert len(note) == 1 and note[0].startswith(
+        "components.column: column_nounits.fmu declares no unit for 12 contract port(s); assumed the contract's, "
+        "unverified: tau_driver [N.m], tau_load [N.m], tau_motor [N.m], theta_sw [rad], omega_sw [rad/s], ")
 
 
 @pytest.mark.parametrize("name", CLOSED_LOOPS)
@@ -126,3 +127,11 @@ def test_unknown_port_key_is_an_error_with_close_ports(fmu_dir):
         cosim.validate(swapped("torque_estimation", "tire", entry))
     assert str(e.value) == ("components.tire.ports.delt: 'delt' is not a port of block LuGreTire "
                             "(did you mean 'delta' or 'delta_dot' or 'beta'?)")
+
+
+def test_feedthrough_key_is_for_components_without_a_contract(fmu_dir):
+    entry = dict(column_entry("column_nodeps"), feedthrough={"omega_s": []})
+    with pytest.raises(cosim.ScenarioError) as e:
+        cosim.validate(swapped("closed_loop_lqr", "column", entry))
+    assert str(e.value) == ("components.column.feedthrough: a component with block: takes its feedthrough from the "
+                            "contract of SteeringColumn; remove feedthrough:")
