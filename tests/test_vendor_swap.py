@@ -118,6 +118,8 @@ def test_events_set_and_start_values_are_in_contract_units(fmu_dir):
     assert v[0] == pytest.approx(5.0) and v[-1] == pytest.approx(1.0)  # recorded in m/s, not km/h
     plan = cosim.validate(b_scenario)
     assert plan.events[0].value == pytest.approx(3.6)  # the FMU receives km/h
+    b_scenario.data["components"]["tire"]["start"] = {"delta": 0.01}  # rad
+    assert cosim.validate(b_scenario).components["tire"].start["steer_deg"] == pytest.approx(0.5729577951308232)
 
 
 def test_unknown_port_key_is_an_error_with_close_ports(fmu_dir):
