@@ -54,13 +54,14 @@ def _add_run(p):
 def _run(args):
     from .master import simulate
     from .plan import build_plan
-    from .results import write_all
+    from .results import check_out_dir, write_all
     scenario = _load(args)
     plan = build_plan(scenario)
+    out = Path(args.out) if args.out else Path("results") / Path(args.scenario).stem
+    check_out_dir(out)
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
     result = simulate(plan, progress=Progress(not args.quiet))
-    out = Path(args.out) if args.out else Path("results") / Path(args.scenario).stem
     write_all(result, out, plots=not args.no_plots)
     if not args.quiet:
         print(f"{result.status}: {result.steps} steps, {result.simulated_time:g} s simulated in "

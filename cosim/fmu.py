@@ -1,4 +1,5 @@
 """Reading FMU model descriptions: variables, types, units, enumerations and output dependencies."""
+import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -87,6 +88,8 @@ def read_fmu(path, key=None):
     stamp = (str(path.resolve()), path.stat().st_mtime_ns)
     if stamp in _CACHE:
         return _CACHE[stamp]
+    if not zipfile.is_zipfile(path):  # fmpy would also read a bare modelDescription.xml
+        raise ScenarioError(key, f"{path.name} is not an FMU (an FMU is a zip archive)")
     try:
         md = read_model_description(str(path))
     except ValidationError as e:

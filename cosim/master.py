@@ -23,6 +23,7 @@ from fmpy.fmi3 import FMU3Slave
 
 from .fmu import type_family
 from .metrics import compute_metrics
+from .plan import record_rows
 from .results import Result
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -411,10 +412,6 @@ class _Layout:
 
 # --- the run --------------------------------------------------------------------------------------------------
 
-def _row_count(steps, every):
-    return steps // every + 1 + (1 if steps % every else 0)
-
-
 def _failure_text(failure, t):
     inst = failure.instance
     when = f" at t = {t:.6g}" if t is not None else ""
@@ -436,7 +433,7 @@ def simulate(plan, progress=None):
     """
     wall0 = clock.perf_counter()
     columns = [c for c, _, _ in plan.outputs]
-    rows = np.zeros((_row_count(plan.steps, plan.every), len(columns) + 1))
+    rows = np.zeros((record_rows(plan.steps, plan.every), len(columns) + 1))
     instances = []
     row = 0
     steps_done = 0

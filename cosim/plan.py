@@ -97,11 +97,11 @@ def build_plan(scenario):
     data = scenario.data
     components = {name: _component(name, spec, scenario.base_dir) for name, spec in data["components"].items()}
     designed = _design(data.get("design"), components, scenario.base_dir)
+    for (comp, var), (key, value) in designed.items():  # first: explicit parameters below win over the hook
+        _set_value(components[comp], var, value, key, "parameters")
     for name, spec in data["components"].items():
         _values(components[name], spec.get("parameters", {}), f"components.{name}.parameters", "parameters")
         _values(components[name], spec.get("start", {}), f"components.{name}.start", "start")
-    for (comp, var), (key, value) in designed.items():
-        _set_value(components[comp], var, value, key, "parameters")
 
     run = data["run"]
     start = float(run.get("start", 0.0))
@@ -122,11 +122,28 @@ def build_plan(scenario):
     order, warnings = _order(components, links, algorithm)
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
+    _check_record_size(steps, every, len(outputs))
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"))
+
+
+MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
+
+
+def record_rows(steps, every):
+    """Rows recorded for `steps` steps recorded every `every` steps (the last step always)."""
+    return steps // every + 1 + (1 if steps % every else 0)
+
+
+def _check_record_size(steps, every, columns):
+    rows = record_rows(steps, every)
+    if rows * (columns + 1) > MAX_RECORD_VALUES:
+        raise ScenarioError("run", f"recording {rows} rows x {columns + 1} columns = {rows * (columns + 1):.3g} "
+                                   f"values, more than the limit {MAX_RECORD_VALUES:.0e} (800 MB); raise "
+                                   f"run.output_interval, shorten the run or list fewer run.outputs")
 
 
 # --- components ---------------------------------------------------------------------------------------------
@@ -251,7 +268,7 @@ def _design(spec, components, base_dir):
                 values = function(**d.get("args", {}))
             except ScenarioError:
                 raise
-            except Exception as e:
+            except (Exception, SystemExit) as e:  # a hook calling sys.exit() must not end the run silently
                 raise ScenarioError(f"{key}.function", f"{d['function']} raised {type(e).__name__}: {e}") from None
         finally:
             for p in added:
@@ -260,8 +277,14 @@ def _design(spec, components, base_dir):
             raise ScenarioError(f"{key}.function", f"{d['function']} returned {type(values).__name__}, "
                                                    f"expected a dict {{parameter: value}}")
         for name, value in values.items():
-            value = value.item() if hasattr(value, "item") else value
             where = f"{key}.function (returned '{name}')"
+            if not isinstance(name, str):
+                raise ScenarioError(where, f"parameter names must be strings, got {type(name).__name__}")
+            if hasattr(value, "item") and getattr(value, "size", 1) == 1:  # a numpy scalar or 1-element array
+                value = value.item()
+            if not isinstance(value, (bool, int, float, str)):
+                raise ScenarioError(where, f"expected a number, string or boolean, got {type(value).__name__}"
+                                           + (f" of shape {value.shape}" if hasattr(value, "shape") else ""))
             if isinstance(value, float) and not math.isfinite(value):
                 raise ScenarioError(where, f"{value} is not a finite number")
             var = _variable(comp, name, where)

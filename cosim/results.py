@@ -1,6 +1,12 @@
 """The Result of a run, and writing it: results.csv, metrics.json and PNG plots."""
+import fcntl
+import hashlib
 import json
 import math
+import os
+import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -125,18 +131,71 @@ def plot(result, directory):
             fig.suptitle(title, fontsize=10)
             fig.tight_layout()
             suffix = "" if part == 0 else f"_{part // MAX_PANELS + 1}"
-            path = directory / f"{comp}{suffix}.png"
+            path = directory / f"{safe_file_stem(comp)}{suffix}.png"
             fig.savefig(path, dpi=90)
             plt.close(fig)
             paths.append(path)
     return paths
 
 
-def write_all(result, directory, plots=True):
-    """results.csv, metrics.json and (optionally) the plots into `directory`."""
+MAX_STEM = 100   # characters of a file name stem taken from a component name (file systems allow 255 bytes)
+
+
+def safe_file_stem(name):
+    """`name` as a file name stem: characters other than letters, digits, '_', '-', '.' become '_'; names longer
+    than MAX_STEM are cut and get a hash of the whole name, so distinct names stay distinct."""
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "_"
+    if len(stem) > MAX_STEM or stem != name:
+        digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
+        stem = f"{stem[:MAX_STEM - 11]}-{digest}"
+    return stem
+
+
+RESULT_FILES = re.compile(r"^(results\.csv|metrics\.json|.+\.png)$")
+
+
+def check_out_dir(directory):
+    """Refuse an output folder that holds anything but earlier results (it is replaced as a whole)."""
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    write_csv(result, directory / "results.csv")
-    write_metrics(result, directory / "metrics.json")
-    if plots and len(result.time) > 1:
-        plot(result, directory)
+    if directory.exists() and not directory.is_dir():
+        raise ScenarioError("--out", f"{directory} exists and is not a folder")
+    if directory.is_dir():
+        others = sorted(p.name for p in directory.iterdir() if not (p.is_file() and RESULT_FILES.match(p.name)))
+        if others:
+            raise ScenarioError("--out", f"{directory} holds files that are not cosim results ({', '.join(others[:3])}"
+                                         f"{', ...' if len(others) > 3 else ''}); choose a new or empty folder")
+
+
+def write_all(result, directory, plots=True):
+    """results.csv, metrics.json and (optionally) the plots, as the folder `directory`.
+
+    The files are written to a temporary folder next to `directory`, which then replaces `directory` under an
+    exclusive lock (`.<name>.lock` beside it): runs writing to one folder concurrently each leave a whole
+    result, and the last one to finish is the one kept. A folder holding other files is refused.
+    """
+    directory = Path(directory).absolute()
+    check_out_dir(directory)
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+    umask = os.umask(0o022)
+    os.umask(umask)
+    os.chmod(work, 0o777 & ~umask)  # mkdtemp makes it private; the results folder gets the usual mode
+    try:
+        write_csv(result, work / "results.csv")
+        write_metrics(result, work / "metrics.json")
+        if plots and len(result.time) > 1:
+            plot(result, work)
+        with open(directory.parent / f".{directory.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            check_out_dir(directory)
+            old = None
+            if directory.exists():
+                old = directory.parent / f"{work.name}.old"
+                os.rename(directory, old)
+            os.rename(work, directory)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if work.exists():
+            shutil.rmtree(work, ignore_errors=True)
+    return directory

@@ -32,9 +32,105 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float",
                               list("-+0123456789."))
 
 
-def parse_yaml(text):
-    """Parse YAML text with the scenario rules (YAML 1.2 booleans, exponent floats)."""
-    return yaml.load(text, Loader=_Loader)
+MAX_DEPTH = 64            # nesting levels of mappings and lists
+MAX_NODES = 100_000       # nodes after expanding aliases (a scenario has a few hundred)
+PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("str", "int", "float", "bool", "null", "map", "seq")}
+MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class YamlRefused(Exception):
+    """A YAML document outside the scenario subset; key path and message."""
+
+    def __init__(self, path, message):
+        self.path, self.message = path, message
+        super().__init__(message)
+
+
+def _check_depth(loader):
+    """Refuse nesting deeper than MAX_DEPTH from the event stream, before the (recursive) composer runs."""
+    depth = 0
+    while loader.check_event():
+        event = loader.get_event()
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                mark = event.start_mark
+                raise YamlRefused([], f"nested deeper than {MAX_DEPTH} levels (line {mark.line + 1})")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
+def _check_nodes(root):
+    """Plain tags only, string keys, no duplicate keys, at most MAX_NODES nodes with aliases expanded."""
+    sizes = {}
+
+    def size(node):  # expanded size, memoized per node: linear in the document even for alias bombs
+        if id(node) not in sizes:
+            if isinstance(node, yaml.MappingNode):
+                sizes[id(node)] = 1 + sum(size(k) + size(v) for k, v in node.value)
+            elif isinstance(node, yaml.SequenceNode):
+                sizes[id(node)] = 1 + sum(size(v) for v in node.value)
+            else:
+                sizes[id(node)] = 1
+        return sizes[id(node)]
+
+    if size(root) > MAX_NODES:
+        raise YamlRefused([], f"expands to {size(root)} nodes (aliases included), more than the limit {MAX_NODES}")
+    seen = set()
+
+    def walk(node, path):
+        if id(node) in seen:  # an alias of a node already checked
+            return
+        seen.add(id(node))
+        if node.tag not in PLAIN_TAGS:
+            kind = node.tag.replace("tag:yaml.org,2002:", "!!")
+            raise YamlRefused(path, f"{kind} values are not supported (use strings, numbers, true/false, "
+                                    f"lists and mappings)")
+        if isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                walk(item, path + [i])
+        elif isinstance(node, yaml.MappingNode):
+            keys = set()
+            for k, v in node.value:
+                if k.tag == MERGE_TAG:
+                    walk(v, path)
+                    continue
+                if k.tag != "tag:yaml.org,2002:str":
+                    kind = k.tag.replace("tag:yaml.org,2002:", "")
+                    shown = k.value if isinstance(k, yaml.ScalarNode) else "a " + kind
+                    raise YamlRefused(path + [str(shown)], f"keys must be strings, got {kind} key {shown!r} "
+                                                           f"(quote it)")
+                if k.value in keys:
+                    raise YamlRefused(path + [k.value], f"duplicate key (line {k.start_mark.line + 1})")
+                keys.add(k.value)
+                walk(v, path + [k.value])
+
+    walk(root, [])
+
+
+def parse_yaml(text, key=None, prefix=None):
+    """Parse YAML text with the scenario rules (YAML 1.2 booleans, exponent floats, MAX_DEPTH, MAX_NODES,
+    plain tags, string keys, no duplicate keys). Raises ScenarioError naming the key path (after `prefix`, the
+    key of a --set value) and `key`, the source."""
+    try:
+        loader = _Loader(text)
+        try:
+            _check_depth(loader)
+            loader = _Loader(text)
+            node = loader.get_single_node()
+            if node is None:
+                return None
+            _check_nodes(node)
+            return loader.construct_document(node)
+        finally:
+            loader.dispose()
+    except YamlRefused as e:
+        where = ".".join(p for p in (prefix, key_path(e.path)) if p)
+        raise ScenarioError(where or key, e.message + (f" (in {key})" if where and key else "")) from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        raise ScenarioError(key, f"invalid YAML{where}: {getattr(e, 'problem', None) or e}") from None
 
 
 class Scenario:
@@ -63,7 +159,7 @@ def parse_override(text):
     if "=" not in text:
         raise ScenarioError("--set", f"expected KEY=VALUE, got '{text}'")
     key, value = text.split("=", 1)
-    return key.strip(), parse_yaml(value) if value.strip() else ""
+    return key.strip(), parse_yaml(value, f"--set {key.strip()}", key.strip()) if value.strip() else ""
 
 
 def _set_key(data, key, value):
@@ -172,12 +268,35 @@ def validate_data(data):
     """Raise ScenarioError for the first schema violation, NaN/inf number or bad run number."""
     if not isinstance(data, dict):
         raise ScenarioError(None, f"a scenario is a mapping, got {_show(data)}")
+    _check_plain(data, [])
     errors = [_deepest(e) for e in _validator().iter_errors(data)]
     if errors:
         first = max(errors, key=lambda e: len(e.absolute_path))  # deepest first: it says most
         raise ScenarioError(*_schema_message(first))
     _check_finite(data, [])
     _check_run(data["run"])
+
+
+def _check_plain(node, path):
+    """Plain data only: string keys, str/number/bool/None leaves, at most MAX_DEPTH levels, numbers a float holds
+    (also for dicts given to the Python API and --set values)."""
+    if len(path) > MAX_DEPTH:
+        raise ScenarioError(key_path(path), f"nested deeper than {MAX_DEPTH} levels")
+    if isinstance(node, dict):
+        for k, v in node.items():
+            if not isinstance(k, str):
+                raise ScenarioError(key_path(path + [str(k)]), f"keys must be strings, got {type(k).__name__} "
+                                                               f"key {k!r}")
+            _check_plain(v, path + [k])
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _check_plain(v, path + [i])
+    elif isinstance(node, int) and not isinstance(node, bool):
+        if abs(node) > 2 ** 63:
+            raise ScenarioError(key_path(path), f"{_show(node)} is too large (limit 2**63)")
+    elif not (node is None or isinstance(node, (str, float, bool))):
+        raise ScenarioError(key_path(path), f"{type(node).__name__} values are not supported (use strings, "
+                                            f"numbers, true/false, lists and mappings)")
 
 
 def _check_finite(node, path):
@@ -198,6 +317,9 @@ def is_multiple(value, step):
     return n >= 1 and abs(k - n) <= 1e-9 * max(1.0, n)
 
 
+MAX_STEPS = 10 ** 9   # macro steps of one run (about 4 hours of master time at 14 us per step)
+
+
 def _check_run(run):
     start = run.get("start", 0.0)
     stop, step = run["stop"], run["step"]
@@ -205,6 +327,10 @@ def _check_run(run):
         raise ScenarioError("run.step", f"must be > 0, got {step}")
     if stop <= start:
         raise ScenarioError("run.stop", f"must be > run.start ({start}), got {stop}")
+    steps = (stop - start) / step
+    if not steps <= MAX_STEPS:
+        raise ScenarioError("run.step", f"(run.stop - run.start) / run.step = {steps:.3g} steps, more than the "
+                                        f"limit {MAX_STEPS:.0e}; raise run.step or shorten the run")
     if not is_multiple(stop - start, step):
         raise ScenarioError("run.stop", f"run.stop - run.start ({stop - start:g}) must be an integer multiple "
                                         f"of run.step ({step})")
@@ -230,10 +356,16 @@ def load_scenario(path, overrides=None):
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(None, f"scenario file not found: {path}")
-    try:
-        data = parse_yaml(path.read_text())
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        raise ScenarioError(None, f"{path.name}: invalid YAML{where}: {getattr(e, 'problem', None) or e}") from None
+    data = parse_yaml(read_text(path, None), path.name)
     return from_dict(data, path=path, overrides=overrides)
+
+
+def read_text(path, key):
+    """The UTF-8 text of a file, or ScenarioError naming `key` and the first bad byte."""
+    try:
+        return Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(key, f"{Path(path).name} is not UTF-8 text (byte 0x{e.object[e.start]:02x} at "
+                                 f"offset {e.start})") from None
+    except OSError as e:
+        raise ScenarioError(key, f"cannot read {path}: {e.strerror}") from None

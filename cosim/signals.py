@@ -79,8 +79,14 @@ def read_table(path, key, column=None, time_column=None):
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"{key}.file", f"table file not found: {path}")
-    with open(path, newline="") as f:
-        rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    from .scenario import read_text
+    lines = read_text(path, f"{key}.file").splitlines()
+    rows = [(n, r) for n, r in enumerate(csv.reader(lines), start=1) if r and not r[0].lstrip().startswith("#")]
+    for n, r in rows[1:]:
+        if len(r) != len(rows[0][1]):
+            raise ScenarioError(f"{key}.file", f"table {path.name} line {n} has {len(r)} columns, the header "
+                                               f"{len(rows[0][1])}")
+    rows = [r for _, r in rows]
     if len(rows) < 2:
         raise ScenarioError(f"{key}.file", f"table {path.name} needs a header row and at least one data row")
     header = [h.strip() for h in rows[0]]
@@ -96,6 +102,8 @@ def read_table(path, key, column=None, time_column=None):
         data = np.array([[float(x) for x in r] for r in rows[1:]])
     except ValueError as e:
         raise ScenarioError(f"{key}.file", f"table {path.name}: {e}") from None
+    if not np.all(np.isfinite(data)):
+        raise ScenarioError(f"{key}.file", f"table {path.name}: every value must be a finite number")
     times = data[:, header.index(time_column)]
     if np.any(np.diff(times) < 0):
         raise ScenarioError(f"{key}.file", f"table {path.name}: time column '{time_column}' is not increasing")
