@@ -1,6 +1,7 @@
 """Every pre-run check raises ScenarioError naming the key path and the offending value."""
 import copy
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -50,7 +51,13 @@ def test_unknown_fmu_file(tmp_path):
 def test_not_an_fmu(tmp_path):
     (tmp_path / "bad.fmu").write_text("not a zip")
     data = with_(lambda d: d["components"]["p"].update(fmu="bad.fmu"))
-    assert error_of(data, tmp_path) == "components.p.fmu: cannot read FMU bad.fmu: File is not a zip file"
+    assert error_of(data, tmp_path) == "components.p.fmu: bad.fmu is not an FMU (an FMU is a zip archive)"
+    # fmpy alone would read a bare modelDescription.xml as if it were an FMU
+    with zipfile.ZipFile(fixture_fmus()["gain"]) as z:
+        (tmp_path / "modelDescription.xml").write_bytes(z.read("modelDescription.xml"))
+    data = with_(lambda d: d["components"]["p"].update(fmu="modelDescription.xml"))
+    assert error_of(data, tmp_path) == ("components.p.fmu: modelDescription.xml is not an FMU "
+                                        "(an FMU is a zip archive)")
 
 
 def test_unknown_component():

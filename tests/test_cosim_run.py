@@ -153,7 +153,7 @@ def test_parameter_is_not_a_connection_target():
 
 def test_design_hook(tmp_path):
     fmus = fixture_fmus()
-    data = {"components": {"g": {"fmu": str(fmus["gain"]), "parameters": {"k": 1.0}}},
+    data = {"components": {"g": {"fmu": str(fmus["gain"])}},
             "inputs": [{"to": "g.u", "type": "constant", "value": 2.0}],
             "design": {"function": "tests.fixtures.cosim_fixture_design:gains",
                        "args": {"target": 1.5, "scale": 2.0}, "apply_to": "g"},
@@ -162,6 +162,10 @@ def test_design_hook(tmp_path):
     assert plan.components["g"].parameters == {"k": 3.0, "offset": 0.25}
     r = cosim.run(data)
     assert r.values("g.y")[-1] == pytest.approx(3.0 * 2.0 + 0.25)
+    # an explicit parameter wins over the hook's value for it; the hook's other values stay
+    explicit = cosim.from_dict(data, overrides={"components.g.parameters.k": 1.0})
+    assert cosim.validate(explicit).components["g"].parameters == {"k": 1.0, "offset": 0.25}
+    assert cosim.run(explicit).values("g.y")[-1] == pytest.approx(1.0 * 2.0 + 0.25)
     bad = dict(data, design={"function": "tests.fixtures.cosim_fixture_design:broken", "apply_to": "g"})
     with pytest.raises(cosim.ScenarioError) as e:
         cosim.validate(cosim.from_dict(bad))
