@@ -9,18 +9,17 @@ signals and constant slots. Per step and FMU there is one raw get and one raw se
 with np.take and unit-converted with one multiply/add when needed. Time is t = t0 + n h for tick n.
 """
 import ctypes
-import shutil
+import sys
 import time as clock
 from collections import deque
 from ctypes import byref, c_bool, c_char_p, c_double, c_float, c_int, c_uint
 from ctypes import c_int8, c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64
 
 import numpy as np
-from fmpy import calloc, extract, free
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
+from . import loaded
 from .fmu import type_family
 from .metrics import compute_metrics
 from .plan import record_rows
@@ -29,6 +28,7 @@ from .results import Result
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
 LIMIT = "<run.abort_above>"  # pseudo component of a failure: a recorded value left the allowed range
+FINITE = sys.float_info.max  # the bound without run.abort_above: a recorded nan or inf fails the run
 SIGNAL_CHUNK = 4096       # input signals are evaluated for this many ticks at a time
 FREE_AFTER_FATAL = False  # see Instance.close
 
@@ -84,10 +84,12 @@ class Instance:
         self.dead = False      # after fatal only freeInstance is allowed
         self.failed = False    # after error: no terminate
         self.instantiated = False
+        self.mode = None       # FMI state reached: 'instantiated', 'initialization', 'step'
+        self.log_token = None
         self.unzip = None
         self.fmu = None
         try:
-            self.unzip = extract(str(component.path))
+            self.unzip = loaded.extracted(component.path)  # once per process: the binary is loaded once
             cls = FMU2Slave if self.version == 2 else FMU3Slave
             self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=md.coSimulation.modelIdentifier,
                            instanceName=component.name)
@@ -109,13 +111,7 @@ class Instance:
         """Instantiate with logging on; every log message lands in self.log (the last 200 are kept)."""
         try:
             if self.version == 2:
-                from fmpy.logging import addLoggerProxy
-                callbacks = fmi2CallbackFunctions()
-                callbacks.logger = fmi2CallbackLoggerTYPE(
-                    lambda env, name, status, category, message: self._record(status, category, message))
-                callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-                callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-                addLoggerProxy(byref(callbacks))
+                callbacks, self.log_token = loaded.fmi2_callbacks(self._record)  # this instance's messages only
                 self._callbacks = callbacks  # keep alive
                 self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
             else:
@@ -125,6 +121,7 @@ class Instance:
             raise FmiFailure(self, f"{self.prefix}Instantiate", 3, detail=str(e)) from None
         self.handle = self.fmu.component
         self.instantiated = True
+        self.mode = "instantiated"
 
     def raw(self, name):
         """The raw ctypes FMI function `name` (argtypes set by fmpy)."""
@@ -161,10 +158,12 @@ class Instance:
         else:
             self.check("fmi3EnterInitializationMode",
                        self.raw("fmi3EnterInitializationMode")(self.handle, False, 0.0, start, True, stop), t)
+        self.mode = "initialization"
 
     def exit_initialization(self, t=None):
         name = f"{self.prefix}ExitInitializationMode"
         self.check(name, self.raw(name)(self.handle), t)
+        self.mode = "step"
 
     def stepper(self, h):
         """A function t -> status doing one doStep of size h from t (raw call)."""
@@ -185,19 +184,21 @@ class Instance:
         return step
 
     def close(self):
-        """Terminate (when allowed) and free the instance; remove the extracted files.
+        """Terminate (when its state allows) and free the instance.
 
-        After fatal, FMI allows freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is
-        left allocated and its files stay: freeing a pythonfmu 0.7 instance after fatal corrupts the Python
-        process, and nothing else may be called on it anyway.
-        The shared library stays loaded for the life of the process: unloading a pythonfmu binary and
-        exiting later corrupted the heap ("corrupted double-linked list"), and reloading one crashed.
+        Terminate is called only in step mode and only when no call returned error or fatal: FMI allows it
+        neither in the instantiated state nor in initialization mode nor after an error. After fatal, FMI allows
+        freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is left allocated: freeing a
+        pythonfmu 0.7 instance after fatal corrupts the Python process, and nothing else may be called on it.
+        The shared library stays loaded and its extracted folder stays for the life of the process
+        (cosim.loaded): unloading a pythonfmu binary and exiting later corrupted the heap ("corrupted
+        double-linked list"), and reloading one crashed.
         """
         if self.dead and not FREE_AFTER_FATAL:
             return
         try:
             if self.instantiated:
-                if not self.dead and not self.failed:
+                if self.mode == "step" and not self.dead and not self.failed:
                     try:
                         self.raw(f"{self.prefix}Terminate")(self.handle)
                     except Exception:
@@ -207,8 +208,8 @@ class Instance:
             pass
         finally:
             self.instantiated = False
-            if self.unzip and not self.dead:
-                shutil.rmtree(self.unzip, ignore_errors=True)
+            if self.log_token is not None:
+                loaded.release(self.log_token)
 
 
 # --- exchange buffers --------------------------------------------------------------------------------------------
@@ -470,8 +471,10 @@ def simulate(plan, progress=None):
             if who == LIMIT:
                 status = "failed"
                 value = rows[row - 1, 1 + function]
-                error = (f"{columns[function]} = {value:.6g} at t = {rows[row - 1, 0]:.6g}: magnitude above "
-                         f"run.abort_above = {plan.abort_above:g} (the run diverged)")
+                where = f"{columns[function]} = {value:.6g} at t = {rows[row - 1, 0]:.6g}"
+                error = (f"{where}: magnitude above run.abort_above = {plan.abort_above:g} (the run diverged)"
+                         if np.isfinite(value) else f"{where}: not a finite number (the run diverged or an FMU "
+                                                     f"returned it)")
             elif code == TERMINATED:
                 status = "terminated"
                 error = f"{who}: the FMU asked to terminate at t = {t_now + plan.step:.6g}"
@@ -531,7 +534,7 @@ def _loop(plan, instances, layout, rows, progress):
     take, multiply, add, copyto = np.take, np.multiply, np.add, np.copyto
     rec_src, rec_scale, rec_offset, rec_tmp = layout.rec_src, layout.rec_scale, layout.rec_offset, layout.rec_tmp
     t0, h, steps, every = plan.start, plan.step, plan.steps, plan.every
-    limit, np_abs = plan.abort_above, np.abs
+    limit, np_abs = plan.abort_above if plan.abort_above is not None else FINITE, np.abs
     def set_(n):
         return layout.setters[n], n, layout.names[(n, "set")]
 
@@ -587,7 +590,7 @@ def _loop(plan, instances, layout, rows, progress):
             add(rec_tmp, rec_offset, out=rows[row])
             row += 1
             next_row = -1 if n == steps else min(n + every, steps)
-            if limit is not None and not np_abs(rows[row - 1, 1:]).max() <= limit:
+            if not np_abs(rows[row - 1, 1:]).max(initial=0.0) <= limit:  # also true for nan and inf
                 return row, n, (LIMIT, int(np.argmax(~(np_abs(rows[row - 1, 1:]) <= limit))), None)
         if n == steps:
             break
