@@ -1,4 +1,5 @@
 /* Shared FMI glue: instances, the state machine, checked variable access, FMU state (see eps_instance.h). */
+#include <float.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
@@ -142,6 +143,7 @@ static void set_start_values(EpsInstance *c)
     memset(c->x, 0, sizeof c->x);
     memset(c->work, 0, c->m->work_size);
     c->time = 0.0;
+    c->has_stop = 0;
     c->ready = 0;
     c->dirty = 1;
 }
@@ -316,11 +318,21 @@ static int refresh(EpsInstance *c, const char *fn)
     return 1;
 }
 
-EpsStatus eps_start_time(EpsInstance *c, const char *fn, double start)
+EpsStatus eps_setup_experiment(EpsInstance *c, const char *fn, double start, int stop_defined, double stop)
 {
     if (!isfinite(start)) return eps_fail(c, "%s: startTime = %g: must be finite", fn, start);
+    if (stop_defined && !(isfinite(stop) && stop >= start))
+        return eps_fail(c, "%s: stopTime = %g: must be finite and >= startTime = %g", fn, stop, start);
     c->time = start;
+    c->has_stop = stop_defined ? 1 : 0;
+    c->stop_time = stop;
     return EPS_OK;
+}
+
+/* Communication points equal up to rounding of the importer's time arithmetic (far below any step). */
+static int same_time(double a, double b, double h)
+{
+    return fabs(a - b) <= 1e-6 * h + 8 * DBL_EPSILON * fabs(b);
 }
 
 EpsStatus eps_exit_init(EpsInstance *c, const char *fn)
@@ -349,6 +361,12 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     if (!(h > 0) || !isfinite(h))
         return eps_fail(c, "%s: communicationStepSize = %g: must be > 0 and finite", fn, h);
     if (!isfinite(t)) return eps_fail(c, "%s: currentCommunicationPoint = %g: must be finite", fn, t);
+    if (!same_time(t, c->time, h))
+        return eps_fail(c, "%s: currentCommunicationPoint = %.15g is not the FMU's current time %.15g", fn, t,
+                        c->time);
+    if (c->has_stop && t + h > c->stop_time && !same_time(t + h, c->stop_time, h))
+        return eps_fail(c, "%s: the step from %.15g by %.15g ends past the stop time %.15g of the experiment",
+                        fn, t, h, c->stop_time);
     c->m->step(c->v, c->work, c->x, h);
     c->time = t + h;
     c->dirty = 1;

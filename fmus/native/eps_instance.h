@@ -49,6 +49,8 @@ struct EpsInstance {
     EpsAnyFn logger;          /* the importer's callback, cast back by the glue */
     void *env;                /* its environment pointer */
     double time;
+    int has_stop;             /* a stop time was defined in the experiment setup */
+    double stop_time;
     double *v;                /* every variable by value reference */
     double x[EPS_MAX_X];      /* internal state: continuous states first */
     void *work;               /* block constants and caches */
@@ -74,7 +76,7 @@ const char *eps_state_name(const EpsInstance *c, int state);
 EpsStatus eps_set_debug_logging(EpsInstance *c, const char *fn, int on, size_t n, const char *const cats[]);
 
 /* initialization and stepping */
-EpsStatus eps_start_time(EpsInstance *c, const char *fn, double start);
+EpsStatus eps_setup_experiment(EpsInstance *c, const char *fn, double start, int stop_defined, double stop);
 EpsStatus eps_exit_init(EpsInstance *c, const char *fn);
 EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h);
 

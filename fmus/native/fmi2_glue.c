@@ -77,10 +77,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component instance, fmi2Boolean toleranceDefi
 {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     ENTER("fmi2SetupExperiment", ST_INSTANTIATED);
-    return (fmi2Status)eps_start_time(c, "fmi2SetupExperiment", startTime);
+    return (fmi2Status)eps_setup_experiment(c, "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component instance)

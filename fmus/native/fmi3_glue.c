@@ -100,9 +100,10 @@ void fmi3FreeInstance(fmi3Instance instance) { eps_free_instance(instance); }
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)toleranceDefined; (void)tolerance;
     ENTER("fmi3EnterInitializationMode", ST_INSTANTIATED);
-    if (eps_start_time(c, "fmi3EnterInitializationMode", startTime) != EPS_OK) return fmi3Error;
+    if (eps_setup_experiment(c, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime) != EPS_OK)
+        return fmi3Error;
     c->state = ST_INIT;
     c->dirty = 1;
     return fmi3OK;
