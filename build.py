@@ -158,7 +158,7 @@ def main(argv=None):
         print(line)
     if args.backend in ("native", "all"):
         from fmus.native import build_native
-        results = build_native.build_all(out / "native", args.only)
+        results = build_native.build_all(out / "native", args.only, integer_variants=True)
         problems += build_native.report(results, validate=not args.no_validate, base=out.parent)
     return 1 if problems else 0
 

@@ -251,3 +251,36 @@ def fmi3_build_description(block, source_files, description=""):
     SubElement(bc, "Library", {"name": "m", "external": "true", "description": "C math library"})
     indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+def fmi2_integer_enumerations(xml):
+    """The FMI 2.0 modelDescription `xml` with every Enumeration variable declared as an Integer, for importers
+    without Enumeration support (libcosim, Ecos): min and max are the smallest and largest item values, the start
+    value stays, and the description lists the items ("1 = off, 2 = ..."). The items come from the variable's
+    declared type, so new items appear by themselves. The binary needs no change: FMI 2.0 reads and writes an
+    Enumeration with fmi2GetInteger/fmi2SetInteger, by the same value reference."""
+    from xml.etree.ElementTree import fromstring
+    root = fromstring(xml)
+    types = root.find("TypeDefinitions")
+    items = {}
+    for simple in list(types) if types is not None else []:
+        enumeration = simple.find("Enumeration")
+        if enumeration is not None:
+            items[simple.get("name")] = [(i.get("name"), int(i.get("value"))) for i in enumeration]
+            types.remove(simple)
+    if types is not None and not len(types):
+        root.remove(types)
+    for variable in root.find("ModelVariables"):
+        typed = variable.find("Enumeration")
+        if typed is None:
+            continue
+        declared = items[typed.get("declaredType")]
+        values = [value for _, value in declared]
+        attrs = {"min": str(min(values)), "max": str(max(values))}
+        if typed.get("start") is not None:
+            attrs["start"] = typed.get("start")
+        typed.tag, typed.attrib = "Integer", attrs
+        listed = ", ".join(f"{value} = {name}" for name, value in declared)
+        variable.set("description", f"{variable.get('description', '')} (Integer: {listed})".lstrip())
+    indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"

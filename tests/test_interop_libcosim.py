@@ -1,4 +1,7 @@
-"""Third-party import: the native FMUs run in libcosim (OSP) and give the cosim master's numbers."""
+"""Third-party import: the native FMUs run in libcosim (OSP) and give the cosim master's numbers.
+
+libcosim supports no FMI 2 Enumerations: the ECU's mode is set through the fmi2-integer build (Enumerations
+declared as Integers, same binary)."""
 import numpy as np
 import pytest
 
@@ -55,3 +58,56 @@ def test_native_column_and_tire_in_libcosim_match_the_cosim_master(fmu_dir):
     np.testing.assert_allclose(theirs, ours.values("column.omega_sw")[1:], rtol=0,
                                atol=1e-9 * np.abs(theirs).max())
     assert np.abs(theirs).max() > 1.0, "the released wheel moves"
+
+
+ECU_LINKS = (("column.omega_s", "ecu.omega_s_meas"), ("column.tau_torsion", "ecu.tau_torsion_meas"),
+             ("column.omega_sw", "ecu.omega_sw_meas"), ("column.torsion", "ecu.torsion_meas"),
+             ("ecu.tau_motor", "column.tau_motor"))
+STATE_FEEDBACK = 2   # the item value of `state_feedback` in the ECU's mode enumeration
+
+
+def column_and_ecu_scenario():
+    """The wheel released at 0.5 rad with the ECU in state_feedback, 2 s at 1 ms, Jacobi (as libcosim and Ecos)."""
+    return {
+        "components": {"column": {"block": "SteeringColumn", "parameters": {"theta_sw_0": 0.5}},
+                       "ecu": {"block": "EpsEcu", "parameters": {"mode": "state_feedback"}}},
+        "connections": [{"from": a, "to": b} for a, b in ECU_LINKS],
+        "inputs": [{"to": "column.tau_driver", "type": "constant", "value": 0.0}],
+        "run": {"stop": N * H, "step": H, "algorithm": "jacobi", "outputs": ["column.omega_sw", "ecu.tau_motor"]},
+    }
+
+
+def test_ecu_in_state_feedback_in_libcosim_matches_the_cosim_master(fmu_dir):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    ex = CosimExecution.from_step_size(step_size=int(H * 1e9))
+    idx = {name: ex.add_local_slave(local_slave=CosimLocalSlave(
+        fmu_path=str(fmu_dir / "native" / "fmi2-integer" / f"{block}.fmu"), instance_name=name))
+        for name, block in (("column", "SteeringColumn"), ("ecu", "EpsEcu"))}
+    vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=i)} for name, i in idx.items()}
+    assert "mode" in vr["ecu"], "the integer build shows the mode to libcosim"
+    for src, dst in ECU_LINKS:
+        (a, x), (b, y) = src.split("."), dst.split(".")
+        ex.connect_real_variables(idx[a], vr[a][x], idx[b], vr[b][y])
+    ex.real_initial_value(idx["column"], vr["column"]["theta_sw_0"], 0.5)
+    assert ex.integer_initial_value(idx["ecu"], vr["ecu"]["mode"], STATE_FEEDBACK)
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(observer=obs)
+    theirs = []
+    for _ in range(N):
+        ex.step()
+        theirs.append([obs.last_real_values(idx["column"], [vr["column"]["omega_sw"]])[0],
+                       obs.last_real_values(idx["ecu"], [vr["ecu"]["tau_motor"]])[0]])
+    assert obs.last_integer_values(idx["ecu"], [vr["ecu"]["mode"]])[0] == STATE_FEEDBACK
+    theirs = np.array(theirs)
+    ours = cosim.run(column_and_ecu_scenario())
+    assert ours.ok, ours.error
+    for j, name in enumerate(("column.omega_sw", "ecu.tau_motor")):
+        np.testing.assert_allclose(theirs[:, j], ours.values(name)[1:], rtol=0, atol=1e-9 * np.abs(theirs[:, j]).max())
+    assert np.abs(theirs[:, 1]).max() > 0.1, "the state feedback acts"
+    default = column_and_ecu_scenario()
+    del default["components"]["ecu"]["parameters"]
+    other = cosim.run(default).values("ecu.tau_motor")[1:]   # the default mode (it diverges here)
+    n = min(len(other), N)
+    assert np.abs(other[:n] - theirs[:n, 1]).max() > 1e-3 * np.abs(theirs[:, 1]).max(), "the mode was set"

@@ -38,7 +38,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from fmus import BLOCKS  # noqa: E402
-from fmus.model_description import (fmi2_native_model_description, fmi3_build_description,  # noqa: E402
+from fmus.model_description import (fmi2_integer_enumerations, fmi2_native_model_description, fmi3_build_description,  # noqa: E402
                                     fmi3_model_description)
 from fmus.runtime import Var  # noqa: E402
 from models.column import ColumnParams  # noqa: E402
@@ -278,8 +278,26 @@ def build_fmu(block, fmi_version, out_dir):
     return path
 
 
-def build_all(out_dir=None, blocks=None, fmi_versions=(2, 3), jobs=2):
-    """Build every requested FMU (in parallel); returns [(block, fmi version, path, seconds)]."""
+def integer_variant(path, out_dir):
+    """<out_dir>/fmi2-integer/<block>.fmu: the FMI 2 FMU at `path` with its Enumerations declared as Integers
+    (fmus.model_description.fmi2_integer_enumerations), same binary, for importers without Enumerations."""
+    with zipfile.ZipFile(path) as zf:
+        entries = {name: zf.read(name) for name in zf.namelist()}
+    entries["modelDescription.xml"] = fmi2_integer_enumerations(entries["modelDescription.xml"].decode()).encode()
+    target = Path(out_dir) / "fmi2-integer"
+    target.mkdir(parents=True, exist_ok=True)
+    out = target / Path(path).name
+    tmp_path = out.with_suffix(f".fmu.{os.getpid()}.tmp")
+    with zipfile.ZipFile(tmp_path, "w") as zf:
+        for name in sorted(entries):
+            _write(zf, name, entries[name])
+    tmp_path.replace(out)
+    return out
+
+
+def build_all(out_dir=None, blocks=None, fmi_versions=(2, 3), jobs=2, integer_variants=False):
+    """Build every requested FMU (in parallel); returns [(block, fmi version, path, seconds)]. With
+    integer_variants, every FMI 2 FMU also gets its integer_variant (version label '2-integer')."""
     out_dir = Path(out_dir or ROOT / "build" / "fmus" / "native")
     todo = [(b, v) for b in (blocks or sorted(NATIVE)) for v in fmi_versions]
 
@@ -289,7 +307,12 @@ def build_all(out_dir=None, blocks=None, fmi_versions=(2, 3), jobs=2):
         return item[0], item[1], path, time.perf_counter() - t0
 
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        return list(pool.map(one, todo))
+        results = list(pool.map(one, todo))
+    if integer_variants:
+        for block, version, path, _ in [r for r in results if r[1] == 2]:
+            t0 = time.perf_counter()
+            results.append((block, "2-integer", integer_variant(path, out_dir), time.perf_counter() - t0))
+    return results
 
 
 def main(argv=None):
@@ -300,7 +323,8 @@ def main(argv=None):
     ap.add_argument("--fmi", nargs="*", type=int, choices=(2, 3), default=[2, 3], help="FMI versions")
     ap.add_argument("--no-validate", action="store_true", help="skip fmpy validation of the results")
     args = ap.parse_args(argv)
-    return report(build_all(args.out, args.only, tuple(args.fmi)), validate=not args.no_validate)
+    return report(build_all(args.out, args.only, tuple(args.fmi), integer_variants=True),
+                  validate=not args.no_validate)
 
 
 def report(results, validate=True, base=None):

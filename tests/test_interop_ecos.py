@@ -1,0 +1,33 @@
+"""Third-party import: the native column and ECU (mode state_feedback) run in Ecos (ecospy) and give the cosim
+master's numbers. Ecos supports no FMI 2 Enumerations: the mode is set through the fmi2-integer build."""
+import numpy as np
+import pytest
+
+import cosim
+from test_interop_libcosim import ECU_LINKS, H, N, STATE_FEEDBACK, column_and_ecu_scenario
+
+ecospy = pytest.importorskip("ecospy")  # installed by .ci/run (the interop extra; it needs libtbb.so.12)
+
+
+def test_ecu_in_state_feedback_in_ecos_matches_the_cosim_master(fmu_dir):
+    from ecospy import EcosSimulation, EcosSimulationStructure
+    structure = EcosSimulationStructure()
+    for name, block in (("column", "SteeringColumn"), ("ecu", "EpsEcu")):
+        structure.add_model(name, fmu_dir / "native" / "fmi2-integer" / f"{block}.fmu")
+    for src, dst in ECU_LINKS:
+        structure.make_real_connection(src.replace(".", "::"), dst.replace(".", "::"))
+    structure.add_parameter_set("initial", {"column::theta_sw_0": 0.5, "ecu::mode": STATE_FEEDBACK})
+    sim = EcosSimulation(structure=structure, step_size=H)
+    sim.init(parameter_set="initial")
+    assert sim.get_integer("ecu::mode") == STATE_FEEDBACK
+    theirs = []
+    for _ in range(N):
+        sim.step()
+        theirs.append([sim.get_real("column::omega_sw"), sim.get_real("ecu::tau_motor")])
+    sim.terminate()
+    theirs = np.array(theirs)
+    ours = cosim.run(column_and_ecu_scenario())
+    assert ours.ok, ours.error
+    for j, name in enumerate(("column.omega_sw", "ecu.tau_motor")):
+        np.testing.assert_allclose(theirs[:, j], ours.values(name)[1:], rtol=0, atol=1e-9 * np.abs(theirs[:, j]).max())
+    assert np.abs(theirs[:, 1]).max() > 0.1, "the state feedback acts"
