@@ -46,8 +46,12 @@ def enum_type_name(block, var):
 
 def fmi2_model_description(block, description, variables, guid, default_experiment, generation_tool,
                            version="0.1.0"):
-    """The FMI 2.0 co-simulation modelDescription.xml of a pythonfmu FMU; variables in value-reference order."""
-    cs = {"modelIdentifier": block, "needsExecutionTool": "true", "canHandleVariableCommunicationStepSize": "true",
+    """The FMI 2.0 co-simulation modelDescription.xml of a pythonfmu FMU; variables in value-reference order.
+
+    needsExecutionTool is false: in FMI 2.0 it means the FMU only talks to a separate tool that computes the
+    model (tool coupling). These FMUs compute the model themselves, in an embedded interpreter; libpython, numpy
+    and scipy are run-time libraries they link against, which FMI 2.0 has no attribute for (docs/model.md)."""
+    cs = {"modelIdentifier": block, "needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
           "canInterpolateInputs": "false", "canBeInstantiatedOnlyOncePerProcess": "false", **FMU_STATE_2}
     return fmi2_document(block, description, variables, guid, default_experiment, generation_tool,
                          {"CoSimulation": cs}, version=version)
