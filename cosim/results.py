@@ -175,8 +175,11 @@ def write_all(result, directory, plots=True):
     """
     directory = Path(directory).absolute()
     check_out_dir(directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+    try:
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+    except OSError as e:
+        raise ScenarioError("--out", f"cannot write results beside {directory}: {e.strerror}") from None
     umask = os.umask(0o022)
     os.umask(umask)
     os.chmod(work, 0o777 & ~umask)  # mkdtemp makes it private; the results folder gets the usual mode

@@ -3,8 +3,7 @@ master's numbers. Ecos supports no FMI 2 Enumerations: the mode is set through t
 import numpy as np
 import pytest
 
-import cosim
-from test_interop_libcosim import ECU_LINKS, H, N, STATE_FEEDBACK, column_and_ecu_scenario
+from test_interop_libcosim import ECU_LINKS, H, N, STATE_FEEDBACK, assert_state_feedback_matches_the_cosim_master
 
 ecospy = pytest.importorskip("ecospy")  # installed by .ci/run (the interop extra; it needs libtbb.so.12)
 
@@ -25,9 +24,4 @@ def test_ecu_in_state_feedback_in_ecos_matches_the_cosim_master(fmu_dir):
         sim.step()
         theirs.append([sim.get_real("column::omega_sw"), sim.get_real("ecu::tau_motor")])
     sim.terminate()
-    theirs = np.array(theirs)
-    ours = cosim.run(column_and_ecu_scenario())
-    assert ours.ok, ours.error
-    for j, name in enumerate(("column.omega_sw", "ecu.tau_motor")):
-        np.testing.assert_allclose(theirs[:, j], ours.values(name)[1:], rtol=0, atol=1e-9 * np.abs(theirs[:, j]).max())
-    assert np.abs(theirs[:, 1]).max() > 0.1, "the state feedback acts"
+    assert_state_feedback_matches_the_cosim_master(np.array(theirs))

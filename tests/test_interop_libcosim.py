@@ -100,7 +100,11 @@ def test_ecu_in_state_feedback_in_libcosim_matches_the_cosim_master(fmu_dir):
         theirs.append([obs.last_real_values(idx["column"], [vr["column"]["omega_sw"]])[0],
                        obs.last_real_values(idx["ecu"], [vr["ecu"]["tau_motor"]])[0]])
     assert obs.last_integer_values(idx["ecu"], [vr["ecu"]["mode"]])[0] == STATE_FEEDBACK
-    theirs = np.array(theirs)
+    assert_state_feedback_matches_the_cosim_master(np.array(theirs))
+
+
+def assert_state_feedback_matches_the_cosim_master(theirs):
+    """theirs: [omega_sw, tau_motor] after each of N steps in another master, mode state_feedback."""
     ours = cosim.run(column_and_ecu_scenario())
     assert ours.ok, ours.error
     for j, name in enumerate(("column.omega_sw", "ecu.tau_motor")):
