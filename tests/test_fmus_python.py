@@ -40,6 +40,7 @@ def test_ports_match_the_contract_exactly(python_fmus, block):
     initial = [u.variable.name for u in md.initialUnknowns]
     assert outputs == initial == [p["name"] for p in contract["outputs"]]
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert md.coSimulation.needsExecutionTool is False   # the model runs inside the FMU (docs/model.md)
     assert float(md.defaultExperiment.stepSize) == 0.001
     assert by_name[contract["inputs"][0]["name"]].variability == "continuous"
 

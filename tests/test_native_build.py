@@ -173,3 +173,28 @@ def test_rebuild_from_the_shipped_sources_with_fmpy(tmp_path, version):
     inputs = lambda t: {"delta": 0.02 * np.sin(3 * t), "delta_dot": 0.06 * np.cos(3 * t), "v": 3.0}
     outs = ns.outputs_of("LuGreTire")
     assert np.array_equal(ns.run_cs(rebuilt, inputs, outs, n=300), ns.run_cs(src, inputs, outs, n=300))
+
+
+@pytest.mark.parametrize("block", ns.BLOCKS)
+def test_integer_build_declares_each_enumeration_as_an_integer(block, tmp_path):
+    """For importers without Enumerations: same GUID, binary and value references; each Enumeration becomes an
+    Integer whose min/max are its item values and whose description lists the items."""
+    source = ns.native_fmus()[block, 2]
+    variant = build_native.integer_variant(source, tmp_path)
+    assert validate_fmu(str(variant)) == []
+    md, original = read_model_description(str(variant)), read_model_description(str(source))
+    assert md.guid == original.guid and not md.typeDefinitions
+    with zipfile.ZipFile(source) as a, zipfile.ZipFile(variant) as b:
+        binary = f"binaries/linux64/{block}.so"
+        assert a.read(binary) == b.read(binary)
+    enumerations = [v for v in original.modelVariables if v.type == "Enumeration"]
+    assert enumerations or block == "SteeringColumn"
+    by_name = {v.name: v for v in md.modelVariables}
+    assert [(v.name, v.valueReference) for v in md.modelVariables] == \
+        [(v.name, v.valueReference) for v in original.modelVariables]
+    for v in enumerations:
+        items = [(i.name, int(i.value)) for i in v.declaredType.items]
+        integer = by_name[v.name]
+        assert integer.type == "Integer" and integer.start == v.start
+        assert (int(integer.min), int(integer.max)) == (items[0][1], items[-1][1])
+        assert integer.description.endswith("(Integer: " + ", ".join(f"{k} = {n}" for n, k in items) + ")")
