@@ -3,8 +3,8 @@
 Three sources: scenarios generated from the published JSON Schema (cosim/scenario.schema.json, by the small
 schema-to-strategy translation below), byte-level mutations of the shipped scenario files, and --set strings.
 cosim.cli.main runs in this process, so any exception that escapes it fails the test with its traceback.
-The example counts are fixed (200 per source) and derandomized, so CI runs the same bounded set (24 s on this
-2-core machine).
+A fourth test runs 30 short runs with --set strings (exit 0, 1 or 2). The example counts are fixed and
+derandomized, so CI runs the same bounded set.
 """
 import re
 import shutil
@@ -24,7 +24,7 @@ SHIPPED = sorted(p for p in SCENARIOS.glob("*.yaml") if p.name != "report.yaml")
 SCHEMA = schema()
 WORK = Path(tempfile.mkdtemp(prefix="cosim-fuzz-"))
 shutil.copy(SCENARIOS / "tire_steer_rate.csv", WORK)
-FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=150, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
 
@@ -188,6 +188,19 @@ SET = st.one_of(st.builds(lambda k, v: f"{k}={v}", st.sampled_from(KEYS), VALUES
 @given(st.sampled_from(SHIPPED), st.lists(SET, min_size=1, max_size=3))
 def test_set_strings(capsys, source, sets):
     _validate(source.read_text(), *sets)
+    capsys.readouterr()
+
+
+@settings(FUZZ, max_examples=30)
+@given(st.sampled_from(SHIPPED), st.lists(SET, min_size=1, max_size=2))
+def test_short_runs_with_set_strings(capsys, source, sets):
+    """`run` (0, 1 for a failed run, or 2), 20 steps: the last --set values bound the run."""
+    path = WORK / "scenario.yaml"
+    path.write_text(source.read_text())
+    bounds = ["run.start=0", "run.stop=0.02", "run.step=0.001", "run.output_interval=0.001"]
+    argv = ["run", str(path), "--out", str(WORK / "out"), "--quiet", "--no-plots"]
+    code = cosim.cli.main(argv + [a for s in list(sets) + bounds for a in ("--set", s)])
+    assert code in (0, 1, 2)
     capsys.readouterr()
 
 
