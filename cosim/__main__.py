@@ -2,8 +2,10 @@ import os
 import sys
 
 from .cli import main
+from .loaded import remove_extracted
 
 code = main()
+remove_extracted()  # os._exit below skips atexit
 sys.stdout.flush()
 sys.stderr.flush()
 # Leave without running library destructors: the results are written, and some FMU binaries

@@ -3,7 +3,8 @@
 Binaries: every FMU file is extracted once per process, keyed by its resolved path, size and mtime. fmpy's
 FMU2Slave/FMU3Slave load `binaries/.../<id>.so` from that folder with dlopen, which hands back the library
 already mapped, so repeated runs reuse one copy of each binary (libraries are never unloaded: see
-cosim.master.Instance.close). The folders are removed when the process exits.
+cosim.master.Instance.close). The folders are removed when the process exits, or by remove_extracted() in
+a process that leaves with os._exit (python -m cosim does, see cosim/__main__.py).
 
 FMI 2 logging: fmpy's variadic-logger proxy (fmpy.logging.addLoggerProxy) keeps ONE Python logger for the
 whole process, so a logger per instance would only ever reach the last one registered. Every FMI 2 instance
@@ -34,7 +35,8 @@ def extracted(path):
 
 
 @atexit.register
-def _remove_extracted():
+def remove_extracted():
+    """Delete the extracted folders (the loaded binaries stay mapped); later runs extract again."""
     for folder in _EXTRACTED.values():
         shutil.rmtree(folder, ignore_errors=True)
     _EXTRACTED.clear()

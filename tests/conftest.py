@@ -50,6 +50,8 @@ def pytest_unconfigure(config):
     the heap at interpreter exit ("corrupted double-linked list"), which would turn a finished run into a
     crash. The summary is printed and every file is closed by now."""
     import os
+    from cosim.loaded import remove_extracted
+    remove_extracted()   # os._exit skips atexit
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(_EXIT.get("status", 0))
