@@ -1,7 +1,8 @@
 """Property-based: `python -m cosim validate` on generated input exits 0 or 2, never with a traceback.
 
 Three sources: scenarios generated from the published JSON Schema (cosim/scenario.schema.json, by the small
-schema-to-strategy translation below), byte-level mutations of the shipped scenario files, and --set strings.
+schema-to-strategy translation below), byte-level mutations of the shipped scenario files, and --set strings
+whose keys are the dotted paths the schema describes.
 cosim.cli.main runs in this process, so any exception that escapes it fails the test with its traceback.
 A fourth test runs 30 short runs with --set strings (exit 0, 1 or 2). The example counts are fixed and
 derandomized, so CI runs the same bounded set.
@@ -173,11 +174,30 @@ def test_mutations_of_the_shipped_scenarios(capsys, source, mutations):
     capsys.readouterr()
 
 
-KEYS = (["run.stop", "run.step", "run.start", "run.output_interval", "run.outputs", "run.abort_above",
-         "components.ecu.parameters.mode", "components.ecu.parameters.K[3]", "components.column.parameters.Jv",
-         "components.column.backend", "components.ecu.fmi_version", "connections[0].to", "connections.9.from",
-         "inputs[0].value", "design.args.q1", "design.apply_to", "metrics[0].window", "events", "components",
-         "name", "run"] + [f"components.{r.replace('.', '.parameters.', 1)}" for r in REFS[:20]])
+def schema_keys(node, prefix="", depth=0):
+    """Every dotted --set key the JSON Schema describes (maps of names get the shipped component names, lists
+    their first and a missing index)."""
+    if node is True or depth > 12:
+        return []
+    if "$ref" in node:
+        return schema_keys(_resolve(node["$ref"])[0], prefix, depth + 1)
+    keys = [prefix] if prefix else []
+    for alternative in node.get("oneOf", []) + node.get("anyOf", []):
+        keys += schema_keys(alternative, prefix, depth + 1)
+    for branch in node.get("allOf", []):
+        keys += schema_keys(branch.get("then", True), prefix, depth + 1)
+    for name, sub in node.get("properties", {}).items():
+        keys += schema_keys(sub, f"{prefix}.{name}" if prefix else name, depth + 1)
+    extra = node.get("additionalProperties")
+    if isinstance(extra, dict) and not node.get("properties"):
+        for name in ("column", "ecu", "tire", "Jv", "mode", "K[3]"):
+            keys += schema_keys(extra, f"{prefix}.{name}", depth + 1)
+    if node.get("type") == "array":
+        keys += [f"{prefix}[0]", f"{prefix}.9"] + schema_keys(node.get("items", True), f"{prefix}[0]", depth + 1)
+    return keys
+
+
+KEYS = sorted(set(schema_keys(SCHEMA)))
 VALUES = st.one_of(st.sampled_from(TOKENS), TEXT, NUMBER.map(repr), st.lists(st.sampled_from(TOKENS), max_size=4)
                    .map("".join))
 SET = st.one_of(st.builds(lambda k, v: f"{k}={v}", st.sampled_from(KEYS), VALUES),
@@ -192,7 +212,8 @@ def test_set_strings(capsys, source, sets):
 
 
 @settings(FUZZ, max_examples=30)
-@given(st.sampled_from(SHIPPED), st.lists(SET, min_size=1, max_size=2))
+@given(st.sampled_from(SHIPPED), st.lists(st.builds(lambda k, v: f"{k}={v}", st.sampled_from(KEYS), VALUES),
+                                          max_size=1))
 def test_short_runs_with_set_strings(capsys, source, sets):
     """`run` (0, 1 for a failed run, or 2), 20 steps: the last --set values bound the run."""
     path = WORK / "scenario.yaml"
