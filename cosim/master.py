@@ -23,6 +23,7 @@ from fmpy.fmi3 import FMU3Slave
 
 from .fmu import type_family
 from .metrics import compute_metrics
+from .pacing import make_pacer
 from .results import Result
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -444,6 +445,7 @@ def simulate(plan, progress=None):
     status, error = "ok", None
     warnings = list(plan.warnings)
     t_now = plan.start
+    pacer = None
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
@@ -465,7 +467,8 @@ def simulate(plan, progress=None):
         for inst in instances:
             inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
         loop0 = clock.perf_counter()
-        row, steps_done, failure = _loop(plan, by_name, layout, rows, progress)
+        pacer = make_pacer(plan)
+        row, steps_done, failure = _loop(plan, by_name, layout, rows, progress, pacer)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         if failure is not None:
@@ -493,6 +496,8 @@ def simulate(plan, progress=None):
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
     result.metrics = compute_metrics(plan.metrics, result)
+    if pacer is not None:
+        result.pacing = pacer.summary(plan.real_time)
     return result
 
 
@@ -528,8 +533,10 @@ def _initialize(plan, instances, layout):
             f"(largest change {float(np.max(change)):.3g})")
 
 
-def _loop(plan, instances, layout, rows, progress):
-    """The stepping loop; returns (rows recorded, steps done, None or (component, function, status))."""
+def _loop(plan, instances, layout, rows, progress, pace=None):
+    """The stepping loop; returns (rows recorded, steps done, None or (component, function, status)).
+
+    pace: optional callable(steps done) after every macro step (real-time pacing)."""
     store = layout.store
     take, multiply, add, copyto = np.take, np.multiply, np.add, np.copyto
     rec_src, rec_scale, rec_offset, rec_tmp = layout.rec_src, layout.rec_scale, layout.rec_offset, layout.rec_tmp
@@ -601,6 +608,8 @@ def _loop(plan, instances, layout, rows, progress):
                 calls = record_calls if functions is recording else plain_calls
                 _, who, function = calls[functions.index(f)]
                 return row, n, (who, function, status)
+        if pace is not None:
+            pace(n + 1)
         if n == next_progress:
             progress(n / steps, t)
             next_progress += progress_every

@@ -85,6 +85,7 @@ class Plan:
     init_iterations: int = 100
     init_tolerance: float = 1e-10
     abort_above: float = None   # stop the run when a recorded value's magnitude exceeds this (or is NaN)
+    real_time: float = None     # pace the loop to this many times wall-clock time (None: flat out)
     warnings: list = field(default_factory=list)
 
     @property
@@ -126,7 +127,7 @@ def build_plan(scenario):
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
-                abort_above=run.get("abort_above"))
+                abort_above=run.get("abort_above"), real_time=run.get("real_time"))
 
 
 # --- components ---------------------------------------------------------------------------------------------

@@ -20,10 +20,11 @@ class Result:
       metrics   {metric name: value}
       steps, simulated_time, run_time (wall s, with initialization), loop_time (wall s of the stepping loop),
       warnings, scenario, algorithm, step
+      pacing    None, or {factor, steps, overruns, worst_lateness_s} of a run.real_time run
     """
 
     def __init__(self, columns, time, data, status="ok", error=None, steps=0, simulated_time=0.0, run_time=0.0,
-                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None):
+                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None, pacing=None):
         self.columns = list(columns)
         self.time = time
         self.data = data
@@ -38,6 +39,7 @@ class Result:
         self.algorithm = algorithm
         self.step = step
         self.metrics = metrics or {}
+        self.pacing = pacing        # real-time pacing figures (cosim.pacing) or None
 
     @property
     def ok(self):
@@ -72,6 +74,7 @@ def _json_number(x):
 
 def summary(result):
     """The metrics.json content as a dict."""
+    extra = {"real_time": result.pacing} if result.pacing is not None else {}
     return {
         "scenario": result.scenario,
         "status": result.status,
@@ -85,6 +88,7 @@ def summary(result):
         "loop_time_s": result.loop_time,
         "real_time_factor": _json_number(result.real_time_factor),
         "metrics": {k: _json_number(v) for k, v in result.metrics.items()},
+        **extra,
     }
 
 
