@@ -1,4 +1,6 @@
-"""Command line: python -m cosim {run, validate, info, check-block, bench} ...
+"""Command line: python -m cosim {run, validate, info, check-block, bench, report, export-ssp, sweep} ...
+
+`run` and `validate` also take an SSP archive (system.ssp) in place of a scenario YAML.
 
 Subcommands live in the COMMANDS table: name -> (help, add_arguments(parser), handler(args) -> exit code).
 Exit codes: 0 ok, 1 run failure (or not a drop-in), 2 user error (printed as 'error: <message>').
@@ -38,6 +40,12 @@ class Progress:
 
 def _load(args):
     from .scenario import load_scenario
+    if str(args.scenario).endswith(".ssp"):
+        from .ssp_import import load_ssp
+        scenario = load_ssp(args.scenario, getattr(args, "set", None) or None)
+        for w in scenario.ssp_warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        return scenario
     return load_scenario(args.scenario, getattr(args, "set", None) or None)
 
 
@@ -143,6 +151,25 @@ def _bench(args):
     return 0
 
 
+# export-ssp ------------------------------------------------------------------------------------------------------
+def _add_export_ssp(p):
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", required=True, help="the .ssp archive to write")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key; repeatable")
+
+
+def _export_ssp(args):
+    from .plan import build_plan
+    from .ssp_export import export_ssp
+    if not args.out.endswith(".ssp"):
+        raise ScenarioError("--out", f"expected a file name ending in .ssp, got '{args.out}'")
+    for line in export_ssp(build_plan(_load(args)), args.out):
+        print(("warning: " if line.startswith("NOT EXPORTED") else "") + line,
+              file=sys.stderr if line.startswith("NOT EXPORTED") else sys.stdout)
+    print(f"-> {args.out}")
+    return 0
+
+
 def _add_report(p):
     p.add_argument("--spec", default=None, help="report spec YAML (default cosim/scenarios/report.yaml)")
     p.add_argument("--out", default="report", help="output folder (default report/)")
@@ -161,6 +188,8 @@ COMMANDS = {
     "info": ("show an FMU's variables and capabilities", _add_info, _info),
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),
+    "export-ssp": ("write the scenario as an SSP 1.0 archive (FMUs, parameter sets, signal source)",
+                   _add_export_ssp, _export_ssp),
     "report": ("run a report spec: scenarios, reference errors, figures and claims", _add_report, _report),
 }
 

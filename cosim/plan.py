@@ -299,7 +299,11 @@ def _connection(i, c, components, drivers):
     if fy not in EXCHANGEABLE:
         raise ScenarioError(key, f"{vy.type} connections are not supported")
     scale, offset = 1.0, 0.0
-    if fy == "float":
+    if "transformation" in c:
+        if fy != "float":
+            raise ScenarioError(f"{key}.transformation", f"applies to Real connections only, '{c['from']}' is {vy.type}")
+        scale, offset = float(c["transformation"].get("factor", 1.0)), float(c["transformation"].get("offset", 0.0))
+    elif fy == "float":
         uy, uu = a.info.unit(y), b.info.unit(u)
         try:
             scale, offset = conversion(uy, uu, a.info.units, b.info.units)

@@ -1,0 +1,325 @@
+"""Export a scenario as an SSP 1.0 archive that other co-simulation tools run standalone.
+
+export_ssp(plan, out) writes out (.ssp, a zip):
+  SystemStructure.ssd         components, typed connectors with units, connections (a LinearTransformation
+                              where the units differ), Enumerations, Units, DefaultExperiment (start, stop;
+                              SSP 1.0 has no step size there, so the step is in the log)
+  resources/<FMU file>        every component's FMU
+  resources/<component>.ssv   one parameter set per component: its parameters and start values, the design
+                              hook's output included, and the inputs held constant by `constant` signals
+  resources/signals.fmu       the other input signals, sampled at every macro step into a generic table
+                              FMU (cosim/signal_source.c, linear between samples); absent when not needed
+  resources/export.log        what was exported and what SSP 1.0 cannot say (timed events)
+The SSD is validated against the SSP 1.0 schema shipped with fmpy before the archive is written.
+"""
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
+
+import numpy as np
+
+from .errors import ScenarioError
+from .fmu import type_family
+from .units import BASE_NAMES, resolve
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+for _prefix, _uri in NS.items():
+    register_namespace(_prefix, _uri)
+SOURCE_NAME = "signals"                 # element name and FMU file stem of the generated signal source
+SOURCE_C = Path(__file__).resolve().parent / "signal_source.c"
+SSP_TYPE = {"float": "Real", "int": "Integer", "bool": "Boolean", "string": "String", "enum": "Enumeration"}
+ZIP_DATE = (2020, 1, 1, 0, 0, 0)
+
+
+def _q(prefix, tag):
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _number(x):
+    return repr(float(x))
+
+
+def _xml(root):
+    indent(root)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n").encode()
+
+
+# --- parameter sets ----------------------------------------------------------------------------------------
+
+def _ssv_value(comp, var, value):
+    """(SSV type element, value text) of a typed scenario value."""
+    family = type_family(comp.info.variables[var].type)
+    if family == "enum":
+        names = {v: k for k, v in comp.info.enumeration_items(var).items()}
+        return "Enumeration", names.get(value, str(value))
+    if family == "bool":
+        return "Boolean", "true" if value else "false"
+    if family == "float":
+        return "Real", _number(value)
+    return SSP_TYPE[family], str(value)
+
+
+def _parameter_set(name, values):
+    """An .ssv document: values is [(variable, SSV type, value text)]."""
+    root = Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": name})
+    params = SubElement(root, _q("ssv", "Parameters"))
+    for var, kind, text in values:
+        SubElement(SubElement(params, _q("ssv", "Parameter"), {"name": var}), _q("ssv", kind), {"value": text})
+    return _xml(root)
+
+
+# --- the signal source FMU ---------------------------------------------------------------------------------
+
+def _compile_source(directory):
+    """Compile the generic table FMU binary into `directory`; returns its path."""
+    import fmpy
+    include = Path(fmpy.__file__).parent / "c-code"
+    binary = Path(directory) / f"{SOURCE_NAME}.so"
+    cmd = [os.environ.get("CC", "cc"), "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
+           "-Wall", "-Wextra", "-Werror", f"-I{include}", str(SOURCE_C), "-o", str(binary), "-lm"]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise ScenarioError("inputs", f"exporting input signals needs a C compiler ({cmd[0]} not found; set CC)") \
+            from None
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling {SOURCE_C.name} failed:\n{done.stderr}")
+    return binary
+
+
+def _unit_element(parent, name, unit, unit_tag="Unit", base_tag="BaseUnit"):
+    """A unit definition in SI base units (FMI UnitDefinitions and SSP Units have the same shape)."""
+    attrs = {b: str(e) for b, e in zip(BASE_NAMES, unit.exponents) if e}
+    if unit.factor != 1.0:
+        attrs["factor"] = _number(unit.factor)
+    if unit.offset != 0.0:
+        attrs["offset"] = _number(unit.offset)
+    SubElement(SubElement(parent, unit_tag, {"name": name}), base_tag, attrs)
+
+
+def _source_fmu(outputs, table, start, stop, step, directory):
+    """The signal-source FMU bytes: outputs [(name, unit name, Unit or None, description)], table rows t, y..."""
+    text = f"{table.shape[0]} {table.shape[1] - 1}\n" + "\n".join(" ".join(repr(float(x)) for x in row)
+                                                                  for row in table) + "\n"
+    guid = "{" + str(uuid.UUID(hashlib.md5(text.encode() + repr(outputs).encode()).hexdigest())) + "}"
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": SOURCE_NAME, "guid": guid,
+        "description": "input signals of the scenario, sampled at every macro step (linear between samples)",
+        "generationTool": "cosim export-ssp", "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
+    SubElement(root, "CoSimulation", {"modelIdentifier": SOURCE_NAME, "needsExecutionTool": "false",
+                                      "canHandleVariableCommunicationStepSize": "true",
+                                      "canBeInstantiatedOnlyOncePerProcess": "false",
+                                      "canNotUseMemoryManagementFunctions": "true"})
+    units = {u: d for _, u, d, _ in outputs if d is not None}
+    if units:
+        defs = SubElement(root, "UnitDefinitions")
+        for name, unit in units.items():
+            _unit_element(defs, name, unit)
+    SubElement(root, "DefaultExperiment", {"startTime": _number(start), "stopTime": _number(stop),
+                                           "stepSize": _number(step)})
+    mv = SubElement(root, "ModelVariables")
+    for vr, (name, unit, _, description) in enumerate(outputs):
+        sv = SubElement(mv, "ScalarVariable", {"name": name, "valueReference": str(vr), "description": description,
+                                               "causality": "output", "variability": "continuous",
+                                               "initial": "calculated"})
+        SubElement(sv, "Real", {"unit": unit} if unit else {})
+    ms = SubElement(root, "ModelStructure")
+    node = SubElement(ms, "Outputs")
+    for i in range(len(outputs)):
+        SubElement(node, "Unknown", {"index": str(i + 1), "dependencies": ""})
+    node = SubElement(ms, "InitialUnknowns")
+    for i in range(len(outputs)):
+        SubElement(node, "Unknown", {"index": str(i + 1), "dependencies": ""})
+    binary = _compile_source(directory)
+    path = Path(directory) / f"{SOURCE_NAME}.fmu"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for arcname, data in (("modelDescription.xml", _xml(root)),
+                              (f"binaries/linux64/{SOURCE_NAME}.so", binary.read_bytes()),
+                              ("resources/signals.txt", text.encode()),
+                              (f"sources/{SOURCE_C.name}", SOURCE_C.read_bytes())):
+            info = zipfile.ZipInfo(arcname, ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data)
+    return path
+
+
+# --- the SSD ---------------------------------------------------------------------------------------------
+
+def _connector(parent, name, kind, family, unit=None, enum_type=None):
+    attrs = {"name": name, "kind": kind}
+    c = SubElement(parent, _q("ssd", "Connector"), attrs)
+    type_attrs = {"unit": unit} if unit and family == "float" else {}
+    if family == "enum":
+        type_attrs = {"name": enum_type}
+    SubElement(c, _q("ssc", SSP_TYPE[family]), type_attrs)
+
+
+def validate_ssd(xml_bytes):
+    """Validate SystemStructure.ssd text against the SSP 1.0 schema shipped with fmpy (fmpy.ssp.ssd)."""
+    from lxml import etree
+    from fmpy.ssp.ssd import validate_tree
+    validate_tree(etree.fromstring(xml_bytes), "SystemStructureDescription.xsd")
+
+
+def export_ssp(plan, out):
+    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines)."""
+    out = Path(out)
+    scenario = plan.scenario
+    log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
+           f"step {plan.step:g} s ({plan.algorithm} here; the SSP leaves the master algorithm to the tool)"]
+    specs = scenario.data.get("inputs", [])
+    held = {}                           # (component, variable) -> value of a constant signal
+    sampled = []                        # (Link, spec) of the other signals
+    for link in plan.links:
+        if link.signal is None:
+            continue
+        spec = specs[int(link.key.split("[")[1].rstrip("]"))]
+        if spec["type"] == "constant":
+            held[link.to] = float(link.signal(np.array([plan.start]))[0])
+        else:
+            sampled.append((link, spec))
+    ticks = plan.start + np.arange(plan.steps + 1) * plan.step
+    columns = [link.signal(ticks).astype(float) for link, _ in sampled]
+
+    # events: an input event on a sampled signal goes into its table; everything else SSP cannot say
+    for e in plan.events:
+        where = [i for i, (link, _) in enumerate(sampled) if link.to == (e.component, e.variable)]
+        if where:
+            columns[where[0]][e.tick:] = float(e.value)
+            log.append(f"{e.key}: {e.component}.{e.variable} = {e.value} from t = {ticks[e.tick]:g} s is "
+                       f"part of the signal source's table")
+        else:
+            log.append(f"NOT EXPORTED {e.key}: setting {e.component}.{e.variable} = {e.value} at "
+                       f"t = {ticks[e.tick]:g} s (SSP 1.0 has no timed events; the tool keeps the initial value)")
+
+    units = {}
+    root = Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": scenario.name})
+    system = SubElement(root, _q("ssd", "System"), {"name": scenario.name})
+    elements = SubElement(system, _q("ssd", "Elements"))
+    connected_in = {l.to for l in plan.links if l.source}
+    connected_out = {l.source for l in plan.links if l.source}
+    connected_out |= {(c, v) for _, c, v in plan.outputs
+                      if plan.components[c].info.variables[v].causality == "output"}   # recorded outputs too
+    files, parameter_sets, enumerations = {}, {}, {}
+    for name, comp in plan.components.items():
+        source = f"resources/{comp.path.name}"
+        if source in files and files[source] != comp.path:
+            source = f"resources/{name}_{comp.path.name}"
+        files[source] = comp.path
+        element = SubElement(elements, _q("ssd", "Component"),
+                             {"name": name, "type": "application/x-fmu-sharedlibrary", "source": source})
+        connectors = SubElement(element, _q("ssd", "Connectors"))
+        values = dict(comp.start)
+        values.update(comp.parameters)
+        for (c, v), value in held.items():
+            if c == name:
+                values[v] = value
+        for v in comp.info.model_description.modelVariables:
+            key = (name, v.name)
+            wired = key in connected_in or key in connected_out or any(l.to == key for l, _ in sampled)
+            if not (wired or v.name in values and v.causality != "input"):
+                continue            # an input held by the parameter set is no connector: nothing drives it
+            family = type_family(v.type)
+            if family not in SSP_TYPE or family == "enum" and not wired:
+                continue            # no Enumeration parameter connectors: libcosim's SSP parser aborts on them
+            unit = comp.info.unit(v.name)
+            if unit and family == "float":
+                units[unit] = resolve(unit, comp.info.units)
+            enum_type = None
+            if family == "enum":
+                enum_type = v.declaredType.name
+                enumerations[enum_type] = list(comp.info.enumeration_items(v.name))
+            kind = v.causality if v.causality in ("input", "output", "parameter", "calculatedParameter") else \
+                "parameter"
+            _connector(connectors, v.name, kind, family, unit, enum_type)
+        for v, x in list(values.items()):
+            if type_family(comp.info.variables[v].type) == "enum" and comp.info.variables[v].start is not None \
+                    and int(comp.info.variables[v].start) == x:
+                del values[v]       # libcosim's parser aborts on ssv:Enumeration; the FMU's default needs none
+                log.append(f"{name}.{v}: enumeration value {_ssv_value(comp, v, x)[1]} is the FMU's start value; "
+                           f"left out of resources/{name}.ssv")
+        if values:
+            ssv = f"resources/{name}.ssv"
+            parameter_sets[ssv] = _parameter_set(scenario.name, [(v, *_ssv_value(comp, v, x)) for v, x in values.items()])
+            bindings = SubElement(element, _q("ssd", "ParameterBindings"))
+            SubElement(bindings, _q("ssd", "ParameterBinding"), {"source": ssv})
+        if len(connectors) == 0:
+            element.remove(connectors)
+    for (c, v), value in held.items():
+        log.append(f"{c}.{v}: constant signal {value:g} is a start value in resources/{c}.ssv")
+
+    connections = SubElement(system, _q("ssd", "Connections"))
+    work = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+    try:
+        if sampled:
+            outputs = []
+            source_connectors = Element(_q("ssd", "Connectors"))
+            for link, spec in sampled:
+                comp = plan.components[link.to[0]]
+                unit = comp.info.unit(link.to[1])
+                label = f"{link.to[0]}_{link.to[1]}"
+                outputs.append((label, unit, resolve(unit, comp.info.units) if unit else None,
+                                f"{link.key}: {spec['type']} signal into {link.to[0]}.{link.to[1]}"))
+                _connector(source_connectors, label, "output", "float", unit)
+                SubElement(connections, _q("ssd", "Connection"),
+                           {"startElement": SOURCE_NAME, "startConnector": label,
+                            "endElement": link.to[0], "endConnector": link.to[1]})
+                log.append(f"{link.key}: {spec['type']} signal into {link.to[0]}.{link.to[1]} sampled every "
+                           f"{plan.step:g} s in resources/{SOURCE_NAME}.fmu (output '{label}')")
+            table = np.column_stack([ticks] + columns)
+            path = _source_fmu(outputs, table, plan.start, plan.stop, plan.step, work)
+            source_source = f"resources/{SOURCE_NAME}.fmu"
+            files[source_source] = path
+            element = SubElement(elements, _q("ssd", "Component"),
+                                 {"name": SOURCE_NAME, "type": "application/x-fmu-sharedlibrary",
+                                  "source": source_source})
+            element.append(source_connectors)
+        for link in plan.links:
+            if link.source is None:
+                continue
+            conn = SubElement(connections, _q("ssd", "Connection"),
+                              {"startElement": link.source[0], "startConnector": link.source[1],
+                               "endElement": link.to[0], "endConnector": link.to[1]})
+            if link.scale != 1.0 or link.offset != 0.0:
+                SubElement(conn, _q("ssc", "LinearTransformation"),
+                           {"factor": _number(link.scale), "offset": _number(link.offset)})
+                log.append(f"{link.key}: {link.source[0]}.{link.source[1]} -> {link.to[0]}.{link.to[1]} converts "
+                           f"units: LinearTransformation factor {link.scale:.12g}, offset {link.offset:.12g}")
+        if len(connections) == 0:
+            system.remove(connections)
+        if enumerations:
+            enums = SubElement(root, _q("ssd", "Enumerations"))
+            for enum_name, items in enumerations.items():
+                en = SubElement(enums, _q("ssc", "Enumeration"), {"name": enum_name})
+                for i, item in enumerate(items):
+                    SubElement(en, _q("ssc", "Item"), {"name": item, "value": str(i + 1)})
+        defined = {u: d for u, d in units.items() if d is not None}
+        if defined:
+            node = SubElement(root, _q("ssd", "Units"))
+            for unit_name, unit in defined.items():
+                _unit_element(node, unit_name, unit, _q("ssc", "Unit"), _q("ssc", "BaseUnit"))
+        SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": _number(plan.start),
+                                                          "stopTime": _number(plan.stop)})
+        ssd = _xml(root)
+        validate_ssd(ssd)
+        log.append("SystemStructure.ssd validates against the SSP 1.0 schema (fmpy/ssp/schema)")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", ssd)
+            for arcname, data in parameter_sets.items():
+                zf.writestr(arcname, data)
+            for arcname, path in files.items():
+                zf.write(path, arcname)
+            zf.writestr("resources/export.log", "\n".join(log) + "\n")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return log
