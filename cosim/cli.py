@@ -170,6 +170,48 @@ def _export_ssp(args):
     return 0
 
 
+# sweep -----------------------------------------------------------------------------------------------------------
+def _add_sweep(p):
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
+                   help="sweep a scenario key over these values (YAML; commas inside [...] stay); repeatable: product")
+    p.add_argument("--samples", nargs="+", metavar="N KEY=DIST",
+                   help="N random draws of each KEY: uniform(LO,HI), normal(MEAN,SD) or tolerance(F) (nominal +-F)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of --samples (default 0)")
+    p.add_argument("--out", help="output folder (default results/<scenario stem>_sweep)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler of an existing cluster (default: a "
+                                                          "LocalCluster, one worker process per core)")
+    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key in every case")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _sweep(args):
+    from .plan import build_plan
+    from .scenario import parse_override
+    from .sweep import make_cases, parse_grid, parse_samples, spread, sweep
+    if not args.grid and not args.samples:
+        raise ScenarioError("sweep", "give --grid KEY=V1,V2,... and/or --samples N KEY=DIST")
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    base = build_plan(_load(args))
+    count, dists = parse_samples(args.samples)
+    cases = make_cases(base, parse_grid(args.grid), count, dists, args.seed)
+    out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
+    overrides = dict(parse_override(o) for o in args.set or [])
+    wall0 = clock.perf_counter()
+    table = sweep(args.scenario, cases, out, overrides, args.scheduler, args.workers, not args.quiet)
+    failed = [row for row in table if row["status"] != "ok"]
+    workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
+    print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "
+          f"{clock.perf_counter() - wall0:.1f} s -> {out / 'sweep.parquet'}, {out / 'sweep.csv'}")
+    for name, (lo, mean, hi, std) in spread(table, cases).items():
+        print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
+    for row in failed[:5]:
+        print(f"  case {row['case']} {row['status']}: {row['error']}", file=sys.stderr)
+    return 0
+
+
 def _add_report(p):
     p.add_argument("--spec", default=None, help="report spec YAML (default cosim/scenarios/report.yaml)")
     p.add_argument("--out", default="report", help="output folder (default report/)")
@@ -190,6 +232,8 @@ COMMANDS = {
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),
     "export-ssp": ("write the scenario as an SSP 1.0 archive (FMUs, parameter sets, signal source)",
                    _add_export_ssp, _export_ssp),
+    "sweep": ("run a scenario over a grid and/or random samples on dask; one tidy table per sweep",
+              _add_sweep, _sweep),
     "report": ("run a report spec: scenarios, reference errors, figures and claims", _add_report, _report),
 }
 
