@@ -189,7 +189,7 @@ def _add_sweep(p):
 def _sweep(args):
     from .plan import build_plan
     from .scenario import parse_override
-    from .sweep import make_cases, parse_grid, parse_samples, spread, sweep
+    from .sweep import make_cases, parse_grid, parse_samples, per_worker, spread, sweep
     if not args.grid and not args.samples:
         raise ScenarioError("sweep", "give --grid KEY=V1,V2,... and/or --samples N KEY=DIST")
     if args.workers is not None and args.workers < 1:
@@ -205,6 +205,9 @@ def _sweep(args):
     workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
     print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "
           f"{clock.perf_counter() - wall0:.1f} s -> {out / 'sweep.parquet'}, {out / 'sweep.csv'}")
+    for pid, times in per_worker(table).items():
+        print(f"  worker {pid}: {len(times)} cases, first {times[0]:.2f} s, then median "
+              f"{sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else float('nan'):.2f} s per case")
     for name, (lo, mean, hi, std) in spread(table, cases).items():
         print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
     for row in failed[:5]:

@@ -1,4 +1,4 @@
-"""Generic metrics over recorded variables: rms, max_abs, mean, final, rms_error, max_error, lag."""
+"""Generic metrics over recorded variables: rms, max_abs, mean, final, overshoot, rms_error, max_error, lag."""
 import math
 
 import numpy as np
@@ -53,6 +53,9 @@ def metric(spec, result):
         return float(np.mean(x))
     if kind == "final":
         return float(x[-1])
+    if kind == "overshoot":     # how far x goes past its final value, in the direction it moved in the window
+        direction = np.sign(x[-1] - x[0])
+        return float(max(0.0, np.max(direction * (x - x[-1]))))
     r = result.values(spec["ref"])[mask]
     if kind == "rms_error":
         return float(np.sqrt(np.mean((x - r) ** 2)))

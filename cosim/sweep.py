@@ -11,7 +11,7 @@ start value) times a uniform factor in [1 - F, 1 + F].
 Without --scheduler a LocalCluster starts one single-threaded worker process per core (or --workers N).
 Every worker is a long-lived process that runs many cases one after the other. Each case writes its own
 results folder (OUT/case_0000/ ...); the tidy table, one row per case (swept values, status, error, metrics,
-run time, worker), is OUT/sweep.parquet and OUT/sweep.csv. A case that fails (FMU error, divergence,
+run time, worker process, finish time), is OUT/sweep.parquet and OUT/sweep.csv. A case that fails (FMU error, divergence,
 invalid values) is recorded as failed and the others go on.
 """
 import csv
@@ -170,6 +170,7 @@ def run_case(scenario_path, base_overrides, values, directory):
     except Exception as e:  # a case must never take the sweep down
         row["error"] = f"{type(e).__name__}: {e}"
     row["run_time_s"] = clock.perf_counter() - wall0
+    row["finished"] = clock.time()
     return row
 
 
@@ -210,7 +211,7 @@ def tidy_rows(cases, rows, case_dirs):
         entry.update(status=row["status"], error=row["error"])
         entry.update({m: row["metrics"].get(m, math.nan) for m in metrics})
         entry.update(steps=row["steps"], run_time_s=row["run_time_s"], worker_pid=row["worker_pid"],
-                     results=folder.name)
+                     finished=row["finished"], results=folder.name)
         table.append(entry)
     return table
 
@@ -263,7 +264,7 @@ def sweep(scenario_path, cases, out, base_overrides=None, scheduler=None, worker
                 rows[i] = future.result()
             except Exception as e:      # the worker process itself died
                 rows[i] = {"status": "failed", "error": f"worker lost: {type(e).__name__}: {e}", "metrics": {},
-                           "steps": 0, "run_time_s": math.nan, "worker_pid": None}
+                           "steps": 0, "run_time_s": math.nan, "worker_pid": None, "finished": clock.time()}
             failed += rows[i]["status"] != "ok"
             bar(done, failed)
     finally:
@@ -278,7 +279,7 @@ def sweep(scenario_path, cases, out, base_overrides=None, scheduler=None, worker
 def spread(table, cases):
     """{metric: (min, mean, max, std)} over the cases with status ok."""
     ok = [row for row in table if row["status"] == "ok"]
-    fixed = {"case", "status", "error", "steps", "run_time_s", "worker_pid", "results"}
+    fixed = {"case", "status", "error", "steps", "run_time_s", "worker_pid", "finished", "results"}
     fixed |= {k for case in cases for k in case}
     names = [k for k in table[0] if k not in fixed and all(isinstance(r[k], float) for r in ok)] if ok else []
     out = {}
@@ -287,3 +288,12 @@ def spread(table, cases):
         if np.all(np.isfinite(x)):
             out[name] = (float(x.min()), float(x.mean()), float(x.max()), float(x.std()))
     return out
+
+
+def per_worker(table):
+    """{worker pid: [run time of each of its cases, in the order it ran them]}."""
+    runs = {}
+    for row in sorted(table, key=lambda r: r["finished"]):
+        if row["worker_pid"]:
+            runs.setdefault(row["worker_pid"], []).append(row["run_time_s"])
+    return runs

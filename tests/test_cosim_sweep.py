@@ -64,7 +64,7 @@ def test_speed_sweep_on_a_local_cluster_matches_the_seven_tire_run_and_records_f
         rows = list(csv.DictReader(f))
     assert [row["case"] for row in table] == [int(row["case"]) for row in rows] == list(range(6))
     assert list(rows[0]) == ["case", "inputs[2].value", "run.abort_above", "status", "error", "M_st", "M_sa",
-                             "steps", "run_time_s", "worker_pid", "results"]
+                             "steps", "run_time_s", "worker_pid", "finished", "results"]
     seven = cosim.run(SCENARIOS / "tire_speed_sweep.yaml", overrides={"run.stop": STOP})
     assert seven.ok
     for row in table:

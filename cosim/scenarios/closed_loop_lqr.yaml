@@ -30,3 +30,4 @@ run:
 metrics:
   - {name: omega_sw_max_after_release, type: max_abs, of: column.omega_sw, window: [16.0, 20.0]}
   - {name: omega_sw_max_after_17s, type: max_abs, of: column.omega_sw, window: [17.0, 20.0]}
+  - {name: theta_sw_release_overshoot, type: overshoot, of: column.theta_sw, window: [16.0, 20.0]}
