@@ -189,18 +189,22 @@ def _add_sweep(p):
 def _sweep(args):
     from .plan import build_plan
     from .scenario import parse_override
-    from .sweep import make_cases, parse_grid, parse_samples, per_worker, spread, sweep
+    from .sweep import Cluster, make_cases, parse_grid, parse_samples, per_worker, spread, sweep
     if not args.grid and not args.samples:
         raise ScenarioError("sweep", "give --grid KEY=V1,V2,... and/or --samples N KEY=DIST")
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
-    base = build_plan(_load(args))
     count, dists = parse_samples(args.samples)
-    cases = make_cases(base, parse_grid(args.grid), count, dists, args.seed)
-    out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
+    grid = parse_grid(args.grid)
     overrides = dict(parse_override(o) for o in args.set or [])
+    out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
     wall0 = clock.perf_counter()
-    table = sweep(args.scenario, cases, out, overrides, args.scheduler, args.workers, not args.quiet)
+    cluster = Cluster(args.scheduler, args.workers)      # comes up while the scenario is checked
+    try:
+        cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
+        table = sweep(args.scenario, cases, out, overrides, cluster, not args.quiet)
+    finally:
+        cluster.close()
     failed = [row for row in table if row["status"] != "ok"]
     workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
     print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "

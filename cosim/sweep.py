@@ -8,7 +8,7 @@ Cases are the product of the --grid values (scenario keys as for --set, values p
 uniform(LO,HI), normal(MEAN,SD) or tolerance(F): the key's nominal value (from the scenario, else the FMU's
 start value) times a uniform factor in [1 - F, 1 + F].
 
-Without --scheduler a LocalCluster starts one single-threaded worker process per core (or --workers N).
+Without --scheduler a LocalCluster (started in a background thread while the scenario is checked) starts one single-threaded worker process per core (or --workers N).
 Every worker is a long-lived process that runs many cases one after the other. Each case writes its own
 results folder (OUT/case_0000/ ...); the tidy table, one row per case (swept values, status, error, metrics,
 run time, worker process, finish time), is OUT/sweep.parquet and OUT/sweep.csv. A case that fails (FMU error, divergence,
@@ -237,21 +237,51 @@ def write_table(table, out):
         writer.writerows(table)
 
 
-def sweep(scenario_path, cases, out, base_overrides=None, scheduler=None, workers=None, progress=True):
-    """Run every case on a dask cluster; returns the tidy table (list of dicts), also written into `out`."""
-    from dask.distributed import Client, LocalCluster, as_completed
+class Cluster:
+    """The dask client of a sweep: a LocalCluster (one single-threaded worker process per core, or `workers`)
+    or the existing cluster at `scheduler`. It starts in a background thread, so that the workers come up
+    while the caller checks the scenario; .client waits for it."""
+
+    def __init__(self, scheduler=None, workers=None):
+        from concurrent.futures import ThreadPoolExecutor
+        self.scheduler, self.workers = scheduler, workers
+        self.local = None
+        self._pool = ThreadPoolExecutor(1)
+        self._started = self._pool.submit(self._start)
+
+    def _start(self):
+        from dask.distributed import Client, LocalCluster
+        if self.scheduler:
+            return Client(self.scheduler)
+        self.local = LocalCluster(n_workers=self.workers or os.cpu_count() or 1, threads_per_worker=1,
+                                  processes=True, dashboard_address=None)
+        return Client(self.local)
+
+    @property
+    def client(self):
+        return self._started.result()
+
+    def close(self):
+        try:
+            self.client.close()
+        finally:
+            if self.local is not None:
+                self.local.close()
+            self._pool.shutdown()
+
+
+def sweep(scenario_path, cases, out, base_overrides=None, cluster=None, progress=True):
+    """Run every case on `cluster` (a Cluster; default a new LocalCluster, closed at the end); returns the
+    tidy table (list of dicts), also written into `out`."""
+    from dask.distributed import as_completed
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     case_dirs = [out / f"case_{i:04d}" for i in range(len(cases))]
     scenario_path = str(Path(scenario_path).resolve())
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
+    own = cluster is None
+    cluster = cluster or Cluster()
     try:
+        client = cluster.client
         futures = {client.submit(run_case, scenario_path, dict(base_overrides or {}), case, str(folder),
                                  key=f"cosim-case-{i}-{os.getpid()}-{clock.time_ns()}", pure=False): i
                    for i, (case, folder) in enumerate(zip(cases, case_dirs))}
@@ -268,8 +298,7 @@ def sweep(scenario_path, cases, out, base_overrides=None, scheduler=None, worker
             failed += rows[i]["status"] != "ok"
             bar(done, failed)
     finally:
-        client.close()
-        if cluster is not None:
+        if own:
             cluster.close()
     table = tidy_rows(cases, rows, case_dirs)
     write_table(table, out)

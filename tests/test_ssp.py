@@ -190,6 +190,14 @@ def test_ecos_runs_exported_torque_estimation(exported):
             assert np.abs(theirs[:, j] - a).max() <= 2e-5 * np.abs(a).max(), column
 
 
+def test_ecos_refuses_closed_loop_lqr_its_ecu_mode_is_an_enumeration(exported):
+    """Ecos reads no ssv:Enumeration, so the ECU mode state_feedback cannot be set there."""
+    EcosSimulation = _ecos()
+    _, path, _ = exported["closed_loop_lqr"]
+    with pytest.raises(Exception, match="Unknown XML node in ssv:Parameter"):
+        EcosSimulation(ssp_path=str(path), step_size=STEP["closed_loop_lqr"])
+
+
 # --- import ---------------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", list(STEP))
