@@ -184,6 +184,9 @@ def _add_sweep(p):
     p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key in every case")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--time-workers", metavar="N1,N2",
+                   help="benchmark: run the sweep on LocalClusters of these worker counts in turn, print the speed-up")
+    p.add_argument("--repeat", type=int, default=3, help="runs per worker count of --time-workers (default 3)")
 
 
 def _sweep(args):
@@ -199,12 +202,15 @@ def _sweep(args):
     overrides = dict(parse_override(o) for o in args.set or [])
     out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
     wall0 = clock.perf_counter()
+    if args.time_workers:
+        return _time_workers(args, grid, count, dists, overrides, out)
     cluster = Cluster(args.scheduler, args.workers)      # comes up while the scenario is checked
     try:
         cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
-        table = sweep(args.scenario, cases, out, overrides, cluster, not args.quiet)
-    finally:
+    except BaseException:
         cluster.close()
+        raise
+    table = sweep(args.scenario, cases, out, overrides, cluster, not args.quiet)
     failed = [row for row in table if row["status"] != "ok"]
     workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
     print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "
@@ -216,6 +222,31 @@ def _sweep(args):
         print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
     for row in failed[:5]:
         print(f"  case {row['case']} {row['status']}: {row['error']}", file=sys.stderr)
+    return 0
+
+
+def _time_workers(args, grid, count, dists, overrides, out):
+    """The sweep benchmark: the same cases on LocalClusters of each worker count in turn."""
+    from .plan import build_plan
+    from .sweep import make_cases, time_workers
+    try:
+        counts = [int(x) for x in args.time_workers.split(",")]
+    except ValueError:
+        raise ScenarioError("--time-workers", f"expected worker counts like 1,2, got '{args.time_workers}'") from None
+    if args.repeat < 1:
+        raise ScenarioError("--repeat", f"must be >= 1, got {args.repeat}")
+    if len(counts) < 2 or min(counts) < 1:
+        raise ScenarioError("--time-workers", f"give two or more worker counts >= 1, got '{args.time_workers}'")
+    cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
+    times = time_workers(args.scenario, cases, out, overrides, counts, args.repeat)
+    print(f"{len(cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster start-up:")
+    for n, t in times.items():
+        print(f"  {n} workers: median {sorted(t)[len(t) // 2]:.2f} s (runs: {', '.join(f'{x:.2f}' for x in t)})")
+    first = times[counts[0]]
+    for n in counts[1:]:
+        ratios = sorted(a / b for a, b in zip(first, times[n]))
+        print(f"  speed-up of {n} workers over {counts[0]}: median {ratios[len(ratios) // 2]:.2f}x "
+              f"(pairs: {', '.join(f'{r:.2f}' for r in ratios)})")
     return 0
 
 

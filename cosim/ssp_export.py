@@ -198,7 +198,8 @@ def export_ssp(plan, out):
             log.append(f"{e.key}: {e.component}.{e.variable} = {e.value} from t = {ticks[e.tick]:g} s is "
                        f"part of the signal source's table")
         else:
-            log.append(f"NOT EXPORTED {e.key}: setting {e.component}.{e.variable} = {e.value} at "
+            shown = _ssv_value(plan.components[e.component], e.variable, e.value)[1]
+            log.append(f"NOT EXPORTED {e.key}: setting {e.component}.{e.variable} = {shown} at "
                        f"t = {ticks[e.tick]:g} s (SSP 1.0 has no timed events; the tool keeps the initial value)")
 
     units = {}

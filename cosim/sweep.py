@@ -271,14 +271,13 @@ class Cluster:
 
 
 def sweep(scenario_path, cases, out, base_overrides=None, cluster=None, progress=True):
-    """Run every case on `cluster` (a Cluster; default a new LocalCluster, closed at the end); returns the
+    """Run every case on `cluster` (a Cluster, closed at the end; default a new LocalCluster); returns the
     tidy table (list of dicts), also written into `out`."""
     from dask.distributed import as_completed
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     case_dirs = [out / f"case_{i:04d}" for i in range(len(cases))]
     scenario_path = str(Path(scenario_path).resolve())
-    own = cluster is None
     cluster = cluster or Cluster()
     try:
         client = cluster.client
@@ -298,8 +297,7 @@ def sweep(scenario_path, cases, out, base_overrides=None, cluster=None, progress
             failed += rows[i]["status"] != "ok"
             bar(done, failed)
     finally:
-        if own:
-            cluster.close()
+        cluster.close()
     table = tidy_rows(cases, rows, case_dirs)
     write_table(table, out)
     return table
@@ -326,3 +324,16 @@ def per_worker(table):
         if row["worker_pid"]:
             runs.setdefault(row["worker_pid"], []).append(row["run_time_s"])
     return runs
+
+
+def time_workers(scenario_path, cases, out, base_overrides, counts, repeat=3):
+    """Wall seconds of the same sweep on LocalClusters of each worker count, in turn (A B A B ...), each time
+    with the cluster's start-up; returns {count: [seconds per repeat]}."""
+    times = {n: [] for n in counts}
+    for r in range(repeat):
+        for n in counts:
+            wall0 = clock.perf_counter()
+            sweep(scenario_path, cases, Path(out) / f"workers_{n}_run_{r}", base_overrides, Cluster(workers=n),
+                  progress=False)
+            times[n].append(clock.perf_counter() - wall0)
+    return times

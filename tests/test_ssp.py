@@ -238,6 +238,27 @@ def test_a_unit_conversion_is_exported_as_linear_transformation(tmp_path):
         np.testing.assert_allclose(theirs.values(name), ours.values(column), rtol=1e-12, atol=1e-14)
 
 
+def test_events_go_into_the_signal_table_or_are_listed_as_not_exported(fmu_dir, tmp_path):
+    """An input event on a sampled signal is part of the table; a parameter event is not exported and
+    printed as a warning, so the runs agree until it."""
+    events = ["events=[{time: 0.5, set: column.tau_driver, value: 0.25}, {time: 1.5, set: ecu.mode, value: off}]",
+              "run.stop=2.0", "run.algorithm=jacobi"]
+    path = tmp_path / "events.ssp"
+    r = run_cli("export-ssp", SCENARIOS / "closed_loop_lqr.yaml", "--out", path, *[x for e in events for x in ("--set", e)])
+    assert r.returncode == 0, r.stderr
+    assert "events[0]: column.tau_driver = 0.25 from t = 0.5 s is part of the signal source's table" in r.stdout
+    assert r.stderr == ("warning: NOT EXPORTED events[1]: setting ecu.mode = off at t = 1.5 s (SSP 1.0 has no "
+                        "timed events; the tool keeps the initial value)\n")
+    ours = cosim.run(SCENARIOS / "closed_loop_lqr.yaml", overrides=events)
+    theirs = cosim.run(load_ssp(path))
+    assert ours.ok and theirs.ok
+    before = ours.time < 1.5
+    for column in ours.columns:
+        np.testing.assert_allclose(theirs.values(column)[before], ours.values(column)[before], rtol=0,
+                                   atol=1e-12 * np.abs(ours.values(column)).max())
+    assert ours.values("column.tau_driver")[ours.time >= 0.5].max() == 0.25
+
+
 STANDARD_SSD = """\
 <?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
