@@ -85,3 +85,6 @@ def test_sweep_without_cases_is_a_user_error(tmp_path):
     assert (r.returncode, r.stderr) == (2, "error: sweep: give --grid KEY=V1,V2,... and/or --samples N KEY=DIST\n")
     r = run_cli("sweep", SCENARIOS / "tire_speed.yaml", "--grid", "inputs[2].value", "--out", tmp_path)
     assert (r.returncode, r.stderr) == (2, "error: --grid: expected KEY=V1,V2,..., got 'inputs[2].value'\n")
+    r = run_cli("sweep", SCENARIOS / "tire_speed.yaml", "--grid", "inputs[2].value=1,2", "--time-workers", "2",
+                "--out", tmp_path)
+    assert (r.returncode, r.stderr) == (2, "error: --time-workers: give two or more worker counts >= 1, got '2'\n")

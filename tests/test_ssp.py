@@ -171,8 +171,10 @@ def _ecos():
 
 def test_ecos_runs_exported_torque_estimation(exported):
     """Ecos applies a parameter set only when init() names it (ours are named after the scenario). The column
-    and ECU match to 1e-6; the tire's own columns as Ecos reports them differ by up to 1e-5 of their maximum
-    (cause not found) while the column they drive matches to 1e-11, so the tolerance there is 2e-5."""
+    and ECU match to 1e-6. After a step Ecos has already passed the next step's inputs on, and the tire's
+    outputs depend directly on its inputs (delta, delta_dot): read then, they differ from ours (taken with
+    the inputs of the step just done) by up to 1e-5 of their maximum, so the tolerance there is 2e-5. The
+    coupling itself is the same: the column the tire drives matches to 1e-11."""
     EcosSimulation = _ecos()
     ours, path, _ = exported["torque_estimation"]
     sim = EcosSimulation(ssp_path=str(path), step_size=STEP["torque_estimation"])
