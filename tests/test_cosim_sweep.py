@@ -88,3 +88,17 @@ def test_sweep_without_cases_is_a_user_error(tmp_path):
     r = run_cli("sweep", SCENARIOS / "tire_speed.yaml", "--grid", "inputs[2].value=1,2", "--time-workers", "2",
                 "--out", tmp_path)
     assert (r.returncode, r.stderr) == (2, "error: --time-workers: give two or more worker counts >= 1, got '2'\n")
+
+
+def test_sweep_on_an_existing_cluster_by_scheduler_address(fmu_dir, tmp_path):
+    from dask.distributed import LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        r = run_cli("sweep", SCENARIOS / "tire_speed.yaml", "--grid", "inputs[2].value=5,20", "--set", "run.stop=1.0",
+                    "--scheduler", cluster.scheduler_address, "--out", tmp_path, timeout=300)
+        worker_pids = {nanny.pid for nanny in cluster.workers.values()}
+    assert r.returncode == 0, r.stderr
+    assert "2 cases (0 failed) on 1 worker processes" in r.stdout
+    with open(tmp_path / "sweep.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [row["status"] for row in rows] == ["ok", "ok"]
+    assert {int(row["worker_pid"]) for row in rows} == worker_pids      # the cases ran on that cluster
