@@ -170,27 +170,23 @@ def validate_ssd(xml_bytes):
     validate_tree(etree.fromstring(xml_bytes), "SystemStructureDescription.xsd")
 
 
-def export_ssp(plan, out):
-    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines)."""
-    out = Path(out)
-    scenario = plan.scenario
-    log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
-           f"step {plan.step:g} s ({plan.algorithm} here; the SSP leaves the master algorithm to the tool)"]
-    specs = scenario.data.get("inputs", [])
-    held = {}                           # (component, variable) -> value of a constant signal
-    sampled = []                        # (Link, spec) of the other signals
+def _signals(plan, log):
+    """Split the input signals: (held {(component, input): value} of constant signals, sampled [(Link, spec)],
+    the tick times, the sampled values per signal). Input events on a sampled signal go into its samples
+    (a constant signal with an event is sampled); every other event is logged as not exported."""
+    specs = plan.scenario.data.get("inputs", [])
+    evented = {(e.component, e.variable) for e in plan.events if e.kind == "input"}
+    held, sampled = {}, []
     for link in plan.links:
         if link.signal is None:
             continue
         spec = specs[int(link.key.split("[")[1].rstrip("]"))]
-        if spec["type"] == "constant":
+        if spec["type"] == "constant" and link.to not in evented:
             held[link.to] = float(link.signal(np.array([plan.start]))[0])
         else:
             sampled.append((link, spec))
     ticks = plan.start + np.arange(plan.steps + 1) * plan.step
-    columns = [link.signal(ticks).astype(float) for link, _ in sampled]
-
-    # events: an input event on a sampled signal goes into its table; everything else SSP cannot say
+    columns = [np.array(link.signal(ticks), dtype=float) for link, _ in sampled]
     for e in plan.events:
         where = [i for i, (link, _) in enumerate(sampled) if link.to == (e.component, e.variable)]
         if where:
@@ -201,6 +197,16 @@ def export_ssp(plan, out):
             shown = _ssv_value(plan.components[e.component], e.variable, e.value)[1]
             log.append(f"NOT EXPORTED {e.key}: setting {e.component}.{e.variable} = {shown} at "
                        f"t = {ticks[e.tick]:g} s (SSP 1.0 has no timed events; the tool keeps the initial value)")
+    return held, sampled, ticks, columns
+
+
+def export_ssp(plan, out):
+    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines)."""
+    out = Path(out)
+    scenario = plan.scenario
+    log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
+           f"step {plan.step:g} s ({plan.algorithm} here; the SSP leaves the master algorithm to the tool)"]
+    held, sampled, ticks, columns = _signals(plan, log)
 
     units = {}
     root = Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": scenario.name})
