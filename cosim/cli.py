@@ -1,4 +1,7 @@
-"""Command line: python -m cosim {run, validate, info, check-block, certify, bench, report} ...
+"""Command line: python -m cosim {run, validate, info, check-block, certify, bench, report, export-ssp,
+sweep} ...
+
+`run` and `validate` also take an SSP archive (system.ssp) in place of a scenario YAML.
 
 Subcommands live in the COMMANDS table: name -> (help, add_arguments(parser), handler(args) -> exit code).
 Exit codes: 0 ok, 1 run failure (or not a drop-in), 2 user error (printed as 'error: <message>').
@@ -38,6 +41,12 @@ class Progress:
 
 def _load(args):
     from .scenario import load_scenario
+    if str(args.scenario).endswith(".ssp"):
+        from .ssp_import import load_ssp
+        scenario = load_ssp(args.scenario, getattr(args, "set", None) or None)
+        for w in scenario.ssp_warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        return scenario
     return load_scenario(args.scenario, getattr(args, "set", None) or None)
 
 
@@ -159,6 +168,105 @@ def _bench(args):
     return 0
 
 
+# export-ssp ------------------------------------------------------------------------------------------------------
+def _add_export_ssp(p):
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", required=True, help="the .ssp archive to write")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key; repeatable")
+
+
+def _export_ssp(args):
+    from .plan import build_plan
+    from .ssp_export import export_ssp
+    if not args.out.endswith(".ssp"):
+        raise ScenarioError("--out", f"expected a file name ending in .ssp, got '{args.out}'")
+    for line in export_ssp(build_plan(_load(args)), args.out):
+        print(("warning: " if line.startswith("NOT EXPORTED") else "") + line,
+              file=sys.stderr if line.startswith("NOT EXPORTED") else sys.stdout)
+    print(f"-> {args.out}")
+    return 0
+
+
+# sweep -----------------------------------------------------------------------------------------------------------
+def _add_sweep(p):
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
+                   help="sweep a scenario key over these values (YAML; commas inside [...] stay); repeatable: product")
+    p.add_argument("--samples", nargs="+", metavar="N KEY=DIST",
+                   help="N random draws of each KEY: uniform(LO,HI), normal(MEAN,SD) or tolerance(F) (nominal +-F)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of --samples (default 0)")
+    p.add_argument("--out", help="output folder (default results/<scenario stem>_sweep)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler of an existing cluster (default: a "
+                                                          "LocalCluster, one worker process per core)")
+    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key in every case")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--time-workers", metavar="N1,N2",
+                   help="benchmark: run the sweep on LocalClusters of these worker counts in turn, print the speed-up")
+    p.add_argument("--repeat", type=int, default=3, help="runs per worker count of --time-workers (default 3)")
+
+
+def _sweep(args):
+    from .plan import build_plan
+    from .scenario import parse_override
+    from .sweep import Cluster, make_cases, parse_grid, parse_samples, per_worker, spread, sweep
+    if not args.grid and not args.samples:
+        raise ScenarioError("sweep", "give --grid KEY=V1,V2,... and/or --samples N KEY=DIST")
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    count, dists = parse_samples(args.samples)
+    grid = parse_grid(args.grid)
+    overrides = dict(parse_override(o) for o in args.set or [])
+    out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
+    wall0 = clock.perf_counter()
+    if args.time_workers:
+        return _time_workers(args, grid, count, dists, overrides, out)
+    cluster = Cluster(args.scheduler, args.workers)      # comes up while the scenario is checked
+    try:
+        cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
+    except BaseException:
+        cluster.close()
+        raise
+    table = sweep(args.scenario, cases, out, overrides, cluster, not args.quiet)
+    failed = [row for row in table if row["status"] != "ok"]
+    workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
+    print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "
+          f"{clock.perf_counter() - wall0:.1f} s -> {out / 'sweep.parquet'}, {out / 'sweep.csv'}")
+    for pid, times in per_worker(table).items():
+        print(f"  worker {pid}: {len(times)} cases, first {times[0]:.2f} s, then median "
+              f"{sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else float('nan'):.2f} s per case")
+    for name, (lo, mean, hi, std) in spread(table, cases).items():
+        print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
+    for row in failed[:5]:
+        print(f"  case {row['case']} {row['status']}: {row['error']}", file=sys.stderr)
+    return 0
+
+
+def _time_workers(args, grid, count, dists, overrides, out):
+    """The sweep benchmark: the same cases on LocalClusters of each worker count in turn."""
+    from .plan import build_plan
+    from .sweep import make_cases, time_workers
+    try:
+        counts = [int(x) for x in args.time_workers.split(",")]
+    except ValueError:
+        raise ScenarioError("--time-workers", f"expected worker counts like 1,2, got '{args.time_workers}'") from None
+    if args.repeat < 1:
+        raise ScenarioError("--repeat", f"must be >= 1, got {args.repeat}")
+    if len(counts) < 2 or min(counts) < 1:
+        raise ScenarioError("--time-workers", f"give two or more worker counts >= 1, got '{args.time_workers}'")
+    cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
+    times = time_workers(args.scenario, cases, out, overrides, counts, args.repeat)
+    print(f"{len(cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster start-up:")
+    for n, t in times.items():
+        print(f"  {n} workers: median {sorted(t)[len(t) // 2]:.2f} s (runs: {', '.join(f'{x:.2f}' for x in t)})")
+    first = times[counts[0]]
+    for n in counts[1:]:
+        ratios = sorted(a / b for a, b in zip(first, times[n]))
+        print(f"  speed-up of {n} workers over {counts[0]}: median {ratios[len(ratios) // 2]:.2f}x "
+              f"(pairs: {', '.join(f'{r:.2f}' for r in ratios)})")
+    return 0
+
+
 def _add_report(p):
     p.add_argument("--spec", default=None, help="report spec YAML (default cosim/scenarios/report.yaml)")
     p.add_argument("--out", default="report", help="output folder (default report/)")
@@ -178,6 +286,10 @@ COMMANDS = {
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
     "certify": ("run a block's reference cases on an FMU and compare its outputs", _add_certify, _certify),
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),
+    "export-ssp": ("write the scenario as an SSP 1.0 archive (FMUs, parameter sets, signal source)",
+                   _add_export_ssp, _export_ssp),
+    "sweep": ("run a scenario over a grid and/or random samples on dask; one tidy table per sweep",
+              _add_sweep, _sweep),
     "report": ("run a report spec: scenarios, reference errors, figures and claims", _add_report, _report),
 }
 

@@ -104,6 +104,7 @@ class Plan:
     init_iterations: int = 100
     init_tolerance: float = 1e-10
     abort_above: float = None   # stop the run when a recorded value's magnitude exceeds this (or is NaN)
+    real_time: float = None     # pace the loop to this many times wall-clock time (None: flat out)
     warnings: list = field(default_factory=list)
 
     @property
@@ -153,7 +154,7 @@ def build_plan(scenario):
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
-                abort_above=run.get("abort_above"))
+                abort_above=run.get("abort_above"), real_time=run.get("real_time"))
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
@@ -388,7 +389,11 @@ def _connection(i, c, components, drivers):
     if fy not in EXCHANGEABLE:
         raise ScenarioError(key, f"{vy.type} connections are not supported")
     scale, offset = 1.0, 0.0
-    if fy == "float":
+    if "transformation" in c:
+        if fy != "float":
+            raise ScenarioError(f"{key}.transformation", f"applies to Real connections only, '{c['from']}' is {vy.type}")
+        scale, offset = float(c["transformation"].get("factor", 1.0)), float(c["transformation"].get("offset", 0.0))
+    elif fy == "float":
         uy, uu = a.fmu_unit(y), b.fmu_unit(u)
         try:
             scale, offset = conversion(uy, uu, a.info.units, b.info.units)
