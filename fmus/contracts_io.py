@@ -15,7 +15,7 @@ def load_contract(block):
 
 def contract_vars(block, depends):
     """Vars for the contract's ports; ``depends`` gives each output's direct-feedthrough inputs."""
-    from fmus.runtime import Var
+    from fmus.declarations import Var
     c = load_contract(block)
     out = [Var(p["name"], "input", p["unit"], p["description"], 0.0, min=p.get("min"), max=p.get("max"))
            for p in c["inputs"]]

@@ -1,30 +1,19 @@
 """LuGreTire FMU: exact exponential stepping of ``models.tire`` with the inputs held."""
 import numpy as np
 
-from fmus.contracts_io import contract_vars
-from fmus.runtime import BlockSlave, Var, params_vars
+from fmus.declarations import DECLARATIONS
+from fmus.runtime import BlockSlave
 from models.params import describe
-from models.tire import KAPPA_NU_MODES, TireModel, TireParams
-
-REAL_PARAMS = {k: v for k, v in describe(TireParams).items()}
+from models.tire import TireModel, TireParams
 
 
 class LuGreTire(BlockSlave):
-    DESCRIPTION = ("Modified LuGre tire/road torque about the steering axis (self-aligning + sticking), "
-                   "paper eqs. (9)-(23); exact exponential step for inputs held over the step")
-    VARIABLES = (contract_vars("LuGreTire", depends={"tau_load": ("delta", "delta_dot", "v"),
-                                                     "M_sa": ("delta", "v"),
-                                                     "M_st": ("delta_dot", "v"),
-                                                     "beta": ("delta", "v")})
-                 + params_vars(REAL_PARAMS)
-                 + [Var("kappa_nu_mode", "parameter", "1",
-                        "kappa/nu of the lumped model: consistent (steady state of the distributed model) "
-                        "or paper (printed constants; unstable near straight-ahead without the guard)",
-                        "consistent", enum=KAPPA_NU_MODES)])
+    DESCRIPTION = DECLARATIONS["LuGreTire"].description
+    VARIABLES = DECLARATIONS["LuGreTire"].variables
     INTERNAL = ("z",)
 
     def setup(self, keep_state=False):
-        values = {name: getattr(self, name) for name in REAL_PARAMS}
+        values = {name: getattr(self, name) for name in describe(TireParams)}
         self.model = TireModel(TireParams(kappa_nu_mode=self.enum_value("kappa_nu_mode"), **values))
         if not keep_state:
             self.z = np.zeros(TireModel.N_STATES)

@@ -15,12 +15,16 @@ UNITS = {
     "m": ({"m": 1}, 1.0),
     "m/s": ({"m": 1, "s": -1}, 1.0),
     "1/s": ({"s": -1}, 1.0),
+    "1/s2": ({"s": -2}, 1.0),
     "1/m": ({"m": -1}, 1.0),
     "s/m": ({"s": 1, "m": -1}, 1.0),
     "1/rad": ({"rad": -1}, 1.0),
     "s/rad": ({"s": 1, "rad": -1}, 1.0),
     "N/m": ({"kg": 1, "s": -2}, 1.0),
     "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "N.m/s": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "N.m/s2": ({"kg": 1, "m": 2, "s": -4}, 1.0),
+    "N.m/(rad.s)": ({"kg": 1, "m": 2, "s": -3, "rad": -1}, 1.0),
     "kg.m2": ({"kg": 1, "m": 2}, 1.0),
     "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, 1.0),
     "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, 1.0),
@@ -53,7 +57,7 @@ def fmi2_model_description(block, description, variables, guid, default_experime
                          {"CoSimulation": cs}, version=version)
 
 
-NATIVE_UNITS = {"s": ({"s": 1}, 1.0), "N.m/s": ({"kg": 1, "m": 2, "s": -3}, 1.0)}
+NATIVE_UNITS = {"s": ({"s": 1}, 1.0)}
 NATIVE_CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false"}
 FMU_STATE_2 = {"canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
                "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}

@@ -1,57 +1,26 @@
 """Glue shared by the pythonfmu slaves: declared variables with units, input checks, full FMU state.
 
 A block subclasses ``BlockSlave`` and implements:
-- ``VARIABLES``: a list of ``Var`` (name, causality, unit, ...), the single declaration that both the
-  slave registration and ``build.py``'s modelDescription use;
+- ``VARIABLES``: a list of ``Var`` (name, causality, unit, ...) from ``fmus.declarations``, the single
+  declaration that the slave registration, ``build.py``'s modelDescription and the native build use;
 - ``setup()``: build the models from the parameters (raise ValueError naming a bad one);
 - ``advance(t, h)``: integrate over one communication step with the inputs held;
 - ``compute_outputs()``: the outputs from the internal state and the current inputs;
 - ``INTERNAL``: names of the attributes that hold internal state (saved with the FMU state).
 """
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Integer, Real
 
+from fmus.declarations import Var, params_vars  # noqa: F401  (the declarations, re-exported)
+
 CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
              "output": Fmi2Causality.output}
 VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
                "continuous": Fmi2Variability.continuous}
-
-
-@dataclass
-class Var:
-    """One FMU variable. ``enum`` (item names) makes it an FMI Enumeration, values 1..n."""
-    name: str
-    causality: str
-    unit: str = "1"
-    description: str = ""
-    start: object = 0.0
-    variability: str = None
-    min: float = None
-    max: float = None
-    enum: tuple = None
-    depends_on: tuple = ()  # inputs an output depends on directly (direct feedthrough)
-    attr: str = field(default=None)
-
-    def __post_init__(self):
-        if self.variability is None:
-            self.variability = "continuous" if self.causality in ("input", "output") else "fixed"
-        if self.attr is None:
-            self.attr = self.name.replace("[", "_").replace(",", "_").replace("]", "")
-
-
-def params_vars(described, prefix=""):
-    """Parameter Vars from ``models.params.describe`` metadata."""
-    out = []
-    for name, meta in described.items():
-        desc = meta["description"]
-        low = 0.0 if meta["rule"] == "nonnegative" else None
-        out.append(Var(prefix + name, "parameter", meta["unit"], desc, float(meta["default"]), min=low))
-    return out
 
 
 class BlockSlave(Fmi2Slave):

@@ -1,23 +1,15 @@
 """SteeringColumn FMU: exact matrix-exponential stepping of ``models.column``."""
 import numpy as np
 
-from fmus.contracts_io import contract_vars
-from fmus.runtime import BlockSlave, Var, params_vars
+from fmus.declarations import DECLARATIONS
+from fmus.runtime import BlockSlave
 from models.column import ColumnParams, ColumnStepper
 from models.params import describe
 
-INITIAL = [
-    Var("theta_sw_0", "parameter", "rad", "Initial steering-wheel angle", 0.0),
-    Var("theta_s_0", "parameter", "rad", "Initial column angle", 0.0),
-    Var("omega_sw_0", "parameter", "rad/s", "Initial steering-wheel speed", 0.0),
-    Var("omega_s_0", "parameter", "rad/s", "Initial column speed", 0.0),
-]
-
 
 class SteeringColumn(BlockSlave):
-    DESCRIPTION = "EPS steering column, paper eqs. (1)-(2); exact step for inputs held over the step"
-    VARIABLES = (contract_vars("SteeringColumn", depends={"alpha_sw": ("tau_driver",)})
-                 + params_vars(describe(ColumnParams)) + INITIAL)
+    DESCRIPTION = DECLARATIONS["SteeringColumn"].description
+    VARIABLES = DECLARATIONS["SteeringColumn"].variables
     INTERNAL = ("s",)
 
     def setup(self, keep_state=False):

@@ -13,6 +13,10 @@ PAPER_WEIGHTS = (3.0, 12.0, 1.0)  # q1, q2, r
 KNOWN_INPUT_POLES = (-300.0, -330.0, -360.0)       # faster than every LQR pole (-291.6, -15.0, -8.4)
 EXTENDED_POLES = (-200.0, -220.0, -240.0, -260.0, -280.0)  # the spec's example gain
 EXTENDED_OUTPUTS = ("omega_s", "tau_torsion")
+# Decoupled observer: wheel side (torsion, omega_v, tau_v, tau_v') on the torsion sensor, motor side
+# (omega_s, tau_a, tau_a') on omega_s; all poles faster than the LQR's fastest (-291.6).
+DECOUPLED_WHEEL_POLES = (-300.0, -330.0, -360.0, -390.0)
+DECOUPLED_MOTOR_POLES = (-300.0, -330.0, -360.0)
 
 
 def lqr_weights(q1, q2):
@@ -104,20 +108,62 @@ def extended_observer_gain(p: ColumnParams, poles=EXTENDED_POLES, outputs=EXTEND
     return place_observer(Ae, output_matrix(p, list(outputs), 5), poles)
 
 
+def decoupled_matrices(p: ColumnParams):
+    """(Ad, Bd) of the ramp-model state [omega_v, omega_s, torsion, tau_v, tau_v', tau_a, tau_a']."""
+    Ae, Be = extended_matrices(p)
+    Ad = np.zeros((7, 7))
+    Ad[:3, :3] = Ae[:3, :3]
+    Ad[:3, 3] = Ae[:3, 3]
+    Ad[:3, 5] = Ae[:3, 4]
+    Ad[3, 4] = Ad[5, 6] = 1.0
+    return Ad, np.vstack([Be[:3], np.zeros((4, 1))])
+
+
+def decoupled_observer_gain(p: ColumnParams, wheel_poles=DECOUPLED_WHEEL_POLES, motor_poles=DECOUPLED_MOTOR_POLES):
+    """Ld (7 x 2, outputs omega_s and tau_torsion) with block-decoupled error dynamics.
+
+    Two fixed entries cancel the coupling (the torsion row takes omega_s from its sensor, the omega_s row
+    the torsion torque from its sensor); the wheel chain is then placed on tau_torsion alone and the
+    motor chain on omega_s alone, so each torque estimate sees one sensor's residual."""
+    Ad, _ = decoupled_matrices(p)
+    C = output_matrix(p, list(EXTENDED_OUTPUTS), 7)
+    Ld = np.zeros((7, 2))
+    Ld[2, 0] = -1.0
+    Ld[1, 1] = 1.0 / p.JT
+    for rows, channel, poles in (([2, 0, 3, 4], 1, wheel_poles), ([1, 5, 6], 0, motor_poles)):
+        Asub = (Ad - Ld @ C)[np.ix_(rows, rows)]
+        Ld[rows, channel] += place_observer(Asub, C[channel:channel + 1, rows], poles)[:, 0]
+    return Ld
+
+
+def feedforward_gain(p: ColumnParams, K):
+    """k_ff of u = -K x - k_ff tau_v that gives omega_v/tau_v the open loop's DC gain."""
+    A, B, G, _ = state_space(p)
+    Acl = A - B @ np.atleast_2d(K)
+    from_torque = -np.linalg.solve(Acl, G[:, :1])[0, 0]
+    per_kff = np.linalg.solve(Acl, B)[0, 0]
+    return float((dc_gain_omega_v(p) - from_torque) / per_kff)
+
+
 @dataclass
 class EcuDesign:
-    """The ECU calibration: LQR gain and both observer gains (continuous time)."""
+    """The ECU calibration (continuous time): LQR gain, observer gains, driver-torque feedforward."""
     K: np.ndarray
     L: np.ndarray
     Le: np.ndarray
+    Ld: np.ndarray = None
+    k_ff: float = 0.0
 
 
 def design_ecu(p: ColumnParams = None, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2],
-               observer_poles=KNOWN_INPUT_POLES, extended_poles=EXTENDED_POLES):
-    """K, L and Le for the given weights and poles (paper design by default)."""
+               observer_poles=KNOWN_INPUT_POLES, extended_poles=EXTENDED_POLES,
+               wheel_poles=DECOUPLED_WHEEL_POLES, motor_poles=DECOUPLED_MOTOR_POLES):
+    """Every gain for the given weights and poles (paper design by default)."""
     p = p or ColumnParams()
-    return EcuDesign(K=lqr_gain(p, q1, q2, r), L=known_input_observer_gain(p, observer_poles),
-                     Le=extended_observer_gain(p, extended_poles))
+    K = lqr_gain(p, q1, q2, r)
+    return EcuDesign(K=K, L=known_input_observer_gain(p, observer_poles),
+                     Le=extended_observer_gain(p, extended_poles),
+                     Ld=decoupled_observer_gain(p, wheel_poles, motor_poles), k_ff=feedforward_gain(p, K))
 
 
 def frequency_response(p: ColumnParams, freqs_hz, K=None):

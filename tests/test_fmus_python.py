@@ -253,7 +253,7 @@ def test_enumeration_out_of_range_and_fixed_parameter_after_init_are_refused(pyt
     s = Slave(python_fmus["EpsEcu"])
     try:
         s.set("mode", 7)
-        assert any("mode = 7: must be 1..4" in m for m in _errors(s))
+        assert any("mode = 7: must be 1..6" in m for m in _errors(s))
         s.set("mode", 2)
         s.init()
         s.set("Jv", 0.03)

@@ -12,13 +12,18 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent / "native"))
 import native_support as ns  # noqa: E402
-from models import profiles  # noqa: E402
+from models import ecu, profiles  # noqa: E402
 
 RTOL = 1e-9
 H = 1e-3
 N = 2000  # 2 s at 1 ms
 KMH = 1 / 3.6
-MODES = {"off": 1, "state_feedback": 2, "observer_known_inputs": 3, "extended_observer": 4}
+MODES = {name: i + 1 for i, name in enumerate(ecu.MODE_NAMES)}
+# The decoupled observer's gains reach 4.6e7 (load-torque rate row), so its matrix exponential is badly
+# scaled and the C and scipy exponentials differ by more round-off: measured 2.4e-9 in the closed loop,
+# 9.7e-8 (the load-torque estimate) in the unstable replay of the ECU alone below.
+RTOL_MODE = {"decoupled_observer": 1e-8}
+RTOL_REPLAY = {"decoupled_observer": 1e-6}
 
 
 def column_inputs(t):
@@ -104,7 +109,7 @@ def test_closed_loop_native_equals_python(python_fmus, mode):
     nat, _ = closed_loop({b: ns.native_fmus()[b, 2] for b in ns.BLOCKS}, MODES[mode])
     assert np.all(np.isfinite(py)) and np.max(np.abs(py[:, 1])) > 0.1  # the wheel moves
     err = ns.rel_err(nat, py)
-    assert err.max() < RTOL, err
+    assert err.max() < RTOL_MODE.get(mode, RTOL), err
 
 
 def test_closed_loop_fmi3_equals_fmi2():
@@ -116,9 +121,10 @@ def test_closed_loop_fmi3_equals_fmi2():
 # The ECU alone replays the sensor signals of the closed loop. Without the column its command is not fed
 # back, and the observer-based compensator of modes 3 and 4 is unstable on its own (mode 3:
 # eig(A - L C1 - B K) has a pole at +28 1/s; mode 4: the command held over 1 ms steps destabilizes
-# the fast observer), so round-off differences grow by orders of magnitude per 10 ms. Those two modes are
-# compared over the first 25 steps here; over 2 s they are compared in the closed loop above.
-ECU_STEPS = {"off": N, "state_feedback": N, "observer_known_inputs": 25, "extended_observer": 25}
+# the fast observer; likewise the modes beyond the paper), so round-off differences grow by orders of
+# magnitude per 10 ms. Those modes are compared over the first 25 steps here; over 2 s they are compared in
+# the closed loop above.
+ECU_STEPS = {name: N if name in ("off", "state_feedback") else 25 for name in MODES}
 
 
 @pytest.mark.parametrize("mode", list(MODES), ids=list(MODES))
@@ -126,7 +132,7 @@ def test_ecu_block_agrees_with_python(python_fmus, mode):
     _, recorded = python_loop(python_fmus, mode)
     nat, py = both(python_fmus, "EpsEcu", lambda t: recorded[int(round(t / H))],
                    params={"mode": MODES[mode]}, n=ECU_STEPS[mode])
-    assert ns.rel_err(nat, py).max() < RTOL
+    assert ns.rel_err(nat, py).max() < RTOL_REPLAY.get(mode, RTOL)
 
 
 def test_known_input_compensator_alone_is_unstable():

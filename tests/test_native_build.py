@@ -41,7 +41,7 @@ def test_port_contract_and_defaults_equal_the_python_declarations(block, version
     gains computed by models/) are those of the pythonfmu slave; native-only variables come after them."""
     md = read_model_description(str(ns.native_fmus()[block, version]))
     by_vr = {v.valueReference: v for v in md.modelVariables}
-    declared = build_native.slave_class(block).VARIABLES
+    declared = build_native.DECLARATIONS[block].variables
     for vr, var in enumerate(declared):
         v = by_vr[vr]
         assert (v.name, v.causality, v.variability) == (var.name, var.causality, var.variability)

@@ -8,8 +8,9 @@ sources/ (FMI 2: listed in <SourceFiles>; FMI 3: sources/buildDescription.xml) w
 can be rebuilt elsewhere with nothing but a C compiler.
 
 One source of truth: the variables (names, value references, causality, variability, units, defaults,
-including the ECU gains that models/ computes at import) come from the Python ``VARIABLES`` of the pythonfmu
-slaves. From them this module generates a C header per block (<Block>_vars.h) and both modelDescriptions.
+including the ECU gains that models/ computes at import) come from ``fmus.declarations`` (no pythonfmu
+needed), and the ECU's mode table and state layout from ``models.ecu``. From them this module generates a
+C header per block (<Block>_vars.h) and both modelDescriptions.
 The only native additions are the Model Exchange states and derivatives declared in ``NATIVE`` below;
 their value references follow the Python ones, so every port keeps its value reference.
 
@@ -19,7 +20,6 @@ deterministic: sorted entries, fixed timestamps, a GUID derived from the generat
 import argparse
 import dataclasses
 import hashlib
-import importlib
 import os
 import re
 import shutil
@@ -37,10 +37,10 @@ ROOT = HERE.parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fmus import BLOCKS  # noqa: E402
+from fmus.declarations import DECLARATIONS, Var  # noqa: E402
 from fmus.model_description import (fmi2_native_model_description, fmi3_build_description,  # noqa: E402
                                     fmi3_model_description)
-from fmus.runtime import Var  # noqa: E402
+from models import ecu  # noqa: E402
 from models.column import ColumnParams  # noqa: E402
 from models.params import describe  # noqa: E402
 from models.tire import TireParams  # noqa: E402
@@ -72,6 +72,7 @@ class NativeBlock:
     linalg: bool = True         # needs eps_linalg (matrix exponential)
     n_x: int = None             # internal state length (default: the continuous states)
     rules: dict = dataclasses.field(default_factory=dict)  # rules of parameters outside ``params``
+    tables: object = None       # function -> extra C lines generated from models/ (e.g. the ECU modes)
 
     def __post_init__(self):
         if self.n_x is None:
@@ -85,8 +86,15 @@ _ECU_STATES = [("x3[1]", "rad/s", "Known-input observer: estimated omega_sw"),
                ("xe[2]", "rad/s", "Extended observer: estimated omega_s"),
                ("xe[3]", "rad", "Extended observer: estimated torsion"),
                ("xe[4]", "N.m", "Extended observer: estimated driver torque"),
-               ("xe[5]", "N.m", "Extended observer: estimated load torque")]
-_DER_UNIT = {"rad": "rad/s", "rad/s": "rad/s2", "m": "m/s", "N.m": "N.m/s"}
+               ("xe[5]", "N.m", "Extended observer: estimated load torque"),
+               ("xd[1]", "rad/s", "Decoupled observer: estimated omega_sw"),
+               ("xd[2]", "rad/s", "Decoupled observer: estimated omega_s"),
+               ("xd[3]", "rad", "Decoupled observer: estimated torsion"),
+               ("xd[4]", "N.m", "Decoupled observer: estimated driver torque"),
+               ("xd[5]", "N.m/s", "Decoupled observer: estimated driver-torque rate"),
+               ("xd[6]", "N.m", "Decoupled observer: estimated load torque"),
+               ("xd[7]", "N.m/s", "Decoupled observer: estimated load-torque rate")]
+_DER_UNIT = {"rad": "rad/s", "rad/s": "rad/s2", "m": "m/s", "N.m": "N.m/s", "N.m/s": "N.m/s2"}
 _TIRE_STATES = [("zbar_y", "m", "Mean lateral bristle deflection zbar_y, eq. (9)"),
                 ("zhat_y", "m", "Moment-weighted bristle deflection zhat_y, eq. (10)"),
                 ("z_z", "rad", "Sticking (standstill) bristle state z_z, eq. (19)")]
@@ -102,23 +110,37 @@ NATIVE = {
         states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
         extra=[_local(n, u, d) for n, u, d in _TIRE_STATES]
         + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _TIRE_STATES]),
-    # continuous states x3, xe; held between steps: u, the sampled measurements, the previous sensor values
+    # continuous states x3, xe, xd; held between steps: u, the sampled measurements, the previous sensors
     "EpsEcu": NativeBlock(
-        source="eps_ecu.c", params=ColumnParams, n_x=14,
-        states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1))],
+        source="eps_ecu.c", params=ColumnParams, n_x=ecu.N_INTERNAL, tables=lambda: ecu_mode_table(),
+        states=[(n, f"der({n})", nom) for (n, _, _), nom in
+                zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1, 1, 1, 0.01, 1, 10, 1, 10))],
         extra=[_local(n, u, d) for n, u, d in _ECU_STATES]
         + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _ECU_STATES]),
 }
 
 
-def slave_class(block):
-    module_name, class_name = BLOCKS[block]
-    return getattr(importlib.import_module(module_name), class_name)
-
-
 def native_variables(block):
-    """The Python VARIABLES followed by the native-only locals; vr = index."""
-    return list(slave_class(block).VARIABLES) + list(NATIVE[block].extra)
+    """The declared variables followed by the native-only locals; vr = index."""
+    return list(DECLARATIONS[block].variables) + list(NATIVE[block].extra)
+
+
+def ecu_mode_table():
+    """C lines of the ECU mode table generated from ``models.ecu.MODES`` (index = mode value)."""
+    lay = ecu.LAYOUT
+    out = ["/* ECU mode table from models/ecu.py MODES (index = mode value, 0 unused) and its state layout */"]
+    out += [f"enum {{ ECU_{name.upper()} = {first}, ECU_N_{name.upper()} = {n} }};" for name, (first, n) in lay.items()]
+    out.append("enum { " + ", ".join(f"MODE_{m.name.upper()} = {i + 1}" for i, m in enumerate(ecu.MODES)) + " };")
+    out.append(f"#define ECU_N_MODES {len(ecu.MODES)}")
+    rows = [(-1, (-1, -1), 0, 0)] + [(ecu.ESTIMATE_OFFSET[m.estimate], ecu.TORQUE_OFFSET[m.torques],
+                                      int(m.command), int(m.feedforward)) for m in ecu.MODES]
+    out.append("static const int ECU_ESTIMATE_AT[] = {" + ", ".join(str(r[0]) for r in rows) + "};")
+    out.append("static const int ECU_DRIVER_TORQUE_AT[] = {" + ", ".join(str(r[1][0]) for r in rows)
+               + "};  /* -1: the known input */")
+    out.append("static const int ECU_LOAD_TORQUE_AT[] = {" + ", ".join(str(r[1][1]) for r in rows) + "};")
+    out.append("static const int ECU_COMMAND_ON[] = {" + ", ".join(str(r[2]) for r in rows) + "};")
+    out.append("static const int ECU_FEEDFORWARD[] = {" + ", ".join(str(r[3]) for r in rows) + "};")
+    return out + [""]
 
 
 def c_name(name):
@@ -146,7 +168,7 @@ def generate_header(block, token):
     index = {v.name: vr for vr, v in enumerate(variables)}
     guard = f"EPS_{block.upper()}_VARS_H"
     out = [f"/* {block} variables, generated by fmus/native/build_native.py from the Python declarations",
-           f" * ({BLOCKS[block][0]}.VARIABLES) and the native state declarations. Do not edit: rebuild. */",
+           f" * (fmus.declarations) and the native state declarations. Do not edit: rebuild. */",
            f"#ifndef {guard}", f"#define {guard}", "", '#include "eps_model.h"', "",
            f'#define EPS_MODEL_IDENTIFIER "{block}"', f'#define EPS_TOKEN "{token}"',
            f"#define EPS_N_VARS {len(variables)}", f"#define EPS_N_X {nb.n_x}",
@@ -172,6 +194,8 @@ def generate_header(block, token):
                    + ", ".join(_c_double(n) for _, _, n in nb.states) + "};")
     else:
         out += ["#define EPS_STATE_VRS NULL", "#define EPS_DERIVATIVE_VRS NULL", "#define EPS_NOMINALS NULL"]
+    if nb.tables:
+        out += [""] + nb.tables()
     out += ["", "#endif", ""]
     for s, d, _ in nb.states:
         if s not in index or d not in index:
@@ -246,7 +270,7 @@ def _write(zf, arcname, data):
 
 def build_fmu(block, fmi_version, out_dir):
     """Build <out_dir>/fmi<V>/<block>.fmu and return its path."""
-    cls = slave_class(block)
+    declaration = DECLARATIONS[block]
     nb = NATIVE[block]
     variables = native_variables(block)
     token = instantiation_token(block)
@@ -260,10 +284,10 @@ def build_fmu(block, fmi_version, out_dir):
         entries[f"binaries/{PLATFORM[fmi_version]}/{block}.so"] = binary.read_bytes()
     if fmi_version == 2:
         entries["modelDescription.xml"] = fmi2_native_model_description(
-            block, cls.DESCRIPTION, variables, token, DEFAULT_EXPERIMENT, tool, nb.states, c_files)
+            block, declaration.description, variables, token, DEFAULT_EXPERIMENT, tool, nb.states, c_files)
     else:
         entries["modelDescription.xml"] = fmi3_model_description(
-            block, cls.DESCRIPTION, variables, token, DEFAULT_EXPERIMENT, tool, nb.states)
+            block, declaration.description, variables, token, DEFAULT_EXPERIMENT, tool, nb.states)
         entries["sources/buildDescription.xml"] = fmi3_build_description(
             block, c_files, f"{block}: shared FMI 3 glue, matrix helpers and the block physics")
     target = Path(out_dir) / f"fmi{fmi_version}"

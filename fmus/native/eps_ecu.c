@@ -1,19 +1,21 @@
-/* EpsEcu physics: LQR assist u = -K x_hat on measurements or observer estimates, as fmus/eps_ecu.py.
+/* EpsEcu physics: the C twin of models/ecu.py (EcuStepper); the mode table and the state layout come from
+ * models/ecu.py through the generated EpsEcu_vars.h.
  *
- * Paper state x = [omega_v, omega_s, theta_v - theta_s] with A, B, G of models/column.state_space; the
- * extended state xe = [x, tau_v, tau_a] with Ae = [[A, G], [0, 0]], Be = [B; 0; 0]; continuous-time gains:
+ * Paper state x = [omega_v, omega_s, theta_v - theta_s] with A, B, G of models/column.state_space.
  *   known-input observer  x3' = (A - L C1) x3 + [B G L] [u, tau_driver_known, tau_load_known, omega_s_meas]
  *   extended observer     xe' = (Ae - Le Ce) xe + [Be Le] [u, omega_s_meas, tau_torsion_meas]
- *   C1 = [0 1 0], Ce = [[0 1 0 0 0], [0 0 k 0 0]].
- * Modes: off = 1 (u = 0), state_feedback = 2 (x_hat = the measurements), observer_known_inputs = 3 (x3),
- * extended_observer = 4 (xe[1..3]); the torque estimates are xe[4..5] except in mode 3 (the known torques).
+ *     xe = [x, tau_v, tau_a], Ae = [[A, G], [0, 0]]
+ *   decoupled observer    xd' = (Ad - Ld Cd) xd + [Bd Ld] [u, omega_s_meas, tau_torsion_meas]
+ *     xd = [x, tau_v, tau_v', tau_a, tau_a'], ramp model of both torques
+ *   C1 = [0 1 0], Ce and Cd pick omega_s and k * torsion.
+ * Modes (ECU_* tables): which estimate feeds u = -K x_hat (- k_ff tau_v_hat with feedforward), which torque
+ * estimates are output (-1: the known inputs), u = 0 when the command is off.
  *
  * Co-Simulation: per step the command u of the last communication point is held, the known torques are
  * held, the sensors (omega_s, tau_torsion) ramp linearly from their previous to their present values, and
- * both observers take the exact step of that (first-order hold, cached per step size); then the sensors
- * are sampled and u = -K x_hat. The outputs depend on this internal state only.
- * Model Exchange: the same observers in continuous time with u = -K x_hat at every instant.
- * Internal state x = [x3 (3), xe (5) | u, x_meas (3), y_prev (2)]: the first 8 are the continuous states.
+ * every observer takes the exact step of that (first-order hold, cached per step size); then the sensors
+ * are sampled and u is recomputed. The outputs depend on this internal state only.
+ * Model Exchange: the same observers in continuous time with u computed at every instant.
  */
 #include <math.h>
 #include <string.h>
@@ -21,15 +23,31 @@
 #include "EpsEcu_vars.h"
 #include "eps_linalg.h"
 
-enum { MODE_OFF = 1, MODE_STATE_FEEDBACK = 2, MODE_KNOWN_INPUTS = 3, MODE_EXTENDED = 4 };
-enum { X3 = 0, XE = 3, U = 8, XMEAS = 9, YPREV = 12 };  /* offsets in x */
+typedef struct {
+    int n, m;            /* states, inputs v */
+    double F[49], Bin[49], B1[14];   /* x' = F x + Bin v; B1: the sensor columns of Bin */
+    double Phi[49], G0[49], G1[14];  /* the cached first-order-hold step */
+} Observer;
 
 typedef struct {
-    double A3[9], B3[12], L3[3];    /* known-input observer, inputs [u, tau_v, tau_a, omega_s] */
-    double Ae[25], Be[15], Le[10];  /* extended observer, inputs [u, omega_s, tau_torsion] */
-    double h;                       /* step size of the cached discretizations; 0 = none */
-    double Phi3[9], G03[12], G13[3], Phie[25], G0e[15], G1e[10];
+    Observer known, ext, dec;
+    double h;            /* step size of the cached discretizations; 0 = none */
 } EcuWork;
+
+/* F = Ax - Lx C, Bin = [Bx | Lx] for the outputs omega_s (state 1) and k * torsion (state 2) */
+static void two_sensor_observer(Observer *o, int n, const double *Ax, const double *Bx, const double *Lx, double k)
+{
+    o->n = n;
+    o->m = 3;
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) o->F[i * n + j] = Ax[i * n + j];
+        o->F[i * n + 1] -= Lx[i * 2 + 0];
+        o->F[i * n + 2] -= Lx[i * 2 + 1] * k;
+        o->Bin[i * 3 + 0] = Bx[i];
+        o->Bin[i * 3 + 1] = o->B1[i * 2 + 0] = Lx[i * 2 + 0];
+        o->Bin[i * 3 + 2] = o->B1[i * 2 + 1] = Lx[i * 2 + 1];
+    }
+}
 
 static void setup(const double *v, void *work)
 {
@@ -40,118 +58,129 @@ static void setup(const double *v, void *work)
     const double B[3] = {0.0, N2 / JT, 0.0};
     const double G[3][2] = {{1.0 / Jv, 0.0}, {0.0, 1.0 / (N1 * JT)}, {0.0, 0.0}};
     const double L[3] = {v[VR_L_1], v[VR_L_2], v[VR_L_3]};
-    const double Le[5][2] = {{v[VR_Le_1_1], v[VR_Le_1_2]}, {v[VR_Le_2_1], v[VR_Le_2_2]}, {v[VR_Le_3_1], v[VR_Le_3_2]},
-                             {v[VR_Le_4_1], v[VR_Le_4_2]}, {v[VR_Le_5_1], v[VR_Le_5_2]}};
-    const double C1[3] = {0.0, 1.0, 0.0};
-    const double Ce[2][5] = {{0.0, 1.0, 0.0, 0.0, 0.0}, {0.0, 0.0, k, 0.0, 0.0}};
-    double Aext[5][5] = {{0.0}};
+    const double Le[10] = {v[VR_Le_1_1], v[VR_Le_1_2], v[VR_Le_2_1], v[VR_Le_2_2], v[VR_Le_3_1], v[VR_Le_3_2],
+                           v[VR_Le_4_1], v[VR_Le_4_2], v[VR_Le_5_1], v[VR_Le_5_2]};
+    const double Ld[14] = {v[VR_Ld_1_1], v[VR_Ld_1_2], v[VR_Ld_2_1], v[VR_Ld_2_2], v[VR_Ld_3_1], v[VR_Ld_3_2],
+                           v[VR_Ld_4_1], v[VR_Ld_4_2], v[VR_Ld_5_1], v[VR_Ld_5_2], v[VR_Ld_6_1], v[VR_Ld_6_2],
+                           v[VR_Ld_7_1], v[VR_Ld_7_2]};
+    double Ae[25] = {0.0}, Be[5] = {0.0}, Ad[49] = {0.0}, Bd[7] = {0.0};
 
     memset(w, 0, sizeof *w);
+    w->known.n = 3;
+    w->known.m = 4;
     for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) w->A3[i * 3 + j] = A[i][j] - L[i] * C1[j];
-        w->B3[i * 4 + 0] = B[i];
-        w->B3[i * 4 + 1] = G[i][0];
-        w->B3[i * 4 + 2] = G[i][1];
-        w->B3[i * 4 + 3] = L[i];
-        w->L3[i] = L[i];
-        for (int j = 0; j < 3; j++) Aext[i][j] = A[i][j];
-        Aext[i][3] = G[i][0];
-        Aext[i][4] = G[i][1];
+        for (int j = 0; j < 3; j++) {
+            w->known.F[i * 3 + j] = A[i][j] - (j == 1 ? L[i] : 0.0);
+            Ae[i * 5 + j] = Ad[i * 7 + j] = A[i][j];
+        }
+        w->known.Bin[i * 4 + 0] = Be[i] = Bd[i] = B[i];
+        w->known.Bin[i * 4 + 1] = G[i][0];
+        w->known.Bin[i * 4 + 2] = G[i][1];
+        w->known.Bin[i * 4 + 3] = w->known.B1[i] = L[i];
+        Ae[i * 5 + 3] = Ad[i * 7 + 3] = G[i][0];
+        Ae[i * 5 + 4] = Ad[i * 7 + 5] = G[i][1];
     }
-    for (int i = 0; i < 5; i++) {
-        for (int j = 0; j < 5; j++) w->Ae[i * 5 + j] = Aext[i][j] - (Le[i][0] * Ce[0][j] + Le[i][1] * Ce[1][j]);
-        w->Be[i * 3 + 0] = i < 3 ? B[i] : 0.0;
-        w->Be[i * 3 + 1] = w->Le[i * 2 + 0] = Le[i][0];
-        w->Be[i * 3 + 2] = w->Le[i * 2 + 1] = Le[i][1];
-    }
+    Ad[3 * 7 + 4] = Ad[5 * 7 + 6] = 1.0;
+    two_sensor_observer(&w->ext, 5, Ae, Be, Le, k);
+    two_sensor_observer(&w->dec, 7, Ad, Bd, Ld, k);
     w->h = 0.0;
 }
 
-/* x_hat by mode; `meas` are the measurements the mode state_feedback uses */
-static const double *estimate(const double *v, const double *x, const double *meas)
+static double torque_at(const double *v, const double *x, int at, unsigned known_vr)
 {
-    switch ((int)v[VR_mode]) {
-    case MODE_STATE_FEEDBACK: return meas;
-    case MODE_KNOWN_INPUTS: return x + X3;
-    default: return x + XE;
-    }
+    return at < 0 ? v[known_vr] : x[at];
 }
 
 static double command(const double *v, const double *x)
 {
-    const double *xh = estimate(v, x, x + XMEAS);
-    if ((int)v[VR_mode] == MODE_OFF) return 0.0;
-    return -(v[VR_K_1] * xh[0] + v[VR_K_2] * xh[1] + v[VR_K_3] * xh[2]);
+    const int mode = (int)v[VR_mode];
+    const double *xh = x + ECU_ESTIMATE_AT[mode];
+    double u;
+    if (!ECU_COMMAND_ON[mode]) return 0.0;
+    u = -(v[VR_K_1] * xh[0] + v[VR_K_2] * xh[1] + v[VR_K_3] * xh[2]);
+    if (ECU_FEEDFORWARD[mode]) u -= v[VR_k_ff] * x[ECU_DRIVER_TORQUE_AT[mode]];
+    return u;
 }
 
 /* sample the sensors, then the command: the end of every step, the start of the run, and (Model Exchange)
  * every instant */
 static void sample(const double *v, double *x)
 {
-    x[XMEAS + 0] = v[VR_omega_sw_meas];
-    x[XMEAS + 1] = v[VR_omega_s_meas];
-    x[XMEAS + 2] = v[VR_torsion_meas];
-    x[YPREV + 0] = v[VR_omega_s_meas];
-    x[YPREV + 1] = v[VR_tau_torsion_meas];
-    x[U] = command(v, x);
+    x[ECU_X_MEAS + 0] = v[VR_omega_sw_meas];
+    x[ECU_X_MEAS + 1] = v[VR_omega_s_meas];
+    x[ECU_X_MEAS + 2] = v[VR_torsion_meas];
+    x[ECU_Y_PREV + 0] = v[VR_omega_s_meas];
+    x[ECU_Y_PREV + 1] = v[VR_tau_torsion_meas];
+    x[ECU_U] = command(v, x);
 }
 
 static void initial_state(const double *v, const void *work, double *x)
 {
     (void)work;
-    memset(x, 0, (YPREV + 2) * sizeof(double));
+    memset(x, 0, EPS_N_X * sizeof(double));
     sample(v, x);
+}
+
+static void observer_step(Observer *o, double *x, const double *in, const double *slope)
+{
+    double a[7], b[7], c[7];
+    const int q = o->m == 4 ? 1 : 2;
+    eps_matvec(o->n, o->n, o->Phi, x, a);
+    eps_matvec(o->n, o->m, o->G0, in, b);
+    eps_matvec(o->n, q, o->G1, slope, c);
+    for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
 }
 
 static void step(const double *v, void *work, double *x, double h)
 {
     EcuWork *w = (EcuWork *)work;
+    Observer *obs[3] = {&w->known, &w->ext, &w->dec};
     const double y[2] = {v[VR_omega_s_meas], v[VR_tau_torsion_meas]};
-    const double slope[2] = {(y[0] - x[YPREV]) / h, (y[1] - x[YPREV + 1]) / h};
-    const double in3[4] = {x[U], v[VR_tau_driver_known], v[VR_tau_load_known], x[YPREV]};
-    const double ine[3] = {x[U], x[YPREV], x[YPREV + 1]};
-    double a[5], b[5], c[5];
+    const double slope[2] = {(y[0] - x[ECU_Y_PREV]) / h, (y[1] - x[ECU_Y_PREV + 1]) / h};
+    const double in3[4] = {x[ECU_U], v[VR_tau_driver_known], v[VR_tau_load_known], x[ECU_Y_PREV]};
+    const double in2[3] = {x[ECU_U], x[ECU_Y_PREV], x[ECU_Y_PREV + 1]};
     if (h != w->h) {
-        eps_foh(3, 4, 1, w->A3, w->B3, w->L3, h, w->Phi3, w->G03, w->G13);
-        eps_foh(5, 3, 2, w->Ae, w->Be, w->Le, h, w->Phie, w->G0e, w->G1e);
+        for (int i = 0; i < 3; i++)
+            eps_foh(obs[i]->n, obs[i]->m, obs[i]->m == 4 ? 1 : 2, obs[i]->F, obs[i]->Bin, obs[i]->B1, h,
+                    obs[i]->Phi, obs[i]->G0, obs[i]->G1);
         w->h = h;
     }
-    eps_matvec(3, 3, w->Phi3, x + X3, a);
-    eps_matvec(3, 4, w->G03, in3, b);
-    for (int i = 0; i < 3; i++) x[X3 + i] = a[i] + b[i] + w->G13[i] * slope[0];
-    eps_matvec(5, 5, w->Phie, x + XE, a);
-    eps_matvec(5, 3, w->G0e, ine, b);
-    eps_matvec(5, 2, w->G1e, slope, c);
-    for (int i = 0; i < 5; i++) x[XE + i] = a[i] + b[i] + c[i];
+    observer_step(&w->known, x + ECU_X3, in3, slope);
+    observer_step(&w->ext, x + ECU_XE, in2, slope);
+    observer_step(&w->dec, x + ECU_XD, in2, slope);
     sample(v, x);
 }
 
 static void outputs(double *v, const void *work, const double *x)
 {
     (void)work;
-    const double *xh = estimate(v, x, x + XMEAS);
-    const int known = (int)v[VR_mode] == MODE_KNOWN_INPUTS;
-    v[VR_tau_motor] = x[U];
+    const int mode = (int)v[VR_mode];
+    const double *xh = x + ECU_ESTIMATE_AT[mode];
+    v[VR_tau_motor] = x[ECU_U];
     v[VR_omega_sw_hat] = xh[0];
     v[VR_omega_s_hat] = xh[1];
     v[VR_torsion_hat] = xh[2];
-    v[VR_tau_driver_hat] = known ? v[VR_tau_driver_known] : x[XE + 3];
-    v[VR_tau_load_hat] = known ? v[VR_tau_load_known] : x[XE + 4];
+    v[VR_tau_driver_hat] = torque_at(v, x, ECU_DRIVER_TORQUE_AT[mode], VR_tau_driver_known);
+    v[VR_tau_load_hat] = torque_at(v, x, ECU_LOAD_TORQUE_AT[mode], VR_tau_load_known);
+}
+
+static void observer_derivatives(const Observer *o, const double *x, const double *in, double *dx)
+{
+    double a[7], b[7];
+    eps_matvec(o->n, o->n, o->F, x, a);
+    eps_matvec(o->n, o->m, o->Bin, in, b);
+    for (int i = 0; i < o->n; i++) dx[i] = a[i] + b[i];
 }
 
 static void derivatives(const double *v, const void *work, const double *x, double *dx)
 {
     const EcuWork *w = (const EcuWork *)work;
-    const double u = x[U];  /* tracked: u = -K x_hat now */
+    const double u = x[ECU_U];  /* tracked: u computed now */
     const double in3[4] = {u, v[VR_tau_driver_known], v[VR_tau_load_known], v[VR_omega_s_meas]};
-    const double ine[3] = {u, v[VR_omega_s_meas], v[VR_tau_torsion_meas]};
-    double a[5], b[5];
-    eps_matvec(3, 3, w->A3, x + X3, a);
-    eps_matvec(3, 4, w->B3, in3, b);
-    for (int i = 0; i < 3; i++) dx[X3 + i] = a[i] + b[i];
-    eps_matvec(5, 5, w->Ae, x + XE, a);
-    eps_matvec(5, 3, w->Be, ine, b);
-    for (int i = 0; i < 5; i++) dx[XE + i] = a[i] + b[i];
+    const double in2[3] = {u, v[VR_omega_s_meas], v[VR_tau_torsion_meas]};
+    observer_derivatives(&w->known, x + ECU_X3, in3, dx + ECU_X3);
+    observer_derivatives(&w->ext, x + ECU_XE, in2, dx + ECU_XE);
+    observer_derivatives(&w->dec, x + ECU_XD, in2, dx + ECU_XD);
 }
 
 static void track_inputs(const double *v, const void *work, double *x)

@@ -136,7 +136,7 @@ class Fmu:
 
 
 def outputs_of(block):
-    return [v.name for v in build_native.slave_class(block).VARIABLES if v.causality == "output"]
+    return [v.name for v in build_native.DECLARATIONS[block].variables if v.causality == "output"]
 
 
 def run_cs(path, inputs, outputs, n=2000, h=1e-3, params=None):

@@ -1,0 +1,121 @@
+"""Block declarations: every FMU variable (name, causality, unit, rules, dependencies), without pythonfmu.
+
+``DECLARATIONS[block]`` is the single declaration that the pythonfmu slaves register, that ``build.py``
+writes into their modelDescription and that the native build turns into C headers.
+"""
+from dataclasses import dataclass, field
+
+from fmus.contracts_io import contract_vars
+from models import control, ecu
+from models.column import ColumnParams
+from models.params import describe
+from models.tire import KAPPA_NU_MODES, TireParams
+
+@dataclass
+class Var:
+    """One FMU variable. ``enum`` (item names) makes it an FMI Enumeration, values 1..n."""
+    name: str
+    causality: str
+    unit: str = "1"
+    description: str = ""
+    start: object = 0.0
+    variability: str = None
+    min: float = None
+    max: float = None
+    enum: tuple = None
+    depends_on: tuple = ()  # inputs an output depends on directly (direct feedthrough)
+    attr: str = field(default=None)
+
+    def __post_init__(self):
+        if self.variability is None:
+            self.variability = "continuous" if self.causality in ("input", "output") else "fixed"
+        if self.attr is None:
+            self.attr = self.name.replace("[", "_").replace(",", "_").replace("]", "")
+
+
+def params_vars(described, prefix=""):
+    """Parameter Vars from ``models.params.describe`` metadata."""
+    out = []
+    for name, meta in described.items():
+        desc = meta["description"]
+        low = 0.0 if meta["rule"] == "nonnegative" else None
+        out.append(Var(prefix + name, "parameter", meta["unit"], desc, float(meta["default"]), min=low))
+    return out
+
+
+@dataclass(frozen=True)
+class BlockDeclaration:
+    description: str
+    variables: list
+
+
+COLUMN_INITIAL = [
+    Var("theta_sw_0", "parameter", "rad", "Initial steering-wheel angle", 0.0),
+    Var("theta_s_0", "parameter", "rad", "Initial column angle", 0.0),
+    Var("omega_sw_0", "parameter", "rad/s", "Initial steering-wheel speed", 0.0),
+    Var("omega_s_0", "parameter", "rad/s", "Initial column speed", 0.0),
+]
+
+ECU_DEFAULT = control.design_ecu(ColumnParams())
+_PER_OMEGA = ("1/s", "1/s", "1", "N.m/rad", "N.m/rad")           # d(state)/dt per rad/s of omega_s
+_PER_TORQUE = ("rad/(N.m.s2)", "rad/(N.m.s2)", "rad/(N.m.s)", "1/s", "1/s")  # per N.m of tau_torsion
+# decoupled state [omega_v, omega_s, torsion, tau_v, tau_v', tau_a, tau_a']
+_PER_OMEGA_D = ("1/s", "1/s", "1", "N.m/rad", "N.m/(rad.s)", "N.m/rad", "N.m/(rad.s)")
+_PER_TORQUE_D = ("rad/(N.m.s2)", "rad/(N.m.s2)", "rad/(N.m.s)", "1/s", "1/s2", "1/s", "1/s2")
+
+
+def ecu_gain_vars(d):
+    """K, L and Le (continuous-time) as parameters, with the units of d(state)/dt per measured output."""
+    out = [Var(f"K[{i + 1}]", "parameter", unit, f"LQR gain on {x} (u = -K x)", float(d.K[i]))
+           for i, (x, unit) in enumerate((("omega_sw", "N.m.s/rad"), ("omega_s", "N.m.s/rad"),
+                                          ("torsion", "N.m/rad")))]
+    out += [Var(f"L[{i + 1}]", "parameter", _PER_OMEGA[i], f"Known-input observer gain, row {i + 1} (y = omega_s)",
+                float(d.L[i, 0])) for i in range(3)]
+    for i in range(5):
+        for j, units in enumerate((_PER_OMEGA, _PER_TORQUE)):
+            out.append(Var(f"Le[{i + 1},{j + 1}]", "parameter", units[i],
+                           f"Extended observer gain, state {i + 1}, output {j + 1} (omega_s, tau_torsion)",
+                           float(d.Le[i, j])))
+    return out
+
+
+def ecu_design_vars(d):
+    """The gains of the designs beyond the paper: decoupled observer Ld and driver-torque feedforward."""
+    out = []
+    for i in range(7):
+        for j, units in enumerate((_PER_OMEGA_D, _PER_TORQUE_D)):
+            out.append(Var(f"Ld[{i + 1},{j + 1}]", "parameter", units[i],
+                           f"Decoupled observer gain, state {i + 1}, output {j + 1} (omega_s, tau_torsion)",
+                           float(d.Ld[i, j])))
+    out.append(Var("k_ff", "parameter", "1", "Driver-torque feedforward of mode assist_preserving "
+                   "(u = -K x_hat - k_ff tau_v_hat)", float(d.k_ff)))
+    return out
+
+
+DECLARATIONS = {
+    "SteeringColumn": BlockDeclaration(
+        "EPS steering column, paper eqs. (1)-(2); exact step for inputs held over the step",
+        contract_vars("SteeringColumn", depends={"alpha_sw": ("tau_driver",)})
+        + params_vars(describe(ColumnParams)) + COLUMN_INITIAL),
+    "LuGreTire": BlockDeclaration(
+        "Modified LuGre tire/road torque about the steering axis (self-aligning + sticking), "
+        "paper eqs. (9)-(23); exact exponential step for inputs held over the step",
+        contract_vars("LuGreTire", depends={"tau_load": ("delta", "delta_dot", "v"), "M_sa": ("delta", "v"),
+                                            "M_st": ("delta_dot", "v"), "beta": ("delta", "v")})
+        + params_vars(describe(TireParams))
+        + [Var("kappa_nu_mode", "parameter", "1",
+               "kappa/nu of the lumped model: consistent (steady state of the distributed model) "
+               "or paper (printed constants; unstable near straight-ahead without the guard)",
+               "consistent", enum=KAPPA_NU_MODES)]),
+    "EpsEcu": BlockDeclaration(
+        "EPS controller/observer: sampled LQR oscillation damping (default gains: the paper's q1=3, q2=12, "
+        "r=1) on measured or estimated states, with a known-input, an extended and a decoupled torque observer",
+        contract_vars("EpsEcu", depends={"tau_driver_hat": ("tau_driver_known",),
+                                         "tau_load_hat": ("tau_load_known",)})
+        + [Var("mode", "parameter", "1", "Control mode: " + "; ".join(
+            f"{m} ({ecu.MODE_DESCRIPTIONS[m]})" for m in ecu.MODE_NAMES), "extended_observer",
+            variability="tunable", enum=ecu.MODE_NAMES)]
+        + ecu_gain_vars(ECU_DEFAULT)
+        + params_vars(describe(ColumnParams))
+        + ecu_design_vars(ECU_DEFAULT)),
+}

@@ -1,0 +1,184 @@
+"""The EPS ECU as a sampled-data stepper: LQR on measured or estimated states, three observers.
+
+Per communication step the command u of the last communication point is held, the known torques are
+held, the sensors (omega_s, tau_torsion) ramp linearly from their previous to their present values, and
+every observer takes the exact step of that (first-order hold); then the sensors are sampled and u is
+recomputed. The FMU adapters (pythonfmu and C) and ``models.reference`` all follow ``MODES``.
+
+Observers (continuous-time gains):
+- known-input (3 states, y = omega_s, the driver and load torques known),
+- extended (5 states [x, tau_v, tau_a], constant-torque model, y = omega_s and tau_torsion): the paper's,
+- decoupled (7 states [x, tau_v, tau_v', tau_a, tau_a'], ramp model, structured gain
+  ``control.decoupled_observer_gain``).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import column, control
+from .column import ColumnParams
+
+
+@dataclass(frozen=True)
+class Mode:
+    """What one ECU mode uses: the state estimate, the torque estimates, the command law."""
+    name: str
+    estimate: str       # measured | known_inputs | extended | decoupled
+    torques: str        # known | extended | decoupled
+    command: bool       # False: u = 0
+    feedforward: bool   # u = -K x_hat - k_ff tau_v_hat
+
+
+# The one declaration of the mode enumeration (FMU values 1..n in this order).
+MODES = (
+    Mode("off", "extended", "extended", False, False),
+    Mode("state_feedback", "measured", "extended", True, False),
+    Mode("observer_known_inputs", "known_inputs", "known", True, False),
+    Mode("extended_observer", "extended", "extended", True, False),
+    Mode("assist_preserving", "extended", "extended", True, True),
+    Mode("decoupled_observer", "decoupled", "decoupled", True, False),
+)
+MODE_NAMES = tuple(m.name for m in MODES)
+MODE_DESCRIPTIONS = {
+    "off": "u = 0",
+    "state_feedback": "u = -K x, x measured",
+    "observer_known_inputs": "u = -K x_hat, known-input observer",
+    "extended_observer": "u = -K x_hat, the paper's extended torque observer",
+    "assist_preserving": "u = -K x_hat - k_ff tau_v_hat (extended observer): keeps the open-loop DC gain",
+    "decoupled_observer": "u = -K x_hat, decoupled ramp-model torque observer",
+}
+
+# Layout of the internal state vector (the C FMU uses the same offsets).
+LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2)}
+N_INTERNAL = 21
+ESTIMATE_OFFSET = {"measured": LAYOUT["x_meas"][0], "known_inputs": LAYOUT["x3"][0],
+                   "extended": LAYOUT["xe"][0], "decoupled": LAYOUT["xd"][0]}
+TORQUE_OFFSET = {"known": (-1, -1), "extended": (LAYOUT["xe"][0] + 3, LAYOUT["xe"][0] + 4),
+                 "decoupled": (LAYOUT["xd"][0] + 3, LAYOUT["xd"][0] + 5)}  # -1: the known input
+
+
+def mode_by_name(name):
+    if name not in MODE_NAMES:
+        raise ValueError(f"ECU mode {name!r}: must be one of {', '.join(MODE_NAMES)}")
+    return MODES[MODE_NAMES.index(name)]
+
+
+def observer_systems(p: ColumnParams, d: control.EcuDesign):
+    """{name: (F, Bin, B1)}: x' = F x + Bin v with v = [u, w..., y...], B1 the sensor columns of Bin.
+
+    known_inputs: v = [u, tau_v, tau_a, omega_s]; extended and decoupled: v = [u, omega_s, tau_torsion]."""
+    A, B, G, _ = column.state_space(p)
+    L = np.asarray(d.L, float).reshape(3, 1)
+    C1 = control.output_matrix(p, ["omega_s"], 3)
+    systems = {"known_inputs": (A - L @ C1, np.hstack([B, G, L]), L)}
+    for name, (Ax, Bx), Lx in (("extended", control.extended_matrices(p), d.Le),
+                               ("decoupled", control.decoupled_matrices(p), d.Ld)):
+        Lx = np.asarray(Lx, float)
+        C = control.output_matrix(p, list(control.EXTENDED_OUTPUTS), Ax.shape[0])
+        systems[name] = (Ax - Lx @ C, np.hstack([Bx, Lx]), Lx)
+    return systems
+
+
+class EcuStepper:
+    """The ECU's internal state z (``LAYOUT``) stepped over communication steps."""
+
+    def __init__(self, p: ColumnParams, design: control.EcuDesign):
+        self.K = np.asarray(design.K, float).ravel()
+        self.k_ff = float(design.k_ff)
+        self.systems = observer_systems(p, design)
+        self._h = None
+
+    @staticmethod
+    def part(z, name):
+        first, n = LAYOUT[name]
+        return z[first:first + n]
+
+    def estimate(self, mode, z):
+        first = ESTIMATE_OFFSET[mode.estimate]
+        return z[first:first + 3]
+
+    def torques(self, mode, z, tau_driver_known, tau_load_known):
+        if mode.torques == "known":
+            return tau_driver_known, tau_load_known
+        i, j = TORQUE_OFFSET[mode.torques]
+        return z[i], z[j]
+
+    def command(self, mode, z):
+        if not mode.command:
+            return 0.0
+        u = -float(self.K @ self.estimate(mode, z))
+        if mode.feedforward:
+            u -= self.k_ff * self.torques(mode, z, 0.0, 0.0)[0]
+        return u
+
+    def sample(self, mode, z, sensors, measured):
+        """Store the sensors (omega_s, tau_torsion) and the measured state, then the command."""
+        self.part(z, "x_meas")[:] = measured
+        self.part(z, "y_prev")[:] = sensors
+        self.part(z, "u")[0] = self.command(mode, z)
+
+    def initial(self, mode, sensors, measured):
+        z = np.zeros(N_INTERNAL)
+        self.sample(mode, z, sensors, measured)
+        return z
+
+    def step(self, mode, z, sensors, measured, known_torques, h):
+        """z after one step of length h; sensors and measured are the values at its end."""
+        if h != self._h:
+            self._steps = {name: column.foh_discretize(F, Bin, B1, h) for name, (F, Bin, B1) in self.systems.items()}
+            self._h = h
+        z = z.copy()
+        u = z[LAYOUT["u"][0]]
+        y_prev = self.part(z, "y_prev").copy()
+        slope = (np.asarray(sensors, float) - y_prev) / h
+        inputs = {"known_inputs": (np.array([u, known_torques[0], known_torques[1], y_prev[0]]), slope[:1]),
+                  "extended": (np.array([u, y_prev[0], y_prev[1]]), slope),
+                  "decoupled": (np.array([u, y_prev[0], y_prev[1]]), slope)}
+        for name, key in (("known_inputs", "x3"), ("extended", "xe"), ("decoupled", "xd")):
+            Phi, G0, G1 = self._steps[name]
+            v, s = inputs[name]
+            x = self.part(z, key)
+            x[:] = Phi @ x + G0 @ v + G1 @ s
+        self.sample(mode, z, sensors, measured)
+        return z
+
+    def outputs(self, mode, z, known_torques):
+        x = self.estimate(mode, z)
+        tau_v, tau_a = self.torques(mode, z, *known_torques)
+        return {"tau_motor": z[LAYOUT["u"][0]], "omega_sw_hat": x[0], "omega_s_hat": x[1], "torsion_hat": x[2],
+                "tau_driver_hat": tau_v, "tau_load_hat": tau_a}
+
+    def derivatives(self, mode, z, sensors, known_torques, u):
+        """Continuous-time observer derivatives (the reference and Model Exchange): {key: dx}."""
+        out = {}
+        v = {"known_inputs": np.array([u, known_torques[0], known_torques[1], sensors[0]]),
+             "extended": np.array([u, sensors[0], sensors[1]]), "decoupled": np.array([u, sensors[0], sensors[1]])}
+        for name, key in (("known_inputs", "x3"), ("extended", "xe"), ("decoupled", "xd")):
+            F, Bin, _ = self.systems[name]
+            out[key] = F @ self.part(z, key) + Bin @ v[name]
+        return out
+
+
+def design_parameters(q1=control.PAPER_WEIGHTS[0], q2=control.PAPER_WEIGHTS[1], r=control.PAPER_WEIGHTS[2],
+                      observer_poles=control.KNOWN_INPUT_POLES, extended_poles=control.EXTENDED_POLES,
+                      wheel_poles=control.DECOUPLED_WHEEL_POLES, motor_poles=control.DECOUPLED_MOTOR_POLES,
+                      **column_params):
+    """ECU parameters {FMU variable name: value} for LQR weights and observer poles.
+
+    This is the scenario ``design:`` hook: ``function: models.ecu:design_parameters``.
+    """
+    p = ColumnParams(**column_params)
+    d = control.design_ecu(p, q1, q2, r, observer_poles, extended_poles, wheel_poles, motor_poles)
+    values = gain_values(d)
+    values.update({k: float(v) for k, v in column_params.items()})
+    return values
+
+
+def gain_values(d: control.EcuDesign):
+    """{FMU parameter name: value} of every gain of a design."""
+    values = {f"K[{i + 1}]": float(d.K[i]) for i in range(3)}
+    values.update({f"L[{i + 1}]": float(d.L[i, 0]) for i in range(3)})
+    values.update({f"Le[{i + 1},{j + 1}]": float(d.Le[i, j]) for i in range(5) for j in range(2)})
+    values.update({f"Ld[{i + 1},{j + 1}]": float(d.Ld[i, j]) for i in range(7) for j in range(2)})
+    values["k_ff"] = float(d.k_ff)
+    return values
