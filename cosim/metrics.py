@@ -15,20 +15,30 @@ def _window(time, spec):
 def lag(x, ref, dt, max_lag=None):
     """Time by which x lags ref (x(t) ~ ref(t - lag)): the shift with the largest correlation coefficient
     between the overlapping parts, refined by a parabola through the peak; searched within +-max_lag
-    (default a quarter of the record)."""
+    (default a quarter of the record). Cross-correlation and the overlap sums by FFT: O(n log n)."""
     x = np.asarray(x, float)
     ref = np.asarray(ref, float)
     n = min(len(x), len(ref))
+    x, ref = x[:n], ref[:n]
     k_max = int(round(max_lag / dt)) if max_lag else n // 4
     k_max = max(1, min(k_max, n - 2))
     shifts = np.arange(-k_max, k_max + 1)
-    score = np.empty(len(shifts))
-    for i, k in enumerate(shifts):
-        a, b = (x[k:n], ref[:n - k]) if k >= 0 else (x[:n + k], ref[-k:n])
-        a = a - a.mean()
-        b = b - b.mean()
-        denom = math.sqrt(float(a @ a) * float(b @ b))
-        score[i] = float(a @ b) / denom if denom > 0 else -math.inf
+    # overlap of shift k: x[k:n] with ref[:n-k] (k >= 0), x[:n+k] with ref[-k:n] (k < 0)
+    size = 1 << int(2 * n - 1).bit_length()
+    cross = np.fft.irfft(np.fft.rfft(x, size) * np.conj(np.fft.rfft(ref, size)), size)
+    sxy = cross[shifts % size]
+    cx, cx2 = np.concatenate([[0.0], np.cumsum(x)]), np.concatenate([[0.0], np.cumsum(x * x)])
+    cr, cr2 = np.concatenate([[0.0], np.cumsum(ref)]), np.concatenate([[0.0], np.cumsum(ref * ref)])
+    pos = shifts >= 0
+    a_lo, a_hi = np.where(pos, shifts, 0), np.where(pos, n, n + shifts)      # x part
+    b_lo, b_hi = np.where(pos, 0, -shifts), np.where(pos, n - shifts, n)      # ref part
+    m = (a_hi - a_lo).astype(float)
+    sx, sx2 = cx[a_hi] - cx[a_lo], cx2[a_hi] - cx2[a_lo]
+    sr, sr2 = cr[b_hi] - cr[b_lo], cr2[b_hi] - cr2[b_lo]
+    cov = sxy - sx * sr / m
+    var = np.maximum(sx2 - sx * sx / m, 0.0) * np.maximum(sr2 - sr * sr / m, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        score = np.where(var > 0, cov / np.sqrt(var), -math.inf)
     i = int(np.argmax(score))
     shift = 0.0
     if 0 < i < len(score) - 1 and np.all(np.isfinite(score[i - 1:i + 2])):

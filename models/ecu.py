@@ -53,6 +53,7 @@ LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16,
 N_INTERNAL = 21
 ESTIMATE_OFFSET = {"measured": LAYOUT["x_meas"][0], "known_inputs": LAYOUT["x3"][0],
                    "extended": LAYOUT["xe"][0], "decoupled": LAYOUT["xd"][0]}
+OBSERVER_STATE = {"known_inputs": "x3", "extended": "xe", "decoupled": "xd"}
 TORQUE_OFFSET = {"known": (-1, -1), "extended": (LAYOUT["xe"][0] + 3, LAYOUT["xe"][0] + 4),
                  "decoupled": (LAYOUT["xd"][0] + 3, LAYOUT["xd"][0] + 5)}  # -1: the known input
 
@@ -134,7 +135,7 @@ class EcuStepper:
         inputs = {"known_inputs": (np.array([u, known_torques[0], known_torques[1], y_prev[0]]), slope[:1]),
                   "extended": (np.array([u, y_prev[0], y_prev[1]]), slope),
                   "decoupled": (np.array([u, y_prev[0], y_prev[1]]), slope)}
-        for name, key in (("known_inputs", "x3"), ("extended", "xe"), ("decoupled", "xd")):
+        for name, key in OBSERVER_STATE.items():
             Phi, G0, G1 = self._steps[name]
             v, s = inputs[name]
             x = self.part(z, key)
@@ -148,15 +149,11 @@ class EcuStepper:
         return {"tau_motor": z[LAYOUT["u"][0]], "omega_sw_hat": x[0], "omega_s_hat": x[1], "torsion_hat": x[2],
                 "tau_driver_hat": tau_v, "tau_load_hat": tau_a}
 
-    def derivatives(self, mode, z, sensors, known_torques, u):
-        """Continuous-time observer derivatives (the reference and Model Exchange): {key: dx}."""
-        out = {}
-        v = {"known_inputs": np.array([u, known_torques[0], known_torques[1], sensors[0]]),
-             "extended": np.array([u, sensors[0], sensors[1]]), "decoupled": np.array([u, sensors[0], sensors[1]])}
-        for name, key in (("known_inputs", "x3"), ("extended", "xe"), ("decoupled", "xd")):
-            F, Bin, _ = self.systems[name]
-            out[key] = F @ self.part(z, key) + Bin @ v[name]
-        return out
+    def derivatives(self, observer, z, sensors, known_torques, u):
+        """Continuous-time derivative of one observer (known_inputs, extended, decoupled) in z."""
+        F, Bin, _ = self.systems[observer]
+        v = [u, known_torques[0], known_torques[1], sensors[0]] if observer == "known_inputs" else [u, *sensors]
+        return F @ self.part(z, OBSERVER_STATE[observer]) + Bin @ np.array(v)
 
 
 def design_parameters(q1=control.PAPER_WEIGHTS[0], q2=control.PAPER_WEIGHTS[1], r=control.PAPER_WEIGHTS[2],

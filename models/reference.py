@@ -3,18 +3,19 @@
 All blocks (column, optional tire, optional controller/observer) form one ODE solved by scipy's
 ``solve_ivp`` with tight tolerances (default LSODA, rtol 1e-9, atol 1e-11). The integration is split
 at every discontinuity of the driver torque (its release) so the solver never steps across one.
-Continuous-time control: u = -K x (state feedback) or u = -K x_hat (observers).
+Continuous-time control: the ECU modes of ``models.ecu`` (u = -K x, u = -K x_hat, with or without the
+driver-torque feedforward), the observer a mode uses integrated with its continuous-time gain.
 """
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import column, control, profiles
+from . import column, control, ecu, profiles
 from .column import ColumnParams
 from .tire import TireModel, TireParams
 
-CONTROLLERS = (None, "state_feedback", "observer_known_inputs", "extended_observer")
+CONTROLLERS = (None,) + tuple(m for m in ecu.MODE_NAMES if m != "off")
 
 
 @dataclass
@@ -35,7 +36,7 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
 
     column_params / tire_params: parameter sets (defaults: the paper's).
     tire: include the LuGre tire at constant vehicle speed ``speed`` [m/s] (or a callable of t).
-    controller: None, 'state_feedback', 'observer_known_inputs' or 'extended_observer'.
+    controller: None or an ECU mode of ``models.ecu`` other than 'off'.
     design: control.EcuDesign (default: the paper design).
     driver: callable tau_v(t); default: the spec's profile with ``amplitude`` and ``t_release``.
     breakpoints: times where a given ``driver`` jumps; the solver restarts there.
@@ -52,13 +53,11 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
         breakpoints = [t_release]
     breaks = [b for b in breakpoints if 0 < b < t_end]
     v_of_t = speed if callable(speed) else (lambda t: speed)
-    A, B, G, _ = column.state_space(cp)
-    Ae, Be = control.extended_matrices(cp)
     Ac, Bc = column.absolute_matrices(cp)
-    K = np.asarray(d.K, dtype=float).reshape(1, 3)
-    C1 = control.output_matrix(cp, ["omega_s"], 3)
-    Ce = control.output_matrix(cp, list(control.EXTENDED_OUTPUTS), 5)
-    n_obs = {None: 0, "state_feedback": 0, "observer_known_inputs": 3, "extended_observer": 5}[controller]
+    mode = ecu.mode_by_name(controller) if controller else None
+    stepper = ecu.EcuStepper(cp, d)
+    observer = mode.estimate if mode and mode.estimate != "measured" else None
+    first_obs, n_obs = ecu.LAYOUT[ecu.OBSERVER_STATE[observer]] if observer else (0, 0)
     n_tire = 3 if tm else 0
     i_tire, i_obs = 4, 4 + n_tire
     n = 4 + n_tire + n_obs
@@ -77,13 +76,10 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
             tau_a = tire_out["tau_load"]
         else:
             tau_a, tire_out, z, delta, delta_dot = 0.0, None, None, 0.0, 0.0
-        xo = y[i_obs:]
-        if controller is None:
-            u = 0.0
-        elif controller == "state_feedback":
-            u = -float(K[0] @ x)
-        else:
-            u = -float(K[0] @ xo[:3])
+        xo = np.zeros(ecu.N_INTERNAL)   # the ECU's internal state: the observer in use and the measured x
+        xo[first_obs:first_obs + n_obs] = y[i_obs:]
+        xo[ecu.LAYOUT["x_meas"][0]:][:3] = x
+        u = stepper.command(mode, xo) if mode else 0.0
         return s, x, tau_v, tau_a, u, v, z, delta, delta_dot, tire_out, xo
 
     def rhs(t, y):
@@ -92,12 +88,9 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
         dy[:4] = Ac @ s + Bc @ np.array([tau_v, tau_a, u])
         if tm:
             dy[i_tire:i_obs] = tm.derivatives(z, delta, delta_dot, v)
-        if controller == "observer_known_inputs":
-            y_meas = x[1]
-            dy[i_obs:] = A @ xo + B[:, 0] * u + G @ np.array([tau_v, tau_a]) + d.L[:, 0] * (y_meas - C1[0] @ xo)
-        elif controller == "extended_observer":
-            y_meas = Ce[:, :3] @ x
-            dy[i_obs:] = Ae @ xo + Be[:, 0] * u + d.Le @ (y_meas - Ce @ xo)
+        if observer:
+            sensors = (x[1], cp.k * x[2])
+            dy[i_obs:] = stepper.derivatives(observer, xo, sensors, (tau_v, tau_a), u)
         return dy
 
     y0 = np.zeros(n)
@@ -121,10 +114,10 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
     segment_end[0] = np.inf
     t = np.concatenate(ts)
     Y = np.concatenate(ys, axis=1)
-    return _signals(t, Y, parts, cp, controller, n_rhs)
+    return _signals(t, Y, parts, cp, mode, stepper, n_rhs)
 
 
-def _signals(t, Y, parts, cp, controller, n_rhs):
+def _signals(t, Y, parts, cp, mode, stepper, n_rhs):
     names = ["theta_sw", "theta_s", "omega_sw", "omega_s", "torsion", "tau_torsion", "alpha_sw", "delta",
              "delta_dot", "tau_driver", "tau_load", "tau_motor", "M_sa", "M_st", "beta", "v",
              "zbar_y", "zhat_y", "z_z", "omega_sw_hat", "omega_s_hat", "torsion_hat",
@@ -137,14 +130,12 @@ def _signals(t, Y, parts, cp, controller, n_rhs):
         if tire_out:
             row.update(M_sa=tire_out["M_sa"], M_st=tire_out["M_st"], beta=tire_out["beta"],
                        zbar_y=z[0], zhat_y=z[1], z_z=z[2])
-        if controller == "state_feedback":
-            row.update(omega_sw_hat=x[0], omega_s_hat=x[1], torsion_hat=x[2])
-        elif controller == "observer_known_inputs":
-            row.update(omega_sw_hat=xo[0], omega_s_hat=xo[1], torsion_hat=xo[2], tau_driver_hat=tau_v,
-                       tau_load_hat=tau_a)
-        elif controller == "extended_observer":
-            row.update(omega_sw_hat=xo[0], omega_s_hat=xo[1], torsion_hat=xo[2], tau_driver_hat=xo[3],
-                       tau_load_hat=xo[4])
+        if mode:
+            ecu_out = stepper.outputs(mode, xo, (tau_v, tau_a))
+            ecu_out.pop("tau_motor")
+            if mode.estimate == "measured":  # no observer runs: no torque estimates
+                ecu_out.update(tau_driver_hat=0.0, tau_load_hat=0.0)
+            row.update(ecu_out)
         for k, val in row.items():
             out[k][i] = val
     return ReferenceResult(t=t, signals=out, n_rhs=n_rhs)

@@ -16,7 +16,7 @@ connections:
 inputs:
   - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
 design:
-  function: "fmus.eps_ecu:design_parameters"
+  function: "models.ecu:design_parameters"
   args: {q1: 3.0, q2: 12.0, r: 1.0}
   apply_to: ecu
 run:

@@ -20,7 +20,7 @@ inputs:
   - {to: column_open.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 100.0, duration: 60.0}
   - {to: column_lqr.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 100.0, duration: 60.0}
 design:
-  function: "fmus.eps_ecu:design_parameters"
+  function: "models.ecu:design_parameters"
   args: {q1: 3.0, q2: 12.0, r: 1.0}
   apply_to: ecu
 run:
