@@ -55,6 +55,7 @@ def _run(args):
     from .master import simulate
     from .plan import build_plan
     from .results import write_all
+    wall0 = clock.perf_counter()
     scenario = _load(args)
     plan = build_plan(scenario)
     for w in plan.warnings:
@@ -62,9 +63,11 @@ def _run(args):
     result = simulate(plan, progress=Progress(not args.quiet))
     out = Path(args.out) if args.out else Path("results") / Path(args.scenario).stem
     write_all(result, out, plots=not args.no_plots)
+    wall = clock.perf_counter() - wall0
     if not args.quiet:
-        print(f"{result.status}: {result.steps} steps, {result.simulated_time:g} s simulated in "
-              f"{result.run_time:.2f} s (real-time factor {result.real_time_factor:.1f}) -> {out}")
+        print(f"{result.status}: {result.steps} steps, {result.simulated_time:g} s simulated in {wall:.2f} s "
+              f"wall time (checks, run, metrics and writing; stepping loop {result.loop_time:.2f} s, "
+              f"real-time factor of the loop {result.simulated_time / max(result.loop_time, 1e-12):.1f}) -> {out}")
         for name, value in result.metrics.items():
             print(f"  {name} = {value:.6g}")
     if result.status == "failed":

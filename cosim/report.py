@@ -72,6 +72,7 @@ class Report:
         self.accuracy = []
         self.convergence = []
         self.claims = []
+        self.wall = {}
 
     def scenario_path(self, name):
         return self.path.parent / self.spec["runs"][name]["scenario"]
@@ -84,8 +85,9 @@ class Report:
             if not r.ok:
                 raise ScenarioError(f"runs.{name}", f"run failed: {r.error}")
             self.results[name] = r
-            self.log(f"  {name:<16} {r.steps} steps in {time.perf_counter() - t0:5.1f} s "
-                     f"(real-time factor {r.real_time_factor:.1f})")
+            self.wall[name] = time.perf_counter() - t0
+            self.log(f"  {name:<16} {r.steps} steps in {self.wall[name]:5.1f} s with checks and metrics "
+                     f"(stepping loop {r.loop_time:.2f} s)")
 
     # --- reference comparisons ------------------------------------------------------------------------
     def compare_references(self):
@@ -257,10 +259,12 @@ class Report:
         lines += ["", "## Figures", ""]
         for caption, file in figures:
             lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
-        lines += ["## Runs", "", "| run | scenario | steps | wall time [s] | real-time factor |", "|---|---|---|---|---|"]
+        lines += ["## Runs", "", "Wall time: checks, FMU loading, the run and its metrics; the stepping loop alone "
+                  "in the next column.", "",
+                  "| run | scenario | steps | wall time [s] | stepping loop [s] |", "|---|---|---|---|---|"]
         for name, r in self.results.items():
-            lines.append(f"| {name} | {self.spec['runs'][name]['scenario']} | {r.steps} | {r.run_time:.2f} | "
-                         f"{r.real_time_factor:.1f} |")
+            lines.append(f"| {name} | {self.spec['runs'][name]['scenario']} | {r.steps} | {self.wall[name]:.2f} | "
+                         f"{r.loop_time:.2f} |")
         return "\n".join(lines) + "\n"
 
     def write(self, out):
@@ -278,6 +282,7 @@ class Report:
 
 def make_report(spec=DEFAULT_SPEC, out="report", quick=False, log=print):
     """Run everything the spec names and write report.md, report.json and the figures into ``out``."""
+    t0 = time.perf_counter()
     rep = Report(spec, quick, log)
     log("running scenarios")
     rep.run_all()
@@ -285,5 +290,5 @@ def make_report(spec=DEFAULT_SPEC, out="report", quick=False, log=print):
     rep.compare_references()
     rep.judge()
     path = rep.write(out)
-    log(f"report: {path}")
+    log(f"report: {path} ({time.perf_counter() - t0:.1f} s in total)")
     return rep
