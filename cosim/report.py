@@ -42,6 +42,8 @@ def load_spec(path):
     named = [(f"references[{i}].run", r.get("run")) for i, r in enumerate(spec.get("references", []))]
     named += [(f"claims[{i}].measure.run", c.get("measure", {}).get("run")) for i, c in enumerate(spec.get("claims", []))
               if c.get("measure", {}).get("kind") != "accuracy"]
+    named += [(f"claims[{i}].measure.run2", c["measure"]["run2"]) for i, c in enumerate(spec.get("claims", []))
+              if "run2" in c.get("measure", {})]
     for i, fig in enumerate(spec.get("figures", [])):
         named += [(f"figures[{i}].panels[{j}].run", p.get("run")) for j, p in enumerate(fig.get("panels") or [fig])]
     for key, run in named:
@@ -137,9 +139,11 @@ class Report:
         return t, x
 
     def transfer(self, m):
+        """(f, H) of output/input; ``minus`` subtracts a constant direct term from H."""
         t, u = self.signal(m["run"], m["input"])
         _, y = self.signal(m["run"], m["output"])
-        return analysis.transfer_function(u, y, float(t[1] - t[0]))
+        f, H = analysis.transfer_function(u, y, float(t[1] - t[0]))
+        return f, H - m.get("minus", 0.0)
 
     def measure(self, m):
         kind = m["kind"]
@@ -150,7 +154,8 @@ class Report:
                     "prominence_db": float(analysis.db(H[i]) - analysis.db(np.abs(H[-1])))}[m["value"]]
         if kind == "transfer_ratio_db":
             f1, H1 = self.transfer(m)
-            f2, H2 = self.transfer({"run": m["run"], "input": m["input2"], "output": m["output2"]})
+            f2, H2 = self.transfer({"run": m.get("run2", m["run"]), "input": m["input2"], "output": m["output2"],
+                                    "minus": m.get("minus", 0.0)})
             return float(analysis.db(analysis.value_at(f2, H2, m["frequency"]) / analysis.value_at(f1, H1, m["frequency"])))
         if kind == "oscillation_frequency":
             return analysis.zero_crossing_frequency(*self.signal(m["run"], m["of"], m.get("window")))
@@ -174,6 +179,20 @@ class Report:
                 return analysis.exponential_fit(m["x"], finals)[1]
             if m["value"] == "argmax_x":
                 return float(m["x"][int(np.argmax(finals))])
+            if m["value"] == "ratio_db":  # second over first
+                return float(20.0 * np.log10(finals[1] / finals[0]))
+            if m["value"] == "smallest_rise":  # > 0: rises monotonically in the order given
+                return float(np.min(np.diff(finals)))
+        if kind == "error_regression":
+            # least-squares coefficient c of (of - ref) ~ c d(against)/dt, and the share of the error it explains
+            t, x = self.signal(m["run"], m["of"], m.get("window"))
+            _, ref = self.signal(m["run"], m["ref"], m.get("window"))
+            _, w = self.signal(m["run"], m["against"], m.get("window"))
+            rate = np.gradient(w, t)
+            err = x - ref
+            c = float(rate @ err / (rate @ rate))
+            explained = 1.0 - float(np.sum((err - c * rate) ** 2) / np.sum(err ** 2))
+            return {"coefficient": c, "explained": explained}[m["value"]]
         if kind == "accuracy":
             for run, rec, h, rel, mx in self.accuracy:
                 if run == m["run"] and rec == m["signal"]:

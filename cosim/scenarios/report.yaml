@@ -5,8 +5,10 @@ intro: |
   the LuGre tire and the ECU, native backend by default, the pythonfmu ones give the same records to
   1e-9) at a 1 ms communication step, except the dashed analytic curves and the reference errors.
   The paper's figures are simulations with undisclosed inputs; the driver profile, the slip-angle law,
-  v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions of `docs/model-spec.md`.
-  The verdict says whether the measurement bears out the paper's claim; it is never tuned.
+  v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions, listed in `docs/model.md`.
+  The verdict says whether the measurement bears out the paper's claim; it is never tuned. Rows marked
+  "beyond the paper" measure the two ECU designs this project adds (modes assist_preserving and
+  decoupled_observer); the paper's design is unchanged.
 runs:
   open_loop: {scenario: open_loop_release.yaml}
   lqr: {scenario: closed_loop_lqr.yaml}
@@ -24,6 +26,43 @@ runs:
       components.tire_25.parameters.kappa_nu_mode: paper
       components.tire_30.parameters.kappa_nu_mode: paper
   frequency: {scenario: frequency_response.yaml}
+  frequency_assist:
+    scenario: frequency_response.yaml
+    set: {components.ecu.parameters.mode: assist_preserving}
+  dc: {scenario: dc_gain.yaml}
+  assist_release:
+    scenario: closed_loop_observer.yaml
+    set: {components.ecu.parameters.mode: assist_preserving}
+  torque_decoupled:
+    scenario: torque_estimation.yaml
+    set: {components.ecu.parameters.mode: decoupled_observer}
+  sweep_kbeta:
+    scenario: tire_speed_sweep.yaml
+    set:
+      components.tire_0p5.parameters.k_beta: 0.02
+      components.tire_5.parameters.k_beta: 0.02
+      components.tire_10.parameters.k_beta: 0.02
+      components.tire_15.parameters.k_beta: 0.02
+      components.tire_20.parameters.k_beta: 0.02
+      components.tire_25.parameters.k_beta: 0.02
+      components.tire_30.parameters.k_beta: 0.02
+  sweep_paper_kbeta:
+    scenario: tire_speed_sweep.yaml
+    set:
+      components.tire_0p5.parameters.kappa_nu_mode: paper
+      components.tire_0p5.parameters.k_beta: 0.02
+      components.tire_5.parameters.kappa_nu_mode: paper
+      components.tire_5.parameters.k_beta: 0.02
+      components.tire_10.parameters.kappa_nu_mode: paper
+      components.tire_10.parameters.k_beta: 0.02
+      components.tire_15.parameters.kappa_nu_mode: paper
+      components.tire_15.parameters.k_beta: 0.02
+      components.tire_20.parameters.kappa_nu_mode: paper
+      components.tire_20.parameters.k_beta: 0.02
+      components.tire_25.parameters.kappa_nu_mode: paper
+      components.tire_25.parameters.k_beta: 0.02
+      components.tire_30.parameters.kappa_nu_mode: paper
+      components.tire_30.parameters.k_beta: 0.02
 references:
   - run: open_loop
     function: "models.reference:simulate"
@@ -56,6 +95,14 @@ references:
     convergence:
       signal: column.omega_sw
       steps: [0.002, 0.001, 0.0005, 0.00025]
+  - run: torque_decoupled
+    function: "models.reference:simulate"
+    args: {t_end: 20.0, controller: decoupled_observer, tire: true, speed: 2.7777777777777777}
+    compare: {column.omega_sw: omega_sw, ecu.tau_driver_hat: tau_driver_hat, ecu.tau_load_hat: tau_load_hat}
+  - run: assist_release
+    function: "models.reference:simulate"
+    args: {t_end: 20.0, controller: assist_preserving}
+    compare: {column.omega_sw: omega_sw, ecu.tau_motor: tau_motor}
 
 accuracy_notes: |
   Target: omega_sw RMS error <= 0.5 % of its RMS at 1 ms in the closed loop. The default coupling
@@ -117,12 +164,30 @@ claims:
     expect: {below: 1.0}
     format: "peak {:.2f} dB above the 25 Hz gain"
     note: "open loop: the peak stands ~26 dB above it"
-  - paper: "The low-frequency gain is kept unchanged"
-    measure: {kind: transfer_ratio_db, run: frequency, input: column_open.tau_driver, output: column_open.omega_sw,
-              input2: column_lqr.tau_driver, output2: column_lqr.omega_sw, frequency: 0.1}
+  - paper: "Fig. 3: the low-frequency gain of theta_v''/tau_v is kept (the quantity as printed, eq. (7) without the 1/Jv term)"
+    measure: {kind: transfer_ratio_db, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw,
+              input2: column_lqr.tau_driver, output2: column_lqr.alpha_sw, frequency: 0.1, minus: 40.0}
     expect: {between: [-1.0, 1.0]}
-    format: "{:+.1f} dB at 0.1 Hz (omega_sw/tau_driver, LQR vs open)"
-    note: "not borne out: the torsion feedback acts as assist (DC 1.140 -> 3.078, +8.6 dB analytic); only the high-frequency gain 1/Jv is kept"
+    format: "{:+.2f} dB at 0.1 Hz (LQR vs open loop, alpha_sw/tau_driver - 1/Jv)"
+    note: "holds, trivially: eq. (7) lacks the direct term 1/Jv = 40 (subtracted here), and for any stabilising K the wheel does not accelerate at steady state, so both loops tend to -1/Jv (32.04 dB)"
+  - paper: "Intent of the introduction: the gain between driver torque and wheel motion is kept (paper's LQR)"
+    measure: {kind: finals, run: dc, of: [column_open.omega_sw, column_lqr.omega_sw], value: ratio_db}
+    expect: {between: [-0.1, 0.1]}
+    format: "{:+.2f} dB (DC gain of omega_sw/tau_driver, LQR vs open loop)"
+    note: "not met: the LQR's torsion feedback acts as assist (DC 1.140 -> 3.078 rad/(s.N.m), +8.6 dB analytic)"
+  - paper: "Beyond the paper: assist-preserving design (LQR + feedforward -k_ff tau_v_hat) keeps the DC gain"
+    measure: {kind: finals, run: dc, of: [column_open.omega_sw, column_assist.omega_sw], value: ratio_db}
+    expect: {between: [-0.1, 0.1]}
+    format: "{:+.3f} dB (DC gain, assist-preserving vs open loop)"
+    note: "k_ff = 0.09999 solves DC(omega_v/tau_v) = open loop for the paper's K; the LQR poles are kept"
+  - paper: "Beyond the paper: assist-preserving design has no resonance peak"
+    measure: {kind: transfer_peak, run: frequency_assist, input: column_lqr.tau_driver, output: column_lqr.alpha_sw, band: [2.0, 25.0], value: prominence_db}
+    expect: {below: 1.0}
+    format: "peak {:.2f} dB above the 25 Hz gain"
+  - paper: "Beyond the paper: assist-preserving design decays after the release"
+    measure: {kind: sign_changes, run: assist_release, of: column.omega_sw, window: [16.0, 20.0], deadband: 0.01}
+    expect: {below: 2}
+    format: "{:d} sign changes after the release"
   - paper: "Same high-frequency gain with and without the LQR"
     measure: {kind: transfer_ratio_db, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw,
               input2: column_lqr.tau_driver, output2: column_lqr.alpha_sw, frequency: 90.0}
@@ -163,23 +228,59 @@ claims:
     expect: {above: 0.999}
     format: "log-linear fit r2 = {:.5f}"
     note: "by construction of eq. (23) with v_k = 10 km/h [assumption]"
-  - paper: "Self-aligning torque rises with speed (Fig. 6b), consistent kappa/nu"
+  - paper: "Self-aligning torque rises with speed (Fig. 6b): consistent kappa/nu, assumed slip law k_beta = 0.05"
     measure: {kind: finals, run: sweep, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
               x: [0.5, 5, 10, 15, 20, 25, 30], value: argmax_x}
     expect: {above: 29.0}
     format: "largest |M_sa| at {:g} km/h"
-    note: "rises up to ~10 km/h, then falls: beta ~ v passes the aligning-torque peak (0.17 deg); magnitude ~1.6 N.m"
-  - paper: "Self-aligning torque rises with speed (Fig. 6b), paper kappa/nu"
+    note: "the verdict rests on k_beta, our assumption: the steady M_sa depends on the slip angle beta = k_beta (v/v_ref) delta alone and peaks near 0.17 deg; at k_beta = 0.05 the 0.15 rad steer passes the peak above ~10 km/h"
+  - paper: "Self-aligning torque rises with speed (Fig. 6b): consistent kappa/nu, k_beta = 0.02"
+    measure: {kind: finals, run: sweep_kbeta, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
+              x: [0.5, 5, 10, 15, 20, 25, 30], value: smallest_rise}
+    expect: {above: 0.0}
+    format: "|M_sa| rises at every speed step (smallest rise {:+.3f} N.m)"
+    note: "a smaller slip gain keeps beta below the peak up to 30 km/h"
+  - paper: "|M_sa| at 0.5 ... 30 km/h, consistent kappa/nu, k_beta = 0.02"
+    measure: {kind: finals, run: sweep_kbeta, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], value: list}
+    expect: {}
+    format: "{:.2f} N.m"
+  - paper: "Self-aligning torque rises with speed (Fig. 6b): paper kappa/nu, k_beta = 0.05"
     measure: {kind: finals, run: sweep_paper, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
               x: [0.5, 5, 10, 15, 20, 25, 30], value: argmax_x}
     expect: {above: 29.0}
     format: "largest |M_sa| at {:g} km/h"
     note: "magnitudes of Fig. 6b (13-43 N.m) but the largest at low speed"
+  - paper: "Self-aligning torque rises with speed (Fig. 6b): paper kappa/nu, k_beta = 0.02"
+    measure: {kind: finals, run: sweep_paper_kbeta, of: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
+              x: [0.5, 5, 10, 15, 20, 25, 30], value: argmax_x}
+    expect: {above: 29.0}
+    format: "largest |M_sa| at {:g} km/h"
+    note: "paper mode falls with speed at both slip gains: a smaller k_beta does not make it rise"
   - paper: "Driver torque estimated with very good precision (Fig. 7a), while steering"
     measure: {kind: relative_rms_error, run: torque, of: ecu.tau_driver_hat, ref: column.tau_driver, window: [0.5, 15.9]}
     expect: {below: 0.1}
     format: "RMS error {:.1%} of the RMS (0.5-15.9 s)"
-    note: "mostly the estimation lag; the release step adds a ~20 ms transient"
+    note: "not lag: the extended observer's gain (not unique with two outputs) leaks the load-torque rate into the driver-torque estimate, see the next row"
+  - paper: "Why: the driver-torque error against the load-torque rate (paper's observer)"
+    measure: {kind: error_regression, run: torque, of: ecu.tau_driver_hat, ref: column.tau_driver, against: tire.tau_load,
+              window: [0.5, 15.9], value: coefficient}
+    expect: {}
+    format: "error = {:.5f} s x d(tau_load)/dt"
+    note: "analytic steady leak for a load-torque ramp: +4.724 ms (estimate minus truth, from row 4 of (Ae - Le Ce)^-1 e5); the fit over the run also absorbs the lag"
+  - paper: "Share of the driver-torque error explained by that leak"
+    measure: {kind: error_regression, run: torque, of: ecu.tau_driver_hat, ref: column.tau_driver, against: tire.tau_load,
+              window: [0.5, 15.9], value: explained}
+    expect: {}
+    format: "{:.1%}"
+  - paper: "Beyond the paper: decoupled ramp-model observer, driver torque while steering (target <= 1 %)"
+    measure: {kind: relative_rms_error, run: torque_decoupled, of: ecu.tau_driver_hat, ref: column.tau_driver, window: [0.5, 15.9]}
+    expect: {below: 0.01}
+    format: "RMS error {:.2%} of the RMS (0.5-15.9 s)"
+    note: "wheel side on the torsion sensor, motor side on omega_s, ramp model of both torques; poles -300..-390 (faster than the LQR's -291.6)"
+  - paper: "Beyond the paper: decoupled observer, load torque"
+    measure: {kind: relative_rms_error, run: torque_decoupled, of: ecu.tau_load_hat, ref: tire.tau_load}
+    expect: {below: 0.1}
+    format: "RMS error {:.2%} of the RMS (0-20 s)"
   - paper: "Driver torque estimated with very good precision (Fig. 7a), whole run"
     measure: {kind: relative_rms_error, run: torque, of: ecu.tau_driver_hat, ref: column.tau_driver}
     expect: {below: 0.1}
