@@ -36,7 +36,11 @@ def run(scenario, overrides=None, progress=None):
         scenario = from_dict(scenario, overrides=overrides)
     elif not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides)
-    return simulate(build_plan(scenario), progress=progress)
+    from .units import recorded_units
+    plan = build_plan(scenario)
+    result = simulate(plan, progress=progress)
+    result.units = recorded_units(plan)
+    return result
 
 
 def bench(scenario, steps=2000):

@@ -55,12 +55,14 @@ def _run(args):
     from .master import simulate
     from .plan import build_plan
     from .results import write_all
+    from .units import recorded_units
     wall0 = clock.perf_counter()
     scenario = _load(args)
     plan = build_plan(scenario)
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
     result = simulate(plan, progress=Progress(not args.quiet))
+    result.units = recorded_units(plan)
     out = Path(args.out) if args.out else Path("results") / Path(args.scenario).stem
     write_all(result, out, plots=not args.no_plots)
     wall = clock.perf_counter() - wall0

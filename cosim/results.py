@@ -98,13 +98,22 @@ MAX_POINTS = 4000
 MAX_PANELS = 8
 
 
-def plot(result, directory):
-    """One PNG per component (several if it has many variables): <component>.png; returns the paths."""
+def axis_label(name, unit):
+    """'tau_motor [N.m]'; a dimensionless '1' or a missing unit says so."""
+    if not unit:
+        return f"{name} [unit not declared]"
+    return f"{name} [-]" if unit == "1" else f"{name} [{unit}]"
+
+
+def plot(result, directory, units=None):
+    """One PNG per component (several if it has many variables): <component>.png; returns the paths.
+    units: {column: unit} from the model descriptions (default: result.units if set)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     directory = Path(directory)
+    units = units if units is not None else getattr(result, "units", None) or {}
     groups = {}
     for j, name in enumerate(result.columns):
         groups.setdefault(name.split(".", 1)[0], []).append(j)
@@ -117,7 +126,8 @@ def plot(result, directory):
             fig, axes = plt.subplots(len(chunk), 1, sharex=True, figsize=(8, 1.6 * len(chunk) + 0.8), squeeze=False)
             for ax, j in zip(axes[:, 0], chunk):
                 ax.plot(t, result.data[::stride, j], lw=1.0)
-                ax.set_ylabel(result.columns[j].split(".", 1)[1], fontsize=8)
+                name = result.columns[j]
+                ax.set_ylabel(axis_label(name.split(".", 1)[1], units.get(name)), fontsize=8)
                 ax.grid(True, lw=0.3)
                 ax.tick_params(labelsize=7)
             axes[-1, 0].set_xlabel("time [s]")

@@ -131,3 +131,8 @@ def conversion(from_unit, to_unit, from_definitions=None, to_definitions=None):
     if abs(offset) < 1e-15:
         offset = 0.0
     return scale, offset
+
+
+def recorded_units(plan):
+    """{recorded column: unit from the FMU's model description, or None} of a Plan."""
+    return {column: plan.components[comp].info.unit(var) for column, comp, var in plan.outputs}
