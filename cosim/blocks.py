@@ -1,4 +1,5 @@
 """Block port contracts (fmus/contracts/<Block>.yaml), built-block FMU paths and the drop-in check."""
+import copy
 import os
 from pathlib import Path
 
@@ -25,16 +26,23 @@ def fmu_dir():
     return Path(os.environ.get("EPS_FMU_DIR") or REPO / "build" / "fmus")
 
 
+_PARSED = {}  # (path, mtime, size) -> contract dict: YAML parsing dominated a scenario's checks
+
+
 def load_contracts():
-    """{block name: contract dict} of every contracts_dir()/*.yaml."""
+    """{block name: contract dict} of every contracts_dir()/*.yaml (each file parsed once per version)."""
     contracts = {}
     for path in sorted(contracts_dir().glob("*.yaml")):
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
-        name = data.get("block", path.stem)
-        data.setdefault("inputs", [])
-        data.setdefault("outputs", [])
-        contracts[name] = data
+        stat = path.stat()
+        key = (str(path), stat.st_mtime_ns, stat.st_size)
+        if key not in _PARSED:
+            with open(path) as f:
+                data = yaml.safe_load(f) or {}
+            data.setdefault("inputs", [])
+            data.setdefault("outputs", [])
+            _PARSED[key] = data
+        data = copy.deepcopy(_PARSED[key])
+        contracts[data.get("block", path.stem)] = data
     return contracts
 
 

@@ -151,7 +151,7 @@ def _bench(args):
 def _add_report(p):
     p.add_argument("--spec", default=None, help="report spec YAML (default cosim/scenarios/report.yaml)")
     p.add_argument("--out", default="report", help="output folder (default report/)")
-    p.add_argument("--quick", action="store_true", help="only the two coarsest steps of each convergence study")
+    p.add_argument("--quick", action="store_true", help="runs, claims and figures only: no reference comparisons and no convergence studies")
 
 
 def _report(args):

@@ -21,6 +21,7 @@ from . import analysis
 from .errors import ScenarioError
 
 DEFAULT_SPEC = Path(__file__).with_name("scenarios") / "report.yaml"
+LINE_STYLES = ("-", "--", ":", "-.")  # panels with ``overlay: true``: curves that may coincide stay apart
 
 
 def load_spec(path):
@@ -45,7 +46,11 @@ def load_spec(path):
     named += [(f"claims[{i}].measure.run2", c["measure"]["run2"]) for i, c in enumerate(spec.get("claims", []))
               if "run2" in c.get("measure", {})]
     for i, fig in enumerate(spec.get("figures", [])):
-        named += [(f"figures[{i}].panels[{j}].run", p.get("run")) for j, p in enumerate(fig.get("panels") or [fig])]
+        for j, p in enumerate(fig.get("panels") or [fig]):
+            named.append((f"figures[{i}].panels[{j}].run", p.get("run")))
+            named += [(f"figures[{i}].panels[{j}].{part}[{k}].run", c["run"])
+                      for part in ("y", "curves") for k, c in enumerate(p.get(part) or [])
+                      if isinstance(c, dict) and "run" in c]
     for key, run in named:
         if run not in runs:
             raise ScenarioError(key, f"unknown run {run!r}: declared runs are {', '.join(sorted(runs))}")
@@ -93,7 +98,11 @@ class Report:
 
     # --- reference comparisons ------------------------------------------------------------------------
     def compare_references(self):
+        """Each reference against its run, and the convergence studies (--quick: none of it)."""
         import cosim
+        if self.quick:
+            self.log("  skipped (--quick)")
+            return
         for ref_spec in self.spec.get("references", []):
             name = ref_spec["run"]
             ref = call(ref_spec["function"], **ref_spec.get("args", {}))
@@ -104,7 +113,7 @@ class Report:
             conv = ref_spec.get("convergence")
             if not conv:
                 continue
-            steps = conv["steps"][:2] if self.quick else conv["steps"]
+            steps = conv["steps"]
             for algorithm in conv.get("algorithms", ["gauss_seidel"]):
                 for h in steps:
                     over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm}
@@ -197,12 +206,18 @@ class Report:
             for run, rec, h, rel, mx in self.accuracy:
                 if run == m["run"] and rec == m["signal"]:
                     return rel
+            if self.quick:
+                return None
         raise ScenarioError("claims", f"unknown measure {m}")
 
     def judge(self):
         for c in self.spec.get("claims", []):
             value = self.measure(c["measure"])
             exp = c["expect"]
+            if value is None:
+                self.claims.append({"paper": c["paper"], "measured": "not measured (--quick)", "verdict": "skipped",
+                                    "note": c.get("note", ""), "value": None})
+                continue
             if isinstance(value, list):
                 ok = None
             elif "between" in exp:
@@ -230,18 +245,22 @@ class Report:
             fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels) + 0.6), squeeze=False)
             for ax, p in zip(axes[:, 0], panels):
                 if p.get("kind") == "transfer":
-                    for c in p["curves"]:
-                        f, H = analysis.band(*self.transfer({"run": p["run"], **c}), *p["band"])
-                        ax.semilogx(f, analysis.db(H), label=c["label"], lw=1.2)
-                    for a in p.get("analytic", []):
+                    # analytic curves first, wide and pale, so the co-simulated ones stay visible on top
+                    for i, a in enumerate(p.get("analytic", [])):
                         f = np.logspace(np.log10(p["band"][0]), np.log10(p["band"][1]), 400)
                         ax.semilogx(f, analysis.db(call(a["function"], freqs_hz=f, **a.get("args", {}))),
-                                    "k--", lw=0.9, label=a["label"])
+                                    color=f"C{i}", lw=5, alpha=0.3, label=a["label"])
+                    for i, c in enumerate(p["curves"]):
+                        f, H = analysis.band(*self.transfer({"run": c.get("run", p["run"]), **c}), *p["band"])
+                        ax.semilogx(f, analysis.db(H), color=f"C{i}", label=c["label"], lw=1.0)
                     ax.set_xlabel("frequency [Hz]")
                 else:
-                    for v in p["y"]:
-                        t, x = self.signal(p["run"], v, p.get("window"))
-                        ax.plot(t, x, lw=0.9, label=p.get("labels", {}).get(v, v))
+                    for i, v in enumerate(p["y"]):
+                        run, name = (v.get("run", p["run"]), v["of"]) if isinstance(v, dict) else (p["run"], v)
+                        label = v.get("label", name) if isinstance(v, dict) else p.get("labels", {}).get(v, v)
+                        t, x = self.signal(run, name, p.get("window"))
+                        style = LINE_STYLES[i % len(LINE_STYLES)] if p.get("overlay") else "-"
+                        ax.plot(t, x, style, lw=1.6 if i == 0 and p.get("overlay") else 0.9, label=label)
                     ax.set_xlabel("time [s]")
                 ax.set_title(p.get("title", ""), fontsize=9)
                 ax.set_ylabel(p.get("ylabel", ""))

@@ -166,14 +166,15 @@ def design_ecu(p: ColumnParams = None, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1],
                      Ld=decoupled_observer_gain(p, wheel_poles, motor_poles), k_ff=feedforward_gain(p, K))
 
 
-def frequency_response(p: ColumnParams, freqs_hz, K=None):
-    """Complex theta_v''/tau_v at freqs_hz: T (sI - (A - B K))^-1 G1 + 1/Jv (K=None: open loop)."""
+def frequency_response(p: ColumnParams, freqs_hz, K=None, k_ff=0.0):
+    """Complex theta_v''/tau_v at freqs_hz: T (sI - (A - B K))^-1 (G1 - B k_ff) + 1/Jv (K=None: open loop;
+    k_ff: the driver-torque feedforward u = -K x - k_ff tau_v, with the torque known)."""
     A, B, G, T = state_space(p)
     Acl = A - B @ np.atleast_2d(K) if K is not None else A
     out = np.empty(len(freqs_hz), dtype=complex)
     for i, f in enumerate(np.asarray(freqs_hz, dtype=float)):
         s = 2j * np.pi * f
-        out[i] = (T @ np.linalg.solve(s * np.eye(3) - Acl, G[:, :1]))[0, 0] + 1.0 / p.Jv
+        out[i] = (T @ np.linalg.solve(s * np.eye(3) - Acl, G[:, :1] - B * k_ff))[0, 0] + 1.0 / p.Jv
     return out
 
 
@@ -189,7 +190,10 @@ def closed_loop_poles(p: ColumnParams, K):
     return np.linalg.eigvals(A - B @ np.atleast_2d(K))
 
 
-def alpha_over_tau(freqs_hz, closed_loop=False, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2]):
-    """The paper's Fig. 3 curve |theta_v''/tau_v| (complex), open loop or with the LQR, default parameters."""
+def alpha_over_tau(freqs_hz, closed_loop=False, q1=PAPER_WEIGHTS[0], q2=PAPER_WEIGHTS[1], r=PAPER_WEIGHTS[2],
+                   feedforward=False):
+    """The Fig. 3 curve theta_v''/tau_v (complex, with the 1/Jv direct term), open loop or with the LQR
+    (feedforward: plus the assist-preserving feedforward, the torque known), default parameters."""
     p = ColumnParams()
-    return frequency_response(p, freqs_hz, lqr_gain(p, q1, q2, r) if closed_loop else None)
+    K = lqr_gain(p, q1, q2, r) if closed_loop else None
+    return frequency_response(p, freqs_hz, K, feedforward_gain(p, K) if feedforward else 0.0)

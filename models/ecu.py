@@ -12,6 +12,7 @@ Observers (continuous-time gains):
   ``control.decoupled_observer_gain``).
 """
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -164,11 +165,19 @@ def design_parameters(q1=control.PAPER_WEIGHTS[0], q2=control.PAPER_WEIGHTS[1], 
 
     This is the scenario ``design:`` hook: ``function: models.ecu:design_parameters``.
     """
-    p = ColumnParams(**column_params)
-    d = control.design_ecu(p, q1, q2, r, observer_poles, extended_poles, wheel_poles, motor_poles)
-    values = gain_values(d)
+    poles = tuple(tuple(float(x) for x in group)
+                  for group in (observer_poles, extended_poles, wheel_poles, motor_poles))
+    values = dict(_design_values(float(q1), float(q2), float(r), poles, tuple(sorted(column_params.items()))))
     values.update({k: float(v) for k, v in column_params.items()})
     return values
+
+
+@lru_cache(maxsize=64)
+def _design_values(q1, q2, r, poles, column_items):
+    """The gains of one design, computed once per process (the pole placement takes ~0.3 s)."""
+    p = ColumnParams(**dict(column_items))
+    d = control.design_ecu(p, q1, q2, r, *poles)
+    return tuple(gain_values(d).items())
 
 
 def gain_values(d: control.EcuDesign):

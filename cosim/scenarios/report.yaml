@@ -113,41 +113,50 @@ accuracy_notes: |
   and above and converge only below; use Gauss-Seidel, or a step of 0.25 ms with Jacobi.
 figures:
   - file: fig3_frequency_response.png
-    caption: "Fig. 3: |theta_v''/tau_v| open loop and with the LQR, measured through the co-simulation (chirp), against the analytic curves"
+    caption: "Fig. 3: |theta_v''/tau_v| = |alpha_sw/tau_driver| (with the 1/Jv direct term) open loop, with the paper's LQR and with the assist-preserving design, measured through the co-simulation (chirp, thin lines) against the analytic curves (wide pale lines)"
     panels:
       - kind: transfer
         run: frequency
         band: [0.3, 100.0]
-        title: "|alpha_sw / tau_driver| [dB]"
-        ylabel: dB
+        title: "|theta_v''/tau_v| = |alpha_sw/tau_driver|, with the 1/Jv term"
+        ylabel: "dB re 1 rad/(s2.N.m)"
         curves:
           - {input: column_open.tau_driver, output: column_open.alpha_sw, label: open loop (co-simulation)}
-          - {input: column_lqr.tau_driver, output: column_lqr.alpha_sw, label: LQR q1=3 q2=12 (co-simulation)}
+          - {input: column_lqr.tau_driver, output: column_lqr.alpha_sw, label: "paper's LQR q1=3 q2=12 (co-simulation)"}
+          - {run: frequency_assist, input: column_lqr.tau_driver, output: column_lqr.alpha_sw, label: assist-preserving (co-simulation)}
         analytic:
-          - {function: "models.control:alpha_over_tau", args: {closed_loop: false}, label: analytic}
-          - {function: "models.control:alpha_over_tau", args: {closed_loop: true}, label: analytic}
+          - {function: "models.control:alpha_over_tau", args: {closed_loop: false}, label: "open loop (analytic)"}
+          - {function: "models.control:alpha_over_tau", args: {closed_loop: true}, label: "paper's LQR (analytic)"}
+          - {function: "models.control:alpha_over_tau", args: {closed_loop: true, feedforward: true}, label: "assist-preserving (analytic, torque known)"}
   - file: fig4_release.png
-    caption: "Fig. 4: (a) driver torque, (b) open loop, (c) LQR, (d) observer estimate of the wheel speed"
+    caption: "Fig. 4: (a) driver torque, (b) open loop, (c) paper's LQR, (d) observer estimate of the wheel speed; speeds positive in the direction of positive driver torque"
     panels:
-      - {run: open_loop, y: [column.tau_driver], title: "(a) driver torque, released at 16 s", ylabel: N.m}
-      - {run: open_loop, y: [column.omega_sw], title: "(b) open loop: steering-wheel speed", ylabel: rad/s}
-      - {run: lqr, y: [column.omega_sw], title: "(c) LQR state feedback", ylabel: rad/s}
-      - {run: observer, y: [column.omega_sw, ecu.omega_sw_hat], window: [14.0, 20.0],
-         title: "(d) observer on y = omega_s: true and estimated wheel speed", ylabel: rad/s}
+      - {run: open_loop, y: [column.tau_driver], labels: {column.tau_driver: driver torque}, title: "(a) driver torque, released at 16 s", ylabel: "tau_driver [N.m]"}
+      - {run: open_loop, y: [column.omega_sw], labels: {column.omega_sw: open loop}, title: "(b) open loop: steering-wheel speed", ylabel: "omega_sw [rad/s]"}
+      - {run: lqr, y: [column.omega_sw], labels: {column.omega_sw: LQR state feedback}, title: "(c) LQR state feedback: steering-wheel speed", ylabel: "omega_sw [rad/s]"}
+      - {run: observer, y: [column.omega_sw, ecu.omega_sw_hat], window: [14.0, 20.0], overlay: true,
+         labels: {column.omega_sw: true, ecu.omega_sw_hat: estimated (known-input observer)},
+         title: "(d) observer on y = omega_s: true and estimated steering-wheel speed", ylabel: "omega_sw [rad/s]"}
   - file: fig6_tire_speed.png
-    caption: "Fig. 6: (a) sticking torque and (b) self-aligning torque at 0.5 to 30 km/h (consistent kappa/nu; paper mode in (c))"
+    caption: "Fig. 6: (a) sticking torque and (b-d) self-aligning torque at 0.5 to 30 km/h; the road wheel is steered to +0.15 rad, so both torques come out negative (torques about the steering axis, positive in the direction of positive delta: they oppose the steering)"
     panels:
-      - {run: sweep, y: [tire_0p5.M_st, tire_5.M_st, tire_10.M_st, tire_15.M_st, tire_20.M_st, tire_25.M_st, tire_30.M_st],
-         title: "(a) M_st", ylabel: N.m, legend: right}
-      - {run: sweep, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
-         title: "(b) M_sa, consistent mode", ylabel: N.m, legend: right}
-      - {run: sweep_paper, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa],
-         title: "(c) M_sa, paper mode (printed kappa, nu)", ylabel: N.m, legend: right}
+      - {run: sweep, y: [tire_0p5.M_st, tire_5.M_st, tire_10.M_st, tire_15.M_st, tire_20.M_st, tire_25.M_st, tire_30.M_st], labels: {tire_0p5.M_st: 0.5 km/h, tire_5.M_st: 5 km/h, tire_10.M_st: 10 km/h, tire_15.M_st: 15 km/h, tire_20.M_st: 20 km/h, tire_25.M_st: 25 km/h, tire_30.M_st: 30 km/h},
+         title: "(a) sticking torque M_st", ylabel: "M_st [N.m]", legend: right}
+      - {run: sweep, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], labels: {tire_0p5.M_sa: 0.5 km/h, tire_5.M_sa: 5 km/h, tire_10.M_sa: 10 km/h, tire_15.M_sa: 15 km/h, tire_20.M_sa: 20 km/h, tire_25.M_sa: 25 km/h, tire_30.M_sa: 30 km/h},
+         title: "(b) self-aligning torque M_sa, consistent kappa/nu, k_beta = 0.05 (assumed)", ylabel: "M_sa [N.m]", legend: right}
+      - {run: sweep_kbeta, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], labels: {tire_0p5.M_sa: 0.5 km/h, tire_5.M_sa: 5 km/h, tire_10.M_sa: 10 km/h, tire_15.M_sa: 15 km/h, tire_20.M_sa: 20 km/h, tire_25.M_sa: 25 km/h, tire_30.M_sa: 30 km/h},
+         title: "(c) M_sa, consistent kappa/nu, k_beta = 0.02", ylabel: "M_sa [N.m]", legend: right}
+      - {run: sweep_paper, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], labels: {tire_0p5.M_sa: 0.5 km/h, tire_5.M_sa: 5 km/h, tire_10.M_sa: 10 km/h, tire_15.M_sa: 15 km/h, tire_20.M_sa: 20 km/h, tire_25.M_sa: 25 km/h, tire_30.M_sa: 30 km/h},
+         title: "(d) M_sa, paper kappa/nu (printed constants), k_beta = 0.05", ylabel: "M_sa [N.m]", legend: right}
   - file: fig7_torque_estimation.png
-    caption: "Fig. 7: (a) driver torque and (b) load torque, true and estimated by the extended observer (tire at 10 km/h)"
+    caption: "Fig. 7: (a) driver torque and (b) load torque, true and estimated by the paper's extended observer and by the decoupled observer (tire at 10 km/h)"
     panels:
-      - {run: torque, y: [column.tau_driver, ecu.tau_driver_hat], title: "(a) driver torque", ylabel: N.m}
-      - {run: torque, y: [tire.tau_load, ecu.tau_load_hat], title: "(b) load torque", ylabel: N.m}
+      - {run: torque, overlay: true, title: "(a) driver torque", ylabel: "tau_driver [N.m]",
+         y: [{of: column.tau_driver, label: true}, {of: ecu.tau_driver_hat, label: "paper's extended observer"},
+             {run: torque_decoupled, of: ecu.tau_driver_hat, label: decoupled observer}]}
+      - {run: torque, overlay: true, title: "(b) load torque", ylabel: "tau_load [N.m]",
+         y: [{of: tire.tau_load, label: true}, {of: ecu.tau_load_hat, label: "paper's extended observer"},
+             {run: torque_decoupled, of: ecu.tau_load_hat, label: decoupled observer}]}
 claims:
   - paper: "Open loop: resonance of theta_v''/tau_v at about 12 Hz"
     measure: {kind: transfer_peak, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw, band: [2.0, 25.0], value: frequency}
