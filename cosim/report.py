@@ -265,7 +265,10 @@ class Report:
                 ax.set_title(p.get("title", ""), fontsize=9)
                 ax.set_ylabel(p.get("ylabel", ""))
                 ax.grid(True, alpha=0.3)
-                ax.legend(fontsize=7, loc=p.get("legend", "best"))
+                if p.get("legend") == "outside":  # right of the axes: covers no curve
+                    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+                else:
+                    ax.legend(fontsize=7, loc=p.get("legend", "best"))
             fig.tight_layout()
             path = out / fig_spec["file"]
             fig.savefig(path, dpi=110)

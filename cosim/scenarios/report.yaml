@@ -135,28 +135,29 @@ figures:
       - {run: open_loop, y: [column.omega_sw], labels: {column.omega_sw: open loop}, title: "(b) open loop: steering-wheel speed", ylabel: "omega_sw [rad/s]"}
       - {run: lqr, y: [column.omega_sw], labels: {column.omega_sw: LQR state feedback}, title: "(c) LQR state feedback: steering-wheel speed", ylabel: "omega_sw [rad/s]"}
       - {run: observer, y: [column.omega_sw, ecu.omega_sw_hat], window: [14.0, 20.0], overlay: true,
-         labels: {column.omega_sw: true, ecu.omega_sw_hat: estimated (known-input observer)},
+         labels: {column.omega_sw: "true", ecu.omega_sw_hat: estimated (known-input observer)},
          title: "(d) observer on y = omega_s: true and estimated steering-wheel speed", ylabel: "omega_sw [rad/s]"}
   - file: fig6_tire_speed.png
     caption: "Fig. 6: (a) sticking torque and (b-d) self-aligning torque at 0.5 to 30 km/h; the road wheel is steered to +0.15 rad, so both torques come out negative (torques about the steering axis, positive in the direction of positive delta: they oppose the steering)"
     panels:
       - {run: sweep, y: [tire_0p5.M_st, tire_5.M_st, tire_10.M_st, tire_15.M_st, tire_20.M_st, tire_25.M_st, tire_30.M_st], labels: {tire_0p5.M_st: 0.5 km/h, tire_5.M_st: 5 km/h, tire_10.M_st: 10 km/h, tire_15.M_st: 15 km/h, tire_20.M_st: 20 km/h, tire_25.M_st: 25 km/h, tire_30.M_st: 30 km/h},
-         title: "(a) sticking torque M_st", ylabel: "M_st [N.m]", legend: right}
+         title: "(a) sticking torque M_st", ylabel: "M_st [N.m]", legend: outside}
       - {run: sweep, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], labels: {tire_0p5.M_sa: 0.5 km/h, tire_5.M_sa: 5 km/h, tire_10.M_sa: 10 km/h, tire_15.M_sa: 15 km/h, tire_20.M_sa: 20 km/h, tire_25.M_sa: 25 km/h, tire_30.M_sa: 30 km/h},
-         title: "(b) self-aligning torque M_sa, consistent kappa/nu, k_beta = 0.05 (assumed)", ylabel: "M_sa [N.m]", legend: right}
+         title: "(b) self-aligning torque M_sa, consistent kappa/nu, k_beta = 0.05 (assumed)", ylabel: "M_sa [N.m]", legend: outside}
       - {run: sweep_kbeta, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], labels: {tire_0p5.M_sa: 0.5 km/h, tire_5.M_sa: 5 km/h, tire_10.M_sa: 10 km/h, tire_15.M_sa: 15 km/h, tire_20.M_sa: 20 km/h, tire_25.M_sa: 25 km/h, tire_30.M_sa: 30 km/h},
-         title: "(c) M_sa, consistent kappa/nu, k_beta = 0.02", ylabel: "M_sa [N.m]", legend: right}
+         title: "(c) M_sa, consistent kappa/nu, k_beta = 0.02", ylabel: "M_sa [N.m]", legend: outside}
       - {run: sweep_paper, y: [tire_0p5.M_sa, tire_5.M_sa, tire_10.M_sa, tire_15.M_sa, tire_20.M_sa, tire_25.M_sa, tire_30.M_sa], labels: {tire_0p5.M_sa: 0.5 km/h, tire_5.M_sa: 5 km/h, tire_10.M_sa: 10 km/h, tire_15.M_sa: 15 km/h, tire_20.M_sa: 20 km/h, tire_25.M_sa: 25 km/h, tire_30.M_sa: 30 km/h},
-         title: "(d) M_sa, paper kappa/nu (printed constants), k_beta = 0.05", ylabel: "M_sa [N.m]", legend: right}
+         title: "(d) M_sa, paper kappa/nu (printed constants), k_beta = 0.05", ylabel: "M_sa [N.m]", legend: outside}
   - file: fig7_torque_estimation.png
-    caption: "Fig. 7: (a) driver torque and (b) load torque, true and estimated by the paper's extended observer and by the decoupled observer (tire at 10 km/h)"
+    caption: "Fig. 7: (a) driver torque, true and estimated by the paper's extended observer and by the decoupled observer; (b, c) load torque, true and estimated, in the run of each observer (tire at 10 km/h; the LQR acts on each observer's own estimate, so the two runs steer, and load the tire, differently)"
     panels:
-      - {run: torque, overlay: true, title: "(a) driver torque", ylabel: "tau_driver [N.m]",
-         y: [{of: column.tau_driver, label: true}, {of: ecu.tau_driver_hat, label: "paper's extended observer"},
-             {run: torque_decoupled, of: ecu.tau_driver_hat, label: decoupled observer}]}
-      - {run: torque, overlay: true, title: "(b) load torque", ylabel: "tau_load [N.m]",
-         y: [{of: tire.tau_load, label: true}, {of: ecu.tau_load_hat, label: "paper's extended observer"},
-             {run: torque_decoupled, of: ecu.tau_load_hat, label: decoupled observer}]}
+      - {run: torque, overlay: true, title: "(a) driver torque (the same profile in both runs)", ylabel: "tau_driver [N.m]",
+         y: [{of: column.tau_driver, label: "true"}, {of: ecu.tau_driver_hat, label: "paper's extended observer"},
+             {run: torque_decoupled, of: ecu.tau_driver_hat, label: "decoupled observer"}]}
+      - {run: torque, overlay: true, title: "(b) load torque, paper's extended observer", ylabel: "tau_load [N.m]",
+         y: [{of: tire.tau_load, label: "true"}, {of: ecu.tau_load_hat, label: "estimated"}]}
+      - {run: torque_decoupled, overlay: true, title: "(c) load torque, decoupled observer", ylabel: "tau_load [N.m]",
+         y: [{of: tire.tau_load, label: "true"}, {of: ecu.tau_load_hat, label: "estimated"}]}
 claims:
   - paper: "Open loop: resonance of theta_v''/tau_v at about 12 Hz"
     measure: {kind: transfer_peak, run: frequency, input: column_open.tau_driver, output: column_open.alpha_sw, band: [2.0, 25.0], value: frequency}
