@@ -92,6 +92,15 @@ def ecu_design_vars(d):
     return out
 
 
+ECU_NOISE = [
+    Var("noise_omega_s", "parameter", "rad/s", "Standard deviation of Gaussian noise added to every "
+        "omega_s_meas sample the observers read (Co-Simulation; 0 = none)", 0.0, min=0.0),
+    Var("noise_tau_torsion", "parameter", "N.m", "Standard deviation of Gaussian noise added to every "
+        "tau_torsion_meas sample the observers read (Co-Simulation; 0 = none)", 0.0, min=0.0),
+    Var("noise_seed", "parameter", "1", "Seed of the sensor noise (an integer; same seed, same samples)", 1.0),
+]
+
+
 DECLARATIONS = {
     "SteeringColumn": BlockDeclaration(
         "EPS steering column, paper eqs. (1)-(2); exact step for inputs held over the step",
@@ -117,5 +126,5 @@ DECLARATIONS = {
             variability="tunable", enum=ecu.MODE_NAMES)]
         + ecu_gain_vars(ECU_DEFAULT)
         + params_vars(describe(ColumnParams))
-        + ecu_design_vars(ECU_DEFAULT)),
+        + ecu_design_vars(ECU_DEFAULT) + ECU_NOISE),
 }

@@ -14,9 +14,10 @@ KNOWN_INPUT_POLES = (-300.0, -330.0, -360.0)       # faster than every LQR pole 
 EXTENDED_POLES = (-200.0, -220.0, -240.0, -260.0, -280.0)  # the spec's example gain
 EXTENDED_OUTPUTS = ("omega_s", "tau_torsion")
 # Decoupled observer: wheel side (torsion, omega_v, tau_v, tau_v') on the torsion sensor, motor side
-# (omega_s, tau_a, tau_a') on omega_s; all poles faster than the LQR's fastest (-291.6).
-DECOUPLED_WHEEL_POLES = (-300.0, -330.0, -360.0, -390.0)
-DECOUPLED_MOTOR_POLES = (-300.0, -330.0, -360.0)
+# (omega_s, tau_a, tau_a') on omega_s. Slower than the LQR's fastest pole (-291.6), a noise trade-off:
+# 2.5 times faster wheel poles halve the driver-torque error but raise its torsion-noise gain 9 times.
+DECOUPLED_WHEEL_POLES = (-120.0, -132.0, -144.0, -156.0)
+DECOUPLED_MOTOR_POLES = (-150.0, -165.0, -180.0)
 
 
 def lqr_weights(q1, q2):

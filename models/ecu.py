@@ -11,6 +11,7 @@ Observers (continuous-time gains):
 - decoupled (7 states [x, tau_v, tau_v', tau_a, tau_a'], ramp model, structured gain
   ``control.decoupled_observer_gain``).
 """
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -49,9 +50,28 @@ MODE_DESCRIPTIONS = {
     "decoupled_observer": "u = -K x_hat, decoupled ramp-model torque observer",
 }
 
-# Layout of the internal state vector (the C FMU uses the same offsets).
-LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2)}
-N_INTERNAL = 21
+# Layout of the internal state vector (the C FMU uses the same offsets); "tick": samples taken so far.
+LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2),
+          "tick": (21, 1)}
+N_INTERNAL = 22
+_MASK = (1 << 64) - 1
+
+
+def _mix64(z):
+    """splitmix64's finalizer on a 64-bit integer."""
+    z = (z + 0x9E3779B97F4A7C15) & _MASK
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+    return z ^ (z >> 31)
+
+
+def sensor_noise(seed, channel, tick):
+    """Standard normal sample for (seed, sensor channel, sample index), counter-based (no generator state):
+    two splitmix64 hashes as uniforms, then Box-Muller. The C FMU computes the same numbers."""
+    key = _mix64((int(seed) & _MASK) ^ _mix64(((channel << 40) + int(tick)) & _MASK))
+    u1 = ((_mix64(key) >> 11) + 0.5) * 2.0 ** -53
+    u2 = (_mix64(key ^ 0xD1B54A32D192ED03) >> 11) * 2.0 ** -53
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 ESTIMATE_OFFSET = {"measured": LAYOUT["x_meas"][0], "known_inputs": LAYOUT["x3"][0],
                    "extended": LAYOUT["xe"][0], "decoupled": LAYOUT["xd"][0]}
 OBSERVER_STATE = {"known_inputs": "x3", "extended": "xe", "decoupled": "xd"}
@@ -84,7 +104,11 @@ def observer_systems(p: ColumnParams, d: control.EcuDesign):
 class EcuStepper:
     """The ECU's internal state z (``LAYOUT``) stepped over communication steps."""
 
-    def __init__(self, p: ColumnParams, design: control.EcuDesign):
+    def __init__(self, p: ColumnParams, design: control.EcuDesign, noise_rms=(0.0, 0.0), noise_seed=1):
+        """noise_rms: standard deviations of Gaussian noise added to each sensor sample (omega_s [rad/s],
+        tau_torsion [N.m]), seeded by noise_seed; a sampled-sensor model, so Co-Simulation only."""
+        self.noise_rms = tuple(float(x) for x in noise_rms)
+        self.noise_seed = int(noise_seed)
         self.K = np.asarray(design.K, float).ravel()
         self.k_ff = float(design.k_ff)
         self.systems = observer_systems(p, design)
@@ -113,15 +137,20 @@ class EcuStepper:
             u -= self.k_ff * self.torques(mode, z, 0.0, 0.0)[0]
         return u
 
+    def noisy(self, sensors, tick):
+        """The sensor sample `tick` as the ECU reads it: the value plus the seeded noise of each channel."""
+        return np.array([y + sigma * sensor_noise(self.noise_seed, i, tick) if sigma > 0 else y
+                         for i, (y, sigma) in enumerate(zip(sensors, self.noise_rms))], dtype=float)
+
     def sample(self, mode, z, sensors, measured):
-        """Store the sensors (omega_s, tau_torsion) and the measured state, then the command."""
+        """Store the sensors as read (omega_s, tau_torsion) and the measured state, then the command."""
         self.part(z, "x_meas")[:] = measured
         self.part(z, "y_prev")[:] = sensors
         self.part(z, "u")[0] = self.command(mode, z)
 
     def initial(self, mode, sensors, measured):
         z = np.zeros(N_INTERNAL)
-        self.sample(mode, z, sensors, measured)
+        self.sample(mode, z, self.noisy(sensors, 0), measured)
         return z
 
     def step(self, mode, z, sensors, measured, known_torques, h):
@@ -131,8 +160,11 @@ class EcuStepper:
             self._h = h
         z = z.copy()
         u = z[LAYOUT["u"][0]]
+        tick = z[LAYOUT["tick"][0]] + 1.0
+        z[LAYOUT["tick"][0]] = tick
+        sensors = self.noisy(sensors, tick)
         y_prev = self.part(z, "y_prev").copy()
-        slope = (np.asarray(sensors, float) - y_prev) / h
+        slope = (sensors - y_prev) / h
         inputs = {"known_inputs": (np.array([u, known_torques[0], known_torques[1], y_prev[0]]), slope[:1]),
                   "extended": (np.array([u, y_prev[0], y_prev[1]]), slope),
                   "decoupled": (np.array([u, y_prev[0], y_prev[1]]), slope)}

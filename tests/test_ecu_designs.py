@@ -86,3 +86,36 @@ def test_assist_preserving_decays_after_the_release():
     assert r.ok, r.error
     after = r.time >= 16.0
     assert analysis.sign_changes(r.values("column.omega_sw")[after], 0.01) <= 1
+
+
+def test_sensor_noise_is_seeded_standard_normal():
+    g = np.array([ecu.sensor_noise(7, 0, k) for k in range(20000)])
+    assert abs(g.mean()) < 4 / np.sqrt(len(g)) and abs(g.std() - 1.0) < 0.02
+    assert ecu.sensor_noise(7, 0, 5) == ecu.sensor_noise(7, 0, 5) != ecu.sensor_noise(8, 0, 5)
+    assert ecu.sensor_noise(7, 0, 5) != ecu.sensor_noise(7, 1, 5)
+    assert abs(np.corrcoef(g[:-1], g[1:])[0, 1]) < 0.03   # white
+
+
+def _noise_gain(clean, mode, parameter, sigma=0.01, backend=None):
+    over = {"components.ecu.parameters.mode": mode, f"components.ecu.parameters.{parameter}": sigma}
+    if backend:
+        over["components.ecu.backend"] = backend
+    r = cosim.run("cosim/scenarios/torque_estimation.yaml", overrides=over)
+    assert r.ok, r.error
+    d = r.values("ecu.tau_driver_hat") - clean.values("ecu.tau_driver_hat")
+    return float(np.sqrt(np.mean(d ** 2)) / sigma), r
+
+
+def test_decoupled_observer_has_the_lower_driver_torque_noise_gain_on_both_sensors(torque_runs):
+    gains = {(mode, ch): _noise_gain(torque_runs[mode], mode, f"noise_{ch}")[0]
+             for mode in torque_runs for ch in ("omega_s", "tau_torsion")}
+    for ch in ("omega_s", "tau_torsion"):
+        assert gains["decoupled_observer", ch] < gains["extended_observer", ch], gains
+
+
+def test_noisy_run_python_equals_native(torque_runs):
+    _, native = _noise_gain(torque_runs["extended_observer"], "extended_observer", "noise_omega_s", 0.01)
+    _, python = _noise_gain(torque_runs["extended_observer"], "extended_observer", "noise_omega_s", 0.01,
+                            backend="python")
+    x, y = native.values("ecu.tau_driver_hat"), python.values("ecu.tau_driver_hat")
+    assert np.max(np.abs(x - y)) < 1e-9 * np.max(np.abs(y))

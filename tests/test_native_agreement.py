@@ -19,9 +19,9 @@ H = 1e-3
 N = 2000  # 2 s at 1 ms
 KMH = 1 / 3.6
 MODES = {name: i + 1 for i, name in enumerate(ecu.MODE_NAMES)}
-# The decoupled observer's gains reach 4.6e7 (load-torque rate row), so its matrix exponential is badly
-# scaled and the C and scipy exponentials differ by more round-off: measured 2.4e-9 in the closed loop,
-# 9.7e-8 (the load-torque estimate) in the unstable replay of the ECU alone below.
+# The decoupled observer's gains reach 5.8e6 (load-torque rate row), so its matrix exponential is badly
+# scaled and the C and scipy exponentials differ by more round-off: measured 7e-10 in the closed loop,
+# 1.9e-7 (the load-torque estimate) in the unstable replay of the ECU alone below.
 RTOL_MODE = {"decoupled_observer": 1e-8}
 RTOL_REPLAY = {"decoupled_observer": 1e-6}
 

@@ -113,6 +113,7 @@ NATIVE = {
     # continuous states x3, xe, xd; held between steps: u, the sampled measurements, the previous sensors
     "EpsEcu": NativeBlock(
         source="eps_ecu.c", params=ColumnParams, n_x=ecu.N_INTERNAL, tables=lambda: ecu_mode_table(),
+        rules={"noise_omega_s": "nonnegative", "noise_tau_torsion": "nonnegative"},
         states=[(n, f"der({n})", nom) for (n, _, _), nom in
                 zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1, 1, 1, 0.01, 1, 10, 1, 10))],
         extra=[_local(n, u, d) for n, u, d in _ECU_STATES]

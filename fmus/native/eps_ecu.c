@@ -18,6 +18,7 @@
  * Model Exchange: the same observers in continuous time with u computed at every instant.
  */
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "EpsEcu_vars.h"
@@ -102,23 +103,52 @@ static double command(const double *v, const double *x)
     return u;
 }
 
-/* sample the sensors, then the command: the end of every step, the start of the run, and (Model Exchange)
- * every instant */
-static void sample(const double *v, double *x)
+/* sensor noise as models/ecu.py sensor_noise: counter-based splitmix64 hashes, then Box-Muller */
+static uint64_t mix64(uint64_t z)
+{
+    z += 0x9E3779B97F4A7C15ull;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+static double sensor_noise(double seed, int channel, double tick)
+{
+    const uint64_t key = mix64((uint64_t)(int64_t)seed ^ mix64(((uint64_t)channel << 40) + (uint64_t)tick));
+    const double u1 = ((double)(mix64(key) >> 11) + 0.5) * 0x1p-53;
+    const double u2 = (double)(mix64(key ^ 0xD1B54A32D192ED03ull) >> 11) * 0x1p-53;
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * 3.141592653589793 * u2);
+}
+
+/* the sensors (omega_s, tau_torsion) as the observers read sample `tick` */
+static void read_sensors(const double *v, double tick, double *y)
+{
+    const double rms[2] = {v[VR_noise_omega_s], v[VR_noise_tau_torsion]};
+    y[0] = v[VR_omega_s_meas];
+    y[1] = v[VR_tau_torsion_meas];
+    for (int i = 0; i < 2; i++)
+        if (rms[i] > 0.0) y[i] += rms[i] * sensor_noise(v[VR_noise_seed], i, tick);
+}
+
+/* store the sensors as read and the measurements, then the command: the end of every step, the start of
+ * the run, and (Model Exchange, no noise) every instant */
+static void sample(const double *v, double *x, const double *y)
 {
     x[ECU_X_MEAS + 0] = v[VR_omega_sw_meas];
     x[ECU_X_MEAS + 1] = v[VR_omega_s_meas];
     x[ECU_X_MEAS + 2] = v[VR_torsion_meas];
-    x[ECU_Y_PREV + 0] = v[VR_omega_s_meas];
-    x[ECU_Y_PREV + 1] = v[VR_tau_torsion_meas];
+    x[ECU_Y_PREV + 0] = y[0];
+    x[ECU_Y_PREV + 1] = y[1];
     x[ECU_U] = command(v, x);
 }
 
 static void initial_state(const double *v, const void *work, double *x)
 {
+    double y[2];
     (void)work;
     memset(x, 0, EPS_N_X * sizeof(double));
-    sample(v, x);
+    read_sensors(v, 0.0, y);
+    sample(v, x, y);
 }
 
 static void observer_step(Observer *o, double *x, const double *in, const double *slope)
@@ -135,7 +165,9 @@ static void step(const double *v, void *work, double *x, double h)
 {
     EcuWork *w = (EcuWork *)work;
     Observer *obs[3] = {&w->known, &w->ext, &w->dec};
-    const double y[2] = {v[VR_omega_s_meas], v[VR_tau_torsion_meas]};
+    double y[2];
+    read_sensors(v, x[ECU_TICK] + 1.0, y);
+    x[ECU_TICK] += 1.0;
     const double slope[2] = {(y[0] - x[ECU_Y_PREV]) / h, (y[1] - x[ECU_Y_PREV + 1]) / h};
     const double in3[4] = {x[ECU_U], v[VR_tau_driver_known], v[VR_tau_load_known], x[ECU_Y_PREV]};
     const double in2[3] = {x[ECU_U], x[ECU_Y_PREV], x[ECU_Y_PREV + 1]};
@@ -148,7 +180,7 @@ static void step(const double *v, void *work, double *x, double h)
     observer_step(&w->known, x + ECU_X3, in3, slope);
     observer_step(&w->ext, x + ECU_XE, in2, slope);
     observer_step(&w->dec, x + ECU_XD, in2, slope);
-    sample(v, x);
+    sample(v, x, y);
 }
 
 static void outputs(double *v, const void *work, const double *x)
@@ -185,8 +217,9 @@ static void derivatives(const double *v, const void *work, const double *x, doub
 
 static void track_inputs(const double *v, const void *work, double *x)
 {
+    const double y[2] = {v[VR_omega_s_meas], v[VR_tau_torsion_meas]};
     (void)work;
-    sample(v, x);
+    sample(v, x, y);
 }
 
 const EpsModel eps_model = {
