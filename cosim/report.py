@@ -178,6 +178,10 @@ class Report:
             _, x = self.signal(m["run"], m["of"], m.get("window"))
             _, ref = self.signal(m["run"], m["ref"], m.get("window"))
             return float(np.sqrt(np.mean((x - ref) ** 2)) / np.sqrt(np.mean(ref ** 2)))
+        if kind == "rms_difference":  # RMS of a signal's difference between two runs, over `per` (e.g. a noise level)
+            _, x = self.signal(m["run"], m["of"], m.get("window"))
+            _, y = self.signal(m["run2"], m["of"], m.get("window"))
+            return float(np.sqrt(np.mean((x - y) ** 2)) / m.get("per", 1.0))
         if kind == "metric":
             return float(self.results[m["run"]].metrics[m["name"]])
         if kind == "finals":

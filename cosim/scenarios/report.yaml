@@ -36,6 +36,18 @@ runs:
   torque_decoupled:
     scenario: torque_estimation.yaml
     set: {components.ecu.parameters.mode: decoupled_observer}
+  torque_noise_omega_s:
+    scenario: torque_estimation.yaml
+    set: {components.ecu.parameters.mode: extended_observer, components.ecu.parameters.noise_omega_s: 0.01}
+  torque_noise_tau_torsion:
+    scenario: torque_estimation.yaml
+    set: {components.ecu.parameters.mode: extended_observer, components.ecu.parameters.noise_tau_torsion: 0.01}
+  torque_decoupled_noise_omega_s:
+    scenario: torque_estimation.yaml
+    set: {components.ecu.parameters.mode: decoupled_observer, components.ecu.parameters.noise_omega_s: 0.01}
+  torque_decoupled_noise_tau_torsion:
+    scenario: torque_estimation.yaml
+    set: {components.ecu.parameters.mode: decoupled_observer, components.ecu.parameters.noise_tau_torsion: 0.01}
   sweep_kbeta:
     scenario: tire_speed_sweep.yaml
     set:
@@ -286,11 +298,44 @@ claims:
     measure: {kind: relative_rms_error, run: torque_decoupled, of: ecu.tau_driver_hat, ref: column.tau_driver, window: [0.5, 15.9]}
     expect: {below: 0.01}
     format: "RMS error {:.2%} of the RMS (0.5-15.9 s)"
-    note: "wheel side on the torsion sensor, motor side on omega_s, ramp model of both torques; poles -300..-390 (faster than the LQR's -291.6)"
+    note: "wheel side on the torsion sensor, motor side on omega_s, ramp model of both torques; poles -120..-156 (wheel) and -150..-180 (motor), slower than the LQR's -291.6 for a lower noise gain; -300..-390 gives 0.11 % but 9 times the torsion-noise gain"
   - paper: "Beyond the paper: decoupled observer, load torque"
     measure: {kind: relative_rms_error, run: torque_decoupled, of: ecu.tau_load_hat, ref: tire.tau_load}
     expect: {below: 0.1}
     format: "RMS error {:.2%} of the RMS (0-20 s)"
+  - paper: "Beyond the paper: noise gain, driver-torque estimate per omega_s noise, paper's extended observer"
+    measure: {kind: rms_difference, run: torque_noise_omega_s, run2: torque, of: ecu.tau_driver_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per rad/s RMS"
+    note: "seeded Gaussian noise of 0.01 RMS on one sensor at every 1 ms sample (ECU parameters noise_*); RMS change of the estimate against the noise-free run, per unit of noise RMS"
+  - paper: "Beyond the paper: noise gain, driver-torque estimate per omega_s noise, decoupled observer"
+    measure: {kind: rms_difference, run: torque_decoupled_noise_omega_s, run2: torque_decoupled, of: ecu.tau_driver_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per rad/s RMS"
+  - paper: "Beyond the paper: noise gain, driver-torque estimate per tau_torsion noise, paper's extended observer"
+    measure: {kind: rms_difference, run: torque_noise_tau_torsion, run2: torque, of: ecu.tau_driver_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per N.m RMS"
+  - paper: "Beyond the paper: noise gain, driver-torque estimate per tau_torsion noise, decoupled observer"
+    measure: {kind: rms_difference, run: torque_decoupled_noise_tau_torsion, run2: torque_decoupled, of: ecu.tau_driver_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per N.m RMS"
+  - paper: "Beyond the paper: noise gain, load-torque estimate per omega_s noise, paper's extended observer"
+    measure: {kind: rms_difference, run: torque_noise_omega_s, run2: torque, of: ecu.tau_load_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per rad/s RMS"
+  - paper: "Beyond the paper: noise gain, load-torque estimate per omega_s noise, decoupled observer"
+    measure: {kind: rms_difference, run: torque_decoupled_noise_omega_s, run2: torque_decoupled, of: ecu.tau_load_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per rad/s RMS"
+  - paper: "Beyond the paper: noise gain, load-torque estimate per tau_torsion noise, paper's extended observer"
+    measure: {kind: rms_difference, run: torque_noise_tau_torsion, run2: torque, of: ecu.tau_load_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per N.m RMS"
+  - paper: "Beyond the paper: noise gain, load-torque estimate per tau_torsion noise, decoupled observer"
+    measure: {kind: rms_difference, run: torque_decoupled_noise_tau_torsion, run2: torque_decoupled, of: ecu.tau_load_hat, per: 0.01}
+    expect: {}
+    format: "{:.2f} N.m per N.m RMS"
   - paper: "Driver torque estimated with very good precision (Fig. 7a), whole run"
     measure: {kind: relative_rms_error, run: torque, of: ecu.tau_driver_hat, ref: column.tau_driver}
     expect: {below: 0.1}
