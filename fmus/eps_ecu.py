@@ -28,7 +28,7 @@ class EpsEcu(BlockSlave):
             k_ff=self.k_ff)
         self.stepper = ecu.EcuStepper(p, design, (self.noise_omega_s, self.noise_tau_torsion), self.noise_seed)
         if not keep_state:
-            self.z = self.stepper.initial(self._mode(), self._sensors(), self._measured())
+            self.z = self.stepper.initial(self._mode(), self._sensors(), self._measured(), self._known())
 
     def _sensors(self):
         return np.array([self.omega_s_meas, self.tau_torsion_meas])

@@ -129,12 +129,12 @@ class EcuStepper:
         i, j = TORQUE_OFFSET[mode.torques]
         return z[i], z[j]
 
-    def command(self, mode, z):
+    def command(self, mode, z, known_torques):
         if not mode.command:
             return 0.0
         u = -float(self.K @ self.estimate(mode, z))
         if mode.feedforward:
-            u -= self.k_ff * self.torques(mode, z, 0.0, 0.0)[0]
+            u -= self.k_ff * self.torques(mode, z, *known_torques)[0]
         return u
 
     def noisy(self, sensors, tick):
@@ -142,15 +142,15 @@ class EcuStepper:
         return np.array([y + sigma * sensor_noise(self.noise_seed, i, tick) if sigma > 0 else y
                          for i, (y, sigma) in enumerate(zip(sensors, self.noise_rms))], dtype=float)
 
-    def sample(self, mode, z, sensors, measured):
+    def sample(self, mode, z, sensors, measured, known_torques):
         """Store the sensors as read (omega_s, tau_torsion) and the measured state, then the command."""
         self.part(z, "x_meas")[:] = measured
         self.part(z, "y_prev")[:] = sensors
-        self.part(z, "u")[0] = self.command(mode, z)
+        self.part(z, "u")[0] = self.command(mode, z, known_torques)
 
-    def initial(self, mode, sensors, measured):
+    def initial(self, mode, sensors, measured, known_torques):
         z = np.zeros(N_INTERNAL)
-        self.sample(mode, z, self.noisy(sensors, 0), measured)
+        self.sample(mode, z, self.noisy(sensors, 0), measured, known_torques)
         return z
 
     def step(self, mode, z, sensors, measured, known_torques, h):
@@ -173,7 +173,7 @@ class EcuStepper:
             v, s = inputs[name]
             x = self.part(z, key)
             x[:] = Phi @ x + G0 @ v + G1 @ s
-        self.sample(mode, z, sensors, measured)
+        self.sample(mode, z, sensors, measured, known_torques)
         return z
 
     def outputs(self, mode, z, known_torques):

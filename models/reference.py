@@ -79,7 +79,7 @@ def simulate(t_end=20.0, dt_out=1e-3, column_params=None, tire=False, tire_param
         xo = np.zeros(ecu.N_INTERNAL)   # the ECU's internal state: the observer in use and the measured x
         xo[first_obs:first_obs + n_obs] = y[i_obs:]
         xo[ecu.LAYOUT["x_meas"][0]:][:3] = x
-        u = stepper.command(mode, xo) if mode else 0.0
+        u = stepper.command(mode, xo, (tau_v, tau_a)) if mode else 0.0
         return s, x, tau_v, tau_a, u, v, z, delta, delta_dot, tire_out, xo
 
     def rhs(t, y):

@@ -99,7 +99,7 @@ static double command(const double *v, const double *x)
     double u;
     if (!ECU_COMMAND_ON[mode]) return 0.0;
     u = -(v[VR_K_1] * xh[0] + v[VR_K_2] * xh[1] + v[VR_K_3] * xh[2]);
-    if (ECU_FEEDFORWARD[mode]) u -= v[VR_k_ff] * x[ECU_DRIVER_TORQUE_AT[mode]];
+    if (ECU_FEEDFORWARD[mode]) u -= v[VR_k_ff] * torque_at(v, x, ECU_DRIVER_TORQUE_AT[mode], VR_tau_driver_known);
     return u;
 }
 
