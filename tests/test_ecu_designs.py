@@ -1,6 +1,8 @@
 """The two ECU designs beyond the paper: assist-preserving feedforward and the decoupled torque observer.
 
 Design properties from models/, then the claims measured through the co-simulation (native FMUs)."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -119,3 +121,16 @@ def test_noisy_run_python_equals_native(torque_runs):
                             backend="python")
     x, y = native.values("ecu.tau_driver_hat"), python.values("ecu.tau_driver_hat")
     assert np.max(np.abs(x - y)) < 1e-9 * np.max(np.abs(y))
+
+
+def test_declarations_native_build_and_design_hook_run_without_pythonfmu():
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['pythonfmu'] = None\n"
+            "from fmus.native import build_native\n"
+            "from models.ecu import design_parameters\n"
+            "assert 'MODE_DECOUPLED_OBSERVER = 6' in build_native.generate_header('EpsEcu', 't')\n"
+            "assert design_parameters()['k_ff'] > 0\n")
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root)
+    assert done.returncode == 0, done.stderr
