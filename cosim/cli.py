@@ -64,6 +64,8 @@ def _run(args):
     from .master import simulate
     from .plan import build_plan
     from .results import check_out_dir, write_all
+    from .units import recorded_units
+    wall0 = clock.perf_counter()
     scenario = _load(args)
     plan = build_plan(scenario)
     out = Path(args.out) if args.out else Path("results") / Path(args.scenario).stem
@@ -71,10 +73,13 @@ def _run(args):
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
     result = simulate(plan, progress=Progress(not args.quiet))
+    result.units = recorded_units(plan)
     write_all(result, out, plots=not args.no_plots)
+    wall = clock.perf_counter() - wall0
     if not args.quiet:
-        print(f"{result.status}: {result.steps} steps, {result.simulated_time:g} s simulated in "
-              f"{result.run_time:.2f} s (real-time factor {result.real_time_factor:.1f}) -> {out}")
+        print(f"{result.status}: {result.steps} steps, {result.simulated_time:g} s simulated in {wall:.2f} s "
+              f"wall time (checks, run, metrics and writing; stepping loop {result.loop_time:.2f} s, "
+              f"real-time factor of the loop {result.simulated_time / max(result.loop_time, 1e-12):.1f}) -> {out}")
         for name, value in result.metrics.items():
             print(f"  {name} = {value:.6g}")
     if result.status == "failed":
@@ -270,7 +275,7 @@ def _time_workers(args, grid, count, dists, overrides, out):
 def _add_report(p):
     p.add_argument("--spec", default=None, help="report spec YAML (default cosim/scenarios/report.yaml)")
     p.add_argument("--out", default="report", help="output folder (default report/)")
-    p.add_argument("--quick", action="store_true", help="only the two coarsest steps of each convergence study")
+    p.add_argument("--quick", action="store_true", help="runs, claims and figures only: no reference comparisons and no convergence studies")
 
 
 def _report(args):

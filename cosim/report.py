@@ -21,6 +21,7 @@ from . import analysis
 from .errors import ScenarioError
 
 DEFAULT_SPEC = Path(__file__).with_name("scenarios") / "report.yaml"
+LINE_STYLES = ("-", "--", ":", "-.")  # panels with ``overlay: true``: curves that may coincide stay apart
 
 
 def load_spec(path):
@@ -42,8 +43,14 @@ def load_spec(path):
     named = [(f"references[{i}].run", r.get("run")) for i, r in enumerate(spec.get("references", []))]
     named += [(f"claims[{i}].measure.run", c.get("measure", {}).get("run")) for i, c in enumerate(spec.get("claims", []))
               if c.get("measure", {}).get("kind") != "accuracy"]
+    named += [(f"claims[{i}].measure.run2", c["measure"]["run2"]) for i, c in enumerate(spec.get("claims", []))
+              if "run2" in c.get("measure", {})]
     for i, fig in enumerate(spec.get("figures", [])):
-        named += [(f"figures[{i}].panels[{j}].run", p.get("run")) for j, p in enumerate(fig.get("panels") or [fig])]
+        for j, p in enumerate(fig.get("panels") or [fig]):
+            named.append((f"figures[{i}].panels[{j}].run", p.get("run")))
+            named += [(f"figures[{i}].panels[{j}].{part}[{k}].run", c["run"])
+                      for part in ("y", "curves") for k, c in enumerate(p.get(part) or [])
+                      if isinstance(c, dict) and "run" in c]
     for key, run in named:
         if run not in runs:
             raise ScenarioError(key, f"unknown run {run!r}: declared runs are {', '.join(sorted(runs))}")
@@ -72,6 +79,7 @@ class Report:
         self.accuracy = []
         self.convergence = []
         self.claims = []
+        self.wall = {}
 
     def scenario_path(self, name):
         return self.path.parent / self.spec["runs"][name]["scenario"]
@@ -84,12 +92,17 @@ class Report:
             if not r.ok:
                 raise ScenarioError(f"runs.{name}", f"run failed: {r.error}")
             self.results[name] = r
-            self.log(f"  {name:<16} {r.steps} steps in {time.perf_counter() - t0:5.1f} s "
-                     f"(real-time factor {r.real_time_factor:.1f})")
+            self.wall[name] = time.perf_counter() - t0
+            self.log(f"  {name:<16} {r.steps} steps in {self.wall[name]:5.1f} s with checks and metrics "
+                     f"(stepping loop {r.loop_time:.2f} s)")
 
     # --- reference comparisons ------------------------------------------------------------------------
     def compare_references(self):
+        """Each reference against its run, and the convergence studies (--quick: none of it)."""
         import cosim
+        if self.quick:
+            self.log("  skipped (--quick)")
+            return
         for ref_spec in self.spec.get("references", []):
             name = ref_spec["run"]
             ref = call(ref_spec["function"], **ref_spec.get("args", {}))
@@ -100,7 +113,7 @@ class Report:
             conv = ref_spec.get("convergence")
             if not conv:
                 continue
-            steps = conv["steps"][:2] if self.quick else conv["steps"]
+            steps = conv["steps"]
             for algorithm in conv.get("algorithms", ["gauss_seidel"]):
                 for h in steps:
                     over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm}
@@ -135,9 +148,11 @@ class Report:
         return t, x
 
     def transfer(self, m):
+        """(f, H) of output/input; ``minus`` subtracts a constant direct term from H."""
         t, u = self.signal(m["run"], m["input"])
         _, y = self.signal(m["run"], m["output"])
-        return analysis.transfer_function(u, y, float(t[1] - t[0]))
+        f, H = analysis.transfer_function(u, y, float(t[1] - t[0]))
+        return f, H - m.get("minus", 0.0)
 
     def measure(self, m):
         kind = m["kind"]
@@ -148,7 +163,8 @@ class Report:
                     "prominence_db": float(analysis.db(H[i]) - analysis.db(np.abs(H[-1])))}[m["value"]]
         if kind == "transfer_ratio_db":
             f1, H1 = self.transfer(m)
-            f2, H2 = self.transfer({"run": m["run"], "input": m["input2"], "output": m["output2"]})
+            f2, H2 = self.transfer({"run": m.get("run2", m["run"]), "input": m["input2"], "output": m["output2"],
+                                    "minus": m.get("minus", 0.0)})
             return float(analysis.db(analysis.value_at(f2, H2, m["frequency"]) / analysis.value_at(f1, H1, m["frequency"])))
         if kind == "oscillation_frequency":
             return analysis.zero_crossing_frequency(*self.signal(m["run"], m["of"], m.get("window")))
@@ -162,6 +178,10 @@ class Report:
             _, x = self.signal(m["run"], m["of"], m.get("window"))
             _, ref = self.signal(m["run"], m["ref"], m.get("window"))
             return float(np.sqrt(np.mean((x - ref) ** 2)) / np.sqrt(np.mean(ref ** 2)))
+        if kind == "rms_difference":  # RMS of a signal's difference between two runs, over `per` (e.g. a noise level)
+            _, x = self.signal(m["run"], m["of"], m.get("window"))
+            _, y = self.signal(m["run2"], m["of"], m.get("window"))
+            return float(np.sqrt(np.mean((x - y) ** 2)) / m.get("per", 1.0))
         if kind == "metric":
             return float(self.results[m["run"]].metrics[m["name"]])
         if kind == "finals":
@@ -172,16 +192,36 @@ class Report:
                 return analysis.exponential_fit(m["x"], finals)[1]
             if m["value"] == "argmax_x":
                 return float(m["x"][int(np.argmax(finals))])
+            if m["value"] == "ratio_db":  # second over first
+                return float(20.0 * np.log10(finals[1] / finals[0]))
+            if m["value"] == "smallest_rise":  # > 0: rises monotonically in the order given
+                return float(np.min(np.diff(finals)))
+        if kind == "error_regression":
+            # least-squares coefficient c of (of - ref) ~ c d(against)/dt, and the share of the error it explains
+            t, x = self.signal(m["run"], m["of"], m.get("window"))
+            _, ref = self.signal(m["run"], m["ref"], m.get("window"))
+            _, w = self.signal(m["run"], m["against"], m.get("window"))
+            rate = np.gradient(w, t)
+            err = x - ref
+            c = float(rate @ err / (rate @ rate))
+            explained = 1.0 - float(np.sum((err - c * rate) ** 2) / np.sum(err ** 2))
+            return {"coefficient": c, "explained": explained}[m["value"]]
         if kind == "accuracy":
             for run, rec, h, rel, mx in self.accuracy:
                 if run == m["run"] and rec == m["signal"]:
                     return rel
+            if self.quick:
+                return None
         raise ScenarioError("claims", f"unknown measure {m}")
 
     def judge(self):
         for c in self.spec.get("claims", []):
             value = self.measure(c["measure"])
             exp = c["expect"]
+            if value is None:
+                self.claims.append({"paper": c["paper"], "measured": "not measured (--quick)", "verdict": "skipped",
+                                    "note": c.get("note", ""), "value": None})
+                continue
             if isinstance(value, list):
                 ok = None
             elif "between" in exp:
@@ -209,23 +249,30 @@ class Report:
             fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels) + 0.6), squeeze=False)
             for ax, p in zip(axes[:, 0], panels):
                 if p.get("kind") == "transfer":
-                    for c in p["curves"]:
-                        f, H = analysis.band(*self.transfer({"run": p["run"], **c}), *p["band"])
-                        ax.semilogx(f, analysis.db(H), label=c["label"], lw=1.2)
-                    for a in p.get("analytic", []):
+                    # analytic curves first, wide and pale, so the co-simulated ones stay visible on top
+                    for i, a in enumerate(p.get("analytic", [])):
                         f = np.logspace(np.log10(p["band"][0]), np.log10(p["band"][1]), 400)
                         ax.semilogx(f, analysis.db(call(a["function"], freqs_hz=f, **a.get("args", {}))),
-                                    "k--", lw=0.9, label=a["label"])
+                                    color=f"C{i}", lw=5, alpha=0.3, label=a["label"])
+                    for i, c in enumerate(p["curves"]):
+                        f, H = analysis.band(*self.transfer({"run": c.get("run", p["run"]), **c}), *p["band"])
+                        ax.semilogx(f, analysis.db(H), color=f"C{i}", label=c["label"], lw=1.0)
                     ax.set_xlabel("frequency [Hz]")
                 else:
-                    for v in p["y"]:
-                        t, x = self.signal(p["run"], v, p.get("window"))
-                        ax.plot(t, x, lw=0.9, label=p.get("labels", {}).get(v, v))
+                    for i, v in enumerate(p["y"]):
+                        run, name = (v.get("run", p["run"]), v["of"]) if isinstance(v, dict) else (p["run"], v)
+                        label = v.get("label", name) if isinstance(v, dict) else p.get("labels", {}).get(v, v)
+                        t, x = self.signal(run, name, p.get("window"))
+                        style = LINE_STYLES[i % len(LINE_STYLES)] if p.get("overlay") else "-"
+                        ax.plot(t, x, style, lw=1.6 if i == 0 and p.get("overlay") else 0.9, label=label)
                     ax.set_xlabel("time [s]")
                 ax.set_title(p.get("title", ""), fontsize=9)
                 ax.set_ylabel(p.get("ylabel", ""))
                 ax.grid(True, alpha=0.3)
-                ax.legend(fontsize=7, loc=p.get("legend", "best"))
+                if p.get("legend") == "outside":  # right of the axes: covers no curve
+                    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+                else:
+                    ax.legend(fontsize=7, loc=p.get("legend", "best"))
             fig.tight_layout()
             path = out / fig_spec["file"]
             fig.savefig(path, dpi=110)
@@ -257,10 +304,12 @@ class Report:
         lines += ["", "## Figures", ""]
         for caption, file in figures:
             lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
-        lines += ["## Runs", "", "| run | scenario | steps | wall time [s] | real-time factor |", "|---|---|---|---|---|"]
+        lines += ["## Runs", "", "Wall time: checks, FMU loading, the run and its metrics; the stepping loop alone "
+                  "in the next column.", "",
+                  "| run | scenario | steps | wall time [s] | stepping loop [s] |", "|---|---|---|---|---|"]
         for name, r in self.results.items():
-            lines.append(f"| {name} | {self.spec['runs'][name]['scenario']} | {r.steps} | {r.run_time:.2f} | "
-                         f"{r.real_time_factor:.1f} |")
+            lines.append(f"| {name} | {self.spec['runs'][name]['scenario']} | {r.steps} | {self.wall[name]:.2f} | "
+                         f"{r.loop_time:.2f} |")
         return "\n".join(lines) + "\n"
 
     def write(self, out):
@@ -278,6 +327,7 @@ class Report:
 
 def make_report(spec=DEFAULT_SPEC, out="report", quick=False, log=print):
     """Run everything the spec names and write report.md, report.json and the figures into ``out``."""
+    t0 = time.perf_counter()
     rep = Report(spec, quick, log)
     log("running scenarios")
     rep.run_all()
@@ -285,5 +335,5 @@ def make_report(spec=DEFAULT_SPEC, out="report", quick=False, log=print):
     rep.compare_references()
     rep.judge()
     path = rep.write(out)
-    log(f"report: {path}")
+    log(f"report: {path} ({time.perf_counter() - t0:.1f} s in total)")
     return rep

@@ -77,9 +77,8 @@ def _tire_run(times, u, h, parameters):
 
 
 def _ecu_modes():
-    # the ECU stepper lives with its FMU on this branch; its declared modes drive the cases
-    from fmus.eps_ecu import MODES
-    return MODES
+    from models.ecu import MODE_NAMES
+    return MODE_NAMES
 
 
 def _ecu_cases():
@@ -95,22 +94,21 @@ def _ecu_cases():
 
 
 def _ecu_run(times, u, h, parameters):
-    from fmus.eps_ecu import MODES, EpsEcu
-    ecu = EpsEcu(instance_name="reference", resources=".", visible=False)
-    ecu.mode = MODES.index(parameters["mode"]) + 1
-    names = list(u)
+    from models import control, ecu
+    mode = ecu.mode_by_name(parameters["mode"])
+    p = ColumnParams()
+    stepper = ecu.EcuStepper(p, control.design_ecu(p))
 
-    def apply(n):
-        for name in names:
-            setattr(ecu, name, float(u[name][n]))
-    ecu.enter_initialization_mode()
-    apply(0)
-    ecu.exit_initialization_mode()
-    rows = [ecu.compute_outputs()]
+    def inputs(n):
+        sensors = np.array([u["omega_s_meas"][n], u["tau_torsion_meas"][n]])
+        measured = np.array([u["omega_sw_meas"][n], u["omega_s_meas"][n], u["torsion_meas"][n]])
+        return sensors, measured, (u["tau_driver_known"][n], u["tau_load_known"][n])
+    z = stepper.initial(mode, *inputs(0))
+    rows = [stepper.outputs(mode, z, inputs(0)[2])]
     for n in range(len(times) - 1):
-        apply(n)
-        ecu.do_step(times[n], h)
-        rows.append(ecu.compute_outputs())
+        sensors, measured, known = inputs(n)
+        z = stepper.step(mode, z, sensors, measured, known, h)
+        rows.append(stepper.outputs(mode, z, known))
     return rows
 
 
