@@ -111,7 +111,7 @@ def test_committed_cases_are_what_the_generator_computes_from_models(block):
 
 def test_cases_exercise_the_physics():
     """The column case rings at the torsional mode, the tire sticks at standstill, the ECU runs every mode."""
-    from fmus.eps_ecu import MODES
+    from models.ecu import MODE_NAMES as MODES
     from fmus.make_cases import column_resonance_hz
     assert case_names("EpsEcu") == sorted(f"mode_{m}" for m in MODES)
     header, ref = read_csv(cases_dir("SteeringColumn") / "resonance_ref.csv")
