@@ -46,7 +46,7 @@ HINTS = {  # property name -> values (real names mixed with random ones)
     "block": st.sampled_from(["SteeringColumn", "LuGreTire", "EpsEcu"]) | TEXT,
     "fmu": st.sampled_from(["missing.fmu", "tire_steer_rate.csv", "."]) | TEXT,
     "file": st.sampled_from(["tire_steer_rate.csv", "missing.csv", "."]),
-    "function": st.sampled_from(["fmus.eps_ecu:design_parameters", "fmus.eps_ecu:no_such_hook",
+    "function": st.sampled_from(["models.ecu:design_parameters", "models.ecu:no_such_hook",
                                  "no_such_module_13:f"]),   # never a random importable callable
     "ref": st.sampled_from(REFS) | st.from_regex(r"[a-z]{1,6}\.[a-z_]{1,8}", fullmatch=True),
     "stop": st.sampled_from([0.01, 0.5, 20.0]) | NUMBER,

@@ -101,8 +101,9 @@ def test_design_hook_results(tmp_path, capsys):
                                "ndarray of shape (3,)",
                 "leave": "design.function: hooks13:leave raised SystemExit: 0"}
     for function, message in expected.items():
-        text = BASE.replace('"fmus.eps_ecu:design_parameters"', f'"hooks13:{function}"').replace(
-            "args: {q1: 3.0, q2: 12.0, r: 1.0, observer_poles: [-300.0, -330.0, -360.0]}", "args: {}")
+        hook, args = '"models.ecu:design_parameters"', "args: {q1: 3.0, q2: 12.0, r: 1.0, observer_poles: [-300.0, -330.0, -360.0]}"
+        assert hook in BASE and args in BASE  # the shipped scenario still has the hook this test replaces
+        text = BASE.replace(hook, f'"hooks13:{function}"').replace(args, "args: {}")
         code, err = _cli(capsys, "validate", _scenario(tmp_path, text))
         assert code == 2 and err.startswith("error: " + message), err
 
