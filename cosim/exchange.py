@@ -4,7 +4,8 @@ The *store* is one float64 array: slot 0 is time, then every instance's read var
 first, then recorded-only ones), the input signals and constant slots (inputs overridden by events or
 recorded without a driver). Per instance and access type there is one raw get and one raw set call into
 preallocated ctypes buffers; inputs are gathered from the store with np.take and unit-converted with one
-multiply/add when needed. Recorded columns are store[src] * scale + offset.
+multiply/add when needed. The store holds values in the FMUs' units; recorded columns are
+store[src] * scale + offset, in the plan's boundary units (a contract's, for a block).
 """
 from ctypes import c_bool, c_double, c_uint
 
@@ -211,19 +212,22 @@ class Layout:
         self.names[(name, "get")] = inst.prefix + "Get" + "/".join(k for k, _ in self.read_groups[name])
 
     def _recording(self, plan):
-        """Recorded column j = store[rec_src[j]] * rec_scale[j] + rec_offset[j]; column 0 is time."""
+        """Recorded column j = store[rec_src[j]] * rec_scale[j] + rec_offset[j], in the plan's boundary unit
+        (a contract's, for a block: plan.boundary); column 0 is time."""
         rec = [(0, 1.0, 0.0)]
         self.recorded_input = {}
+        self.record_boundary = {}
         for j, (_, c, v) in enumerate(plan.outputs, start=1):
+            k, o = self.record_boundary[(c, v)] = plan.boundary(c, v)
             if (c, v) in self.slot:
-                rec.append((self.slot[(c, v)], 1.0, 0.0))
+                rec.append((self.slot[(c, v)], k, o))
             elif (c, v) in self.links_to:
                 l = self.links_to[(c, v)]
-                rec.append((self.slot[l.source], l.scale, l.offset) if l.source else
-                           (self.signal_slot[id(l)], 1.0, 0.0))
+                rec.append((self.slot[l.source], k * l.scale, k * l.offset + o) if l.source else
+                           (self.signal_slot[id(l)], k, o))
                 self.recorded_input[(c, v)] = j
             else:
-                rec.append((self.constant[(c, v)], 1.0, 0.0))
+                rec.append((self.constant[(c, v)], k, o))
                 self.recorded_input[(c, v)] = j
         self.rec_src = np.array([r[0] for r in rec], dtype=np.intp)
         self.rec_scale = np.array([r[1] for r in rec])
@@ -237,4 +241,5 @@ class Layout:
         inputs.src[i], inputs.scale[i], inputs.offset[i] = s, 1.0, 0.0
         j = self.recorded_input.get((component, variable))
         if j is not None:
-            self.rec_src[j], self.rec_scale[j], self.rec_offset[j] = s, 1.0, 0.0
+            self.rec_src[j] = s
+            self.rec_scale[j], self.rec_offset[j] = self.record_boundary[(component, variable)]

@@ -1,4 +1,5 @@
 """Reading FMU model descriptions: variables, types, units, enumerations and output dependencies."""
+import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -49,12 +50,10 @@ class FmuInfo:
         """Names of the output variables."""
         return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
 
-    def feedthrough(self, output):
-        """Set of inputs `output` depends on directly; all inputs when the FMU declares no dependencies."""
+    def declared_dependencies(self, output):
+        """Set of variables `output` declares it depends on directly, or None when it declares nothing."""
         deps = self._dependencies.get(output)
-        if deps is None:
-            return set(self._inputs)
-        return deps & set(self._inputs)
+        return None if deps is None else set(deps)
 
     def unit(self, name):
         """The unit of a variable (its own or its declared type's), or None."""
@@ -90,6 +89,8 @@ def read_fmu(path, key=None, interface="co_simulation"):
     info = _CACHE.get(stamp)
     if info is not None:
         return _offers(info, interface, key)
+    if not zipfile.is_zipfile(path):  # fmpy would also read a bare modelDescription.xml
+        raise ScenarioError(key, f"{path.name} is not an FMU (an FMU is a zip archive)")
     try:
         md = read_model_description(str(path))
     except ValidationError as e:

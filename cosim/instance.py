@@ -3,16 +3,14 @@
 Instance wraps fmpy's FMU2Slave / FMU3Slave (Co-Simulation) or FMU2Model / FMU3Model (Model Exchange) and exposes
 the raw ctypes FMI functions the exchange and the algorithms call. FmiFailure is what any failed call raises.
 """
-import shutil
 from collections import deque
 from ctypes import byref, c_bool, c_char_p, c_double, c_float, c_int, c_uint
 from ctypes import c_int8, c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64
 
-from fmpy import calloc, extract, free
-from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 
+from . import loaded
 from .fmu import type_family
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -62,10 +60,12 @@ class Instance:
         self.dead = False      # after fatal only freeInstance is allowed
         self.failed = False    # after error: no terminate
         self.instantiated = False
+        self.mode = None       # FMI state reached: 'instantiated', 'initialization', 'step'
+        self.log_token = None
         self.unzip = None
         self.fmu = None
         try:
-            self.unzip = extract(str(component.path))
+            self.unzip = loaded.extracted(component.path)  # once per process: the binary is loaded once
             if self.model_exchange:
                 cls, identifier = (FMU2Model, FMU3Model)[self.version - 2], md.modelExchange.modelIdentifier
             else:
@@ -90,13 +90,7 @@ class Instance:
         """Instantiate with logging on; every log message lands in self.log (the last 200 are kept)."""
         try:
             if self.version == 2:
-                from fmpy.logging import addLoggerProxy
-                callbacks = fmi2CallbackFunctions()
-                callbacks.logger = fmi2CallbackLoggerTYPE(
-                    lambda env, name, status, category, message: self._record(status, category, message))
-                callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-                callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-                addLoggerProxy(byref(callbacks))
+                callbacks, self.log_token = loaded.fmi2_callbacks(self._record)  # this instance's messages only
                 self._callbacks = callbacks  # keep alive
                 self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
             else:
@@ -106,6 +100,7 @@ class Instance:
             raise FmiFailure(self, f"{self.prefix}Instantiate", 3, detail=str(e)) from None
         self.handle = self.fmu.component
         self.instantiated = True
+        self.mode = "instantiated"
 
     def raw(self, name):
         """The raw ctypes FMI function `name` (argtypes set by fmpy)."""
@@ -142,10 +137,12 @@ class Instance:
         else:
             self.check("fmi3EnterInitializationMode",
                        self.raw("fmi3EnterInitializationMode")(self.handle, False, 0.0, start, True, stop), t)
+        self.mode = "initialization"
 
     def exit_initialization(self, t=None):
         name = f"{self.prefix}ExitInitializationMode"
         self.check(name, self.raw(name)(self.handle), t)
+        self.mode = "step"   # step mode (CS), or event/continuous-time mode (ME): Terminate is allowed
 
     def stepper(self, h):
         """A function t -> status doing one doStep of size h from t (raw call)."""
@@ -166,19 +163,21 @@ class Instance:
         return step
 
     def close(self):
-        """Terminate (when allowed) and free the instance; remove the extracted files.
+        """Terminate (when its state allows) and free the instance.
 
-        After fatal, FMI allows freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is
-        left allocated and its files stay: freeing a pythonfmu 0.7 instance after fatal corrupts the Python
-        process, and nothing else may be called on it anyway.
-        The shared library stays loaded for the life of the process: unloading a pythonfmu binary and
-        exiting later corrupted the heap ("corrupted double-linked list"), and reloading one crashed.
+        Terminate is called only after initialization and only when no call returned error or fatal: FMI allows
+        it neither in the instantiated state nor in initialization mode nor after an error. After fatal, FMI
+        allows freeInstance only. With FREE_AFTER_FATAL off (the default) a dead instance is left allocated:
+        freeing a pythonfmu 0.7 instance after fatal corrupts the Python process, and nothing else may be called
+        on it. The shared library stays loaded and its extracted folder stays for the life of the process
+        (cosim.loaded): unloading a pythonfmu binary and exiting later corrupted the heap ("corrupted
+        double-linked list"), and reloading one crashed.
         """
         if self.dead and not FREE_AFTER_FATAL:
             return
         try:
             if self.instantiated:
-                if not self.dead and not self.failed:
+                if self.mode == "step" and not self.dead and not self.failed:
                     try:
                         self.raw(f"{self.prefix}Terminate")(self.handle)
                     except Exception:
@@ -188,8 +187,8 @@ class Instance:
             pass
         finally:
             self.instantiated = False
-            if self.unzip and not self.dead:
-                shutil.rmtree(self.unzip, ignore_errors=True)
+            if self.log_token is not None:
+                loaded.release(self.log_token)
 
 
 def failure_text(failure, t):

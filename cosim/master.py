@@ -16,6 +16,7 @@ from .instance import TERMINATED, FmiFailure, Instance, failure_text
 from .manipulators import Signals, TimedEvents, fill_signals
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
+from .pacing import make_pacer
 from .results import Result
 
 # names kept for callers of the single-module master
@@ -38,6 +39,7 @@ def simulate(plan, progress=None):
     status, error = "ok", None
     warnings = list(plan.warnings)
     t_now = plan.start
+    pacer = None
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
@@ -63,8 +65,9 @@ def simulate(plan, progress=None):
         slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
                   for name in plan.order]
         algorithm = ALGORITHMS[plan.algorithm](slaves)
+        pacer = make_pacer(plan)
         loop0 = clock.perf_counter()
-        steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress)
+        steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         if failure is not None:
@@ -80,6 +83,8 @@ def simulate(plan, progress=None):
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
     result.metrics = metrics(plan, result)
+    if pacer is not None:
+        result.pacing = pacer.summary(plan.real_time)
     return result
 
 
@@ -142,12 +147,14 @@ def _initialize(plan, instances, layout):
             f"(largest change {float(np.max(change)):.3g})")
 
 
-def _loop(plan, algorithm, instances, layout, recorder, progress):
-    """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure)."""
+def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
+    """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure).
+
+    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing)."""
     t0, h, steps = plan.start, plan.step, plan.steps
     events = TimedEvents(plan, instances, layout)
     signals_at = Signals(plan, layout).at if layout.signals else None
-    abort = AbortCheck(plan.abort_above) if plan.abort_above is not None else None
+    abort = AbortCheck(plan.abort_above)
     ticker = Progress(progress, steps)
     step, record, rows = algorithm.step, recorder.record, recorder.rows
     next_row, next_event, next_tick = 0, events.next, ticker.next
@@ -162,10 +169,9 @@ def _loop(plan, algorithm, instances, layout, recorder, progress):
             signals_at(n)
         if n == next_row:
             next_row = record(n, t)
-            if abort:
-                failure = abort.check(rows[recorder.row - 1])
-                if failure:
-                    return n, failure
+            failure = abort.check(rows[recorder.row - 1])
+            if failure:
+                return n, failure
         if n == steps:
             break
         try:
@@ -174,6 +180,8 @@ def _loop(plan, algorithm, instances, layout, recorder, progress):
             failure = f
         if failure:
             return n, failure
+        if pace is not None:
+            pace(n + 1)
         if n == next_tick:
             ticker.at(n, n / steps, t)
             next_tick = ticker.next

@@ -1,14 +1,13 @@
 """Observers: what watches a run without changing it (the recorder, the abort check, progress, metrics)."""
+import sys
+
 import numpy as np
 
 from .metrics import compute_metrics
+from .plan import record_rows
 
 LIMIT = "<run.abort_above>"  # pseudo component of a failure: a recorded value left the allowed range
-
-
-def row_count(steps, every):
-    """Rows recorded by a run of `steps` steps recording every `every` steps (the last step always)."""
-    return steps // every + 1 + (1 if steps % every else 0)
+FINITE = sys.float_info.max  # the bound without run.abort_above: a recorded nan or inf fails the run
 
 
 class Recorder:
@@ -17,7 +16,7 @@ class Recorder:
     def __init__(self, plan, layout):
         store, src, scale, offset = layout.store, layout.rec_src, layout.rec_scale, layout.rec_offset
         tmp = np.zeros(len(src))
-        self.rows = rows = np.zeros((row_count(plan.steps, plan.every), len(src)))
+        self.rows = rows = np.zeros((record_rows(plan.steps, plan.every), len(src)))
         self.row = 0
         steps, every = plan.steps, plan.every
         take, multiply, add = np.take, np.multiply, np.add
@@ -34,23 +33,26 @@ class Recorder:
 
 
 class AbortCheck:
-    """run.abort_above: the run fails when a recorded value's magnitude exceeds the limit or is NaN."""
+    """The run fails when a recorded value is not finite, or its magnitude exceeds run.abort_above (limit)."""
 
-    def __init__(self, limit):
+    def __init__(self, limit=None):
         self.limit = limit
+        bound = FINITE if limit is None else limit
         np_abs = np.abs
 
         def check(row):
             """None, or (LIMIT, index of the first offending column (time excluded), None) for a recorded row."""
             values = np_abs(row[1:])
-            if values.max() <= limit:
+            if values.max(initial=0.0) <= bound:  # false for nan and inf too
                 return None
-            return LIMIT, int(np.argmax(~(values <= limit))), None
+            return LIMIT, int(np.argmax(~(values <= bound))), None
         self.check = check   # a closure: it runs once per recorded tick
 
     def message(self, column, value, t):
-        return (f"{column} = {value:.6g} at t = {t:.6g}: magnitude above run.abort_above = {self.limit:g} "
-                f"(the run diverged)")
+        where = f"{column} = {value:.6g} at t = {t:.6g}"
+        if not np.isfinite(value):
+            return f"{where}: not a finite number (the run diverged or an FMU returned it)"
+        return f"{where}: magnitude above run.abort_above = {self.limit:g} (the run diverged)"
 
 
 class Progress:

@@ -1,6 +1,12 @@
 """The Result of a run, and writing it: results.csv, metrics.json and PNG plots."""
+import fcntl
+import hashlib
 import json
 import math
+import os
+import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,10 +26,11 @@ class Result:
       metrics   {metric name: value}
       steps, simulated_time, run_time (wall s, with initialization), loop_time (wall s of the stepping loop),
       warnings, scenario, algorithm, step
+      pacing    None, or {factor, steps, overruns, worst_lateness_s} of a run.real_time run
     """
 
     def __init__(self, columns, time, data, status="ok", error=None, steps=0, simulated_time=0.0, run_time=0.0,
-                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None):
+                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None, pacing=None):
         self.columns = list(columns)
         self.time = time
         self.data = data
@@ -38,6 +45,7 @@ class Result:
         self.algorithm = algorithm
         self.step = step
         self.metrics = metrics or {}
+        self.pacing = pacing        # real-time pacing figures (cosim.pacing) or None
 
     @property
     def ok(self):
@@ -72,6 +80,7 @@ def _json_number(x):
 
 def summary(result):
     """The metrics.json content as a dict."""
+    extra = {"real_time": result.pacing} if result.pacing is not None else {}
     return {
         "scenario": result.scenario,
         "status": result.status,
@@ -85,6 +94,7 @@ def summary(result):
         "loop_time_s": result.loop_time,
         "real_time_factor": _json_number(result.real_time_factor),
         "metrics": {k: _json_number(v) for k, v in result.metrics.items()},
+        **extra,
     }
 
 
@@ -98,13 +108,22 @@ MAX_POINTS = 4000
 MAX_PANELS = 8
 
 
-def plot(result, directory):
-    """One PNG per component (several if it has many variables): <component>.png; returns the paths."""
+def axis_label(name, unit):
+    """'tau_motor [N.m]'; a dimensionless '1' or a missing unit says so."""
+    if not unit:
+        return f"{name} [unit not declared]"
+    return f"{name} [-]" if unit == "1" else f"{name} [{unit}]"
+
+
+def plot(result, directory, units=None):
+    """One PNG per component (several if it has many variables): <component>.png; returns the paths.
+    units: {column: unit} from the model descriptions (default: result.units if set)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     directory = Path(directory)
+    units = units if units is not None else getattr(result, "units", None) or {}
     groups = {}
     for j, name in enumerate(result.columns):
         groups.setdefault(name.split(".", 1)[0], []).append(j)
@@ -117,7 +136,8 @@ def plot(result, directory):
             fig, axes = plt.subplots(len(chunk), 1, sharex=True, figsize=(8, 1.6 * len(chunk) + 0.8), squeeze=False)
             for ax, j in zip(axes[:, 0], chunk):
                 ax.plot(t, result.data[::stride, j], lw=1.0)
-                ax.set_ylabel(result.columns[j].split(".", 1)[1], fontsize=8)
+                name = result.columns[j]
+                ax.set_ylabel(axis_label(name.split(".", 1)[1], units.get(name)), fontsize=8)
                 ax.grid(True, lw=0.3)
                 ax.tick_params(labelsize=7)
             axes[-1, 0].set_xlabel("time [s]")
@@ -125,18 +145,74 @@ def plot(result, directory):
             fig.suptitle(title, fontsize=10)
             fig.tight_layout()
             suffix = "" if part == 0 else f"_{part // MAX_PANELS + 1}"
-            path = directory / f"{comp}{suffix}.png"
+            path = directory / f"{safe_file_stem(comp)}{suffix}.png"
             fig.savefig(path, dpi=90)
             plt.close(fig)
             paths.append(path)
     return paths
 
 
-def write_all(result, directory, plots=True):
-    """results.csv, metrics.json and (optionally) the plots into `directory`."""
+MAX_STEM = 100   # characters of a file name stem taken from a component name (file systems allow 255 bytes)
+
+
+def safe_file_stem(name):
+    """`name` as a file name stem: characters other than letters, digits, '_', '-', '.' become '_'; names longer
+    than MAX_STEM are cut and get a hash of the whole name, so distinct names stay distinct."""
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "_"
+    if len(stem) > MAX_STEM or stem != name:
+        digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
+        stem = f"{stem[:MAX_STEM - 11]}-{digest}"
+    return stem
+
+
+RESULT_FILES = re.compile(r"^(results\.csv|metrics\.json|.+\.png)$")
+
+
+def check_out_dir(directory):
+    """Refuse an output folder that holds anything but earlier results (it is replaced as a whole)."""
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    write_csv(result, directory / "results.csv")
-    write_metrics(result, directory / "metrics.json")
-    if plots and len(result.time) > 1:
-        plot(result, directory)
+    if directory.exists() and not directory.is_dir():
+        raise ScenarioError("--out", f"{directory} exists and is not a folder")
+    if directory.is_dir():
+        others = sorted(p.name for p in directory.iterdir() if not (p.is_file() and RESULT_FILES.match(p.name)))
+        if others:
+            raise ScenarioError("--out", f"{directory} holds files that are not cosim results ({', '.join(others[:3])}"
+                                         f"{', ...' if len(others) > 3 else ''}); choose a new or empty folder")
+
+
+def write_all(result, directory, plots=True):
+    """results.csv, metrics.json and (optionally) the plots, as the folder `directory`.
+
+    The files are written to a temporary folder next to `directory`, which then replaces `directory` under an
+    exclusive lock (`.<name>.lock` beside it): runs writing to one folder concurrently each leave a whole
+    result, and the last one to finish is the one kept. A folder holding other files is refused.
+    """
+    directory = Path(directory).absolute()
+    check_out_dir(directory)
+    try:
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+    except OSError as e:
+        raise ScenarioError("--out", f"cannot write results beside {directory}: {e.strerror}") from None
+    umask = os.umask(0o022)
+    os.umask(umask)
+    os.chmod(work, 0o777 & ~umask)  # mkdtemp makes it private; the results folder gets the usual mode
+    try:
+        write_csv(result, work / "results.csv")
+        write_metrics(result, work / "metrics.json")
+        if plots and len(result.time) > 1:
+            plot(result, work)
+        with open(directory.parent / f".{directory.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            check_out_dir(directory)
+            old = None
+            if directory.exists():
+                old = directory.parent / f"{work.name}.old"
+                os.rename(directory, old)
+            os.rename(work, directory)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if work.exists():
+            shutil.rmtree(work, ignore_errors=True)
+    return directory

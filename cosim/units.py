@@ -131,3 +131,9 @@ def conversion(from_unit, to_unit, from_definitions=None, to_definitions=None):
     if abs(offset) < 1e-15:
         offset = 0.0
     return scale, offset
+
+
+def recorded_units(plan):
+    """{recorded column: unit, or None} of a Plan: the contract's unit for a block's port (results are
+    recorded in it), else the FMU's own."""
+    return {column: plan.components[comp].scenario_unit(var) for column, comp, var in plan.outputs}

@@ -15,12 +15,16 @@ UNITS = {
     "m": ({"m": 1}, 1.0),
     "m/s": ({"m": 1, "s": -1}, 1.0),
     "1/s": ({"s": -1}, 1.0),
+    "1/s2": ({"s": -2}, 1.0),
     "1/m": ({"m": -1}, 1.0),
     "s/m": ({"s": 1, "m": -1}, 1.0),
     "1/rad": ({"rad": -1}, 1.0),
     "s/rad": ({"s": 1, "rad": -1}, 1.0),
     "N/m": ({"kg": 1, "s": -2}, 1.0),
     "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "N.m/s": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "N.m/s2": ({"kg": 1, "m": 2, "s": -4}, 1.0),
+    "N.m/(rad.s)": ({"kg": 1, "m": 2, "s": -3, "rad": -1}, 1.0),
     "kg.m2": ({"kg": 1, "m": 2}, 1.0),
     "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, 1.0),
     "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, 1.0),
@@ -46,14 +50,18 @@ def enum_type_name(block, var):
 
 def fmi2_model_description(block, description, variables, guid, default_experiment, generation_tool,
                            version="0.1.0"):
-    """The FMI 2.0 co-simulation modelDescription.xml of a pythonfmu FMU; variables in value-reference order."""
-    cs = {"modelIdentifier": block, "needsExecutionTool": "true", "canHandleVariableCommunicationStepSize": "true",
+    """The FMI 2.0 co-simulation modelDescription.xml of a pythonfmu FMU; variables in value-reference order.
+
+    needsExecutionTool is false: in FMI 2.0 it means the FMU only talks to a separate tool that computes the
+    model (tool coupling). These FMUs compute the model themselves, in an embedded interpreter; libpython, numpy
+    and scipy are run-time libraries they link against, which FMI 2.0 has no attribute for (docs/model.md)."""
+    cs = {"modelIdentifier": block, "needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
           "canInterpolateInputs": "false", "canBeInstantiatedOnlyOncePerProcess": "false", **FMU_STATE_2}
     return fmi2_document(block, description, variables, guid, default_experiment, generation_tool,
                          {"CoSimulation": cs}, version=version)
 
 
-NATIVE_UNITS = {"s": ({"s": 1}, 1.0), "N.m/s": ({"kg": 1, "m": 2, "s": -3}, 1.0)}
+NATIVE_UNITS = {"s": ({"s": 1}, 1.0)}
 NATIVE_CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false"}
 FMU_STATE_2 = {"canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
                "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
@@ -249,5 +257,38 @@ def fmi3_build_description(block, source_files, description=""):
     for name in source_files:
         SubElement(fs, "SourceFile", {"name": name})
     SubElement(bc, "Library", {"name": "m", "external": "true", "description": "C math library"})
+    indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+def fmi2_integer_enumerations(xml):
+    """The FMI 2.0 modelDescription `xml` with every Enumeration variable declared as an Integer, for importers
+    without Enumeration support (libcosim, Ecos): min and max are the smallest and largest item values, the start
+    value stays, and the description lists the items ("1 = off, 2 = ..."). The items come from the variable's
+    declared type, so new items appear by themselves. The binary needs no change: FMI 2.0 reads and writes an
+    Enumeration with fmi2GetInteger/fmi2SetInteger, by the same value reference."""
+    from xml.etree.ElementTree import fromstring
+    root = fromstring(xml)
+    types = root.find("TypeDefinitions")
+    items = {}
+    for simple in list(types) if types is not None else []:
+        enumeration = simple.find("Enumeration")
+        if enumeration is not None:
+            items[simple.get("name")] = [(i.get("name"), int(i.get("value"))) for i in enumeration]
+            types.remove(simple)
+    if types is not None and not len(types):
+        root.remove(types)
+    for variable in root.find("ModelVariables"):
+        typed = variable.find("Enumeration")
+        if typed is None:
+            continue
+        declared = items[typed.get("declaredType")]
+        values = [value for _, value in declared]
+        attrs = {"min": str(min(values)), "max": str(max(values))}
+        if typed.get("start") is not None:
+            attrs["start"] = typed.get("start")
+        typed.tag, typed.attrib = "Integer", attrs
+        listed = ", ".join(f"{value} = {name}" for name, value in declared)
+        variable.set("description", f"{variable.get('description', '')} (Integer: {listed})".lstrip())
     indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"

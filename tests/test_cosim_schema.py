@@ -42,7 +42,7 @@ def test_schema_is_valid_json_schema_and_accepts_a_full_scenario():
     ("connections:\n  - {from: a.y, to: b.u}\n  - {from: a.y, to: bu}",
      "connections[1].to: expected component.variable, got 'bu'"),
     ("connections:\n  - {from: a.y}", "connections[0].to: required key is missing"),
-    ("connections:\n  - {from: a.y, to: b.u, gain: 2}", "connections[0].gain: unknown key (allowed: from, to)"),
+    ("connections:\n  - {from: a.y, to: b.u, gain: 2}", "connections[0].gain: unknown key (allowed: from, to, transformation)"),
     ("inputs:\n  - {to: a.u, type: sine, frequency: 2}",
      "inputs[0].frequency: unknown key (allowed: amplitude, freq, offset, phase, start_time, to, type, unit)"),
     ("inputs:\n  - {to: a.u, type: pulse}",
@@ -98,6 +98,6 @@ def test_cli_schema_error_is_one_line(tmp_path):
     r = run_cli("run", path)
     assert r.returncode == 2
     assert r.stderr == ("error: run.stpo: unknown key (allowed: abort_above, algorithm, init_iterations, init_tolerance, "
-                        "output_interval, outputs, start, step, stop)\n")
+                        "output_interval, outputs, real_time, start, step, stop)\n")
     r = run_cli("run", tmp_path / "missing.yaml")
     assert (r.returncode, r.stderr) == (2, f"error: scenario file not found: {tmp_path / 'missing.yaml'}\n")

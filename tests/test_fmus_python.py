@@ -40,6 +40,7 @@ def test_ports_match_the_contract_exactly(python_fmus, block):
     initial = [u.variable.name for u in md.initialUnknowns]
     assert outputs == initial == [p["name"] for p in contract["outputs"]]
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert md.coSimulation.needsExecutionTool is False   # the model runs inside the FMU (docs/model.md)
     assert float(md.defaultExperiment.stepSize) == 0.001
     assert by_name[contract["inputs"][0]["name"]].variability == "continuous"
 
@@ -253,7 +254,7 @@ def test_enumeration_out_of_range_and_fixed_parameter_after_init_are_refused(pyt
     s = Slave(python_fmus["EpsEcu"])
     try:
         s.set("mode", 7)
-        assert any("mode = 7: must be 1..4" in m for m in _errors(s))
+        assert any("mode = 7: must be 1..6" in m for m in _errors(s))
         s.set("mode", 2)
         s.init()
         s.set("Jv", 0.03)

@@ -16,7 +16,7 @@ connections:
 inputs:
   - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
 design:
-  function: "fmus.eps_ecu:design_parameters"
+  function: "models.ecu:design_parameters"
   args: {q1: 3.0, q2: 12.0, r: 1.0}
   apply_to: ecu
 run:
@@ -30,3 +30,4 @@ run:
 metrics:
   - {name: omega_sw_max_after_release, type: max_abs, of: column.omega_sw, window: [16.0, 20.0]}
   - {name: omega_sw_max_after_17s, type: max_abs, of: column.omega_sw, window: [17.0, 20.0]}
+  - {name: theta_sw_release_overshoot, type: overshoot, of: column.theta_sw, window: [16.0, 20.0]}
