@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .blocks import contract, contracts_dir
+from . import registry as registries
+from .blocks import contract
 from .errors import ScenarioError
 from .fmu import read_fmu
 
@@ -27,7 +28,8 @@ class CaseResult:
 
 
 def cases_dir(block):
-    return contracts_dir() / "cases" / block
+    """<contracts folder of the block registry>/cases/<block>."""
+    return registries.required("block").contracts_dir / "cases" / block
 
 
 def read_options(path):

@@ -1,0 +1,73 @@
+"""Observers: what watches a run without changing it (the recorder, the abort check, progress, metrics)."""
+import sys
+
+import numpy as np
+
+from .metrics import compute_metrics
+from .plan import record_rows
+
+LIMIT = "<run.abort_above>"  # pseudo component of a failure: a recorded value left the allowed range
+FINITE = sys.float_info.max  # the bound without run.abort_above: a recorded nan or inf fails the run
+
+
+class Recorder:
+    """Records column j = store[src] * scale + offset (column 0 is time) at ticks 0, every, 2 every, ..., steps."""
+
+    def __init__(self, plan, layout):
+        store, src, scale, offset = layout.store, layout.rec_src, layout.rec_scale, layout.rec_offset
+        tmp = np.zeros(len(src))
+        self.rows = rows = np.zeros((record_rows(plan.steps, plan.every), len(src)))
+        self.row = 0
+        steps, every = plan.steps, plan.every
+        take, multiply, add = np.take, np.multiply, np.add
+
+        def record(n, t):
+            """Record tick n at time t; returns the next tick to record (-1 after the last)."""
+            store[0] = t
+            take(store, src, out=tmp, mode="clip")
+            multiply(tmp, scale, out=tmp)
+            add(tmp, offset, out=rows[self.row])
+            self.row += 1
+            return -1 if n == steps else min(n + every, steps)
+        self.record = record   # a closure: it runs once per recorded tick
+
+
+class AbortCheck:
+    """The run fails when a recorded value is not finite, or its magnitude exceeds run.abort_above (limit)."""
+
+    def __init__(self, limit=None):
+        self.limit = limit
+        bound = FINITE if limit is None else limit
+        np_abs = np.abs
+
+        def check(row):
+            """None, or (LIMIT, index of the first offending column (time excluded), None) for a recorded row."""
+            values = np_abs(row[1:])
+            if values.max(initial=0.0) <= bound:  # false for nan and inf too
+                return None
+            return LIMIT, int(np.argmax(~(values <= bound))), None
+        self.check = check   # a closure: it runs once per recorded tick
+
+    def message(self, column, value, t):
+        where = f"{column} = {value:.6g} at t = {t:.6g}"
+        if not np.isfinite(value):
+            return f"{where}: not a finite number (the run diverged or an FMU returned it)"
+        return f"{where}: magnitude above run.abort_above = {self.limit:g} (the run diverged)"
+
+
+class Progress:
+    """Calls progress(fraction, t) about 200 times during a run, and once at its end."""
+
+    def __init__(self, progress, steps):
+        self.progress = progress
+        self.every = max(1, steps // 200)
+        self.next = self.every if progress else -1   # the loop compares n with this
+
+    def at(self, n, fraction, t):
+        self.progress(fraction, t)
+        self.next += self.every
+
+
+def metrics(plan, result):
+    """The plan's metrics over a finished result."""
+    return compute_metrics(plan.metrics, result)
