@@ -119,7 +119,7 @@ def _info(args):
 
 # check-block -----------------------------------------------------------------------------------------------------
 def _add_check_block(p):
-    p.add_argument("block", help="block name with a contract in fmus/contracts")
+    p.add_argument("block", help="block name with a contract in the block registry's contracts folder")
     p.add_argument("fmu")
     p.add_argument("--ports", help="port map: YAML/JSON file or inline contract=fmu_var,...")
 

@@ -70,7 +70,7 @@ def feedthrough(info, contract=None, port_map=None, stated=None):
 
 
 def describe_allowed(contract, outputs):
-    """'alpha_sw <- tau_driver; theta_sw <- none' for the given output ports."""
+    """'y1 <- u1, u2; y2 <- none' (the direct feedthrough each contract output may have) for the given output ports."""
     rules = allowed(contract)
     return "; ".join(f"{y} <- {', '.join(sorted(rules[y])) or 'none'}" for y in outputs)
 
