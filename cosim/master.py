@@ -13,6 +13,7 @@ import numpy as np
 from .algorithms import ALGORITHMS, Slave
 from .exchange import Layout
 from .instance import TERMINATED, FmiFailure, Instance, failure_text
+from .kernel import compiled_loop
 from .manipulators import Signals, TimedEvents, fill_signals
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
@@ -66,8 +67,12 @@ def simulate(plan, progress=None):
                   for name in plan.order]
         algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
+        compiled = compiled_loop(plan, by_name, layout, recorder)   # None: this plan runs the Python loop
         loop0 = clock.perf_counter()
-        steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
+        if compiled is not None:
+            steps_done, failure = compiled(progress)
+        else:
+            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         if failure is not None:

@@ -1,0 +1,212 @@
+/* The stepping kernel: runs fixed communication steps of an instantiated co-simulation plan in C.
+
+   Generic master code: it knows FMI functions, value references and store slots, never a model. Python
+   (cosim/kernel.py) fills the tables below from the exchange (cosim/exchange.py) and hands the kernel
+   segments of ticks between events, progress updates and signal-chunk boundaries. Per tick n, exactly as
+   the Python loop (cosim/master.py _loop): copy the input signals of tick n into the store, record the row
+   of tick n and check it (abort bound, non-finite), then step every slave from t = t0 + n h in plan order.
+
+   Only Real (FMI 2) / Float64 (FMI 3) inputs and outputs are handled; Python falls back for other types.
+   Arithmetic matches numpy's separately rounded multiply and add (built with -ffp-contract=off). */
+#define _POSIX_C_SOURCE 199309L   /* clock_gettime */
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <time.h>
+
+#ifdef _WIN32
+#define EXPORT __declspec(dllexport)
+#else
+#define EXPORT __attribute__((visibility("default")))
+#endif
+
+typedef int (*fmi2_set_t)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_t)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_step_t)(void *, double, double, int);
+typedef int (*fmi3_set_t)(void *, const uint32_t *, size_t, const double *, size_t);
+typedef int (*fmi3_get_t)(void *, const uint32_t *, size_t, double *, size_t);
+typedef int (*fmi3_step_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+enum { CALL_SET = 0, CALL_STEP = 1, CALL_GET = 2 };
+enum { SEGMENT_DONE = 0, RUN_DONE = 1, FMI_FAILED = 2, ABORTED = 3 };
+#define TERMINATED 100   /* pseudo status: an FMI 3 FMU asked to terminate (cosim.instance.TERMINATED) */
+
+/* One slave. The input table is one row per input: value reference, store slot, scale, offset. An input
+   derivative call would add a parallel table (slot of the derivative, its scale) and one more function
+   pointer called after set; nothing else changes. */
+typedef struct {
+    int version;                 /* 2 or 3 */
+    void *handle;
+    void *set, *step, *get;      /* the FMU's own fmi2SetReal/fmi2DoStep/fmi2GetReal (or fmi3 Float64) */
+    int64_t n_in;
+    const unsigned int *in_vr;
+    const intptr_t *in_src;      /* the exchange's arrays: events rewrite them in place */
+    const double *in_scale, *in_offset;
+    int convert;                 /* multiply and add (as the Python setter decides once per group) */
+    double *in_buf;              /* n_in values */
+    int64_t n_wired, n_read;     /* outputs read every step (a prefix) / on recorded steps */
+    const unsigned int *out_vr;
+    int64_t out_first;           /* store slot of the first read output */
+} Slave;
+
+typedef struct {
+    int64_t n_slaves;
+    Slave *slaves;               /* in plan order */
+    int jacobi;                  /* 1: set all, step all, get all; 0: Gauss-Seidel, per slave set, step, get */
+    double *store;
+    double t0, h;
+    int64_t steps, every;
+    int64_t n_cols;              /* recorded columns, time included */
+    const intptr_t *rec_src;
+    const double *rec_scale, *rec_offset;
+    double *rows;                /* the Recorder's rows, n_cols each */
+    int64_t row, next_row;       /* next row to write; next tick to record (-1 after the last) */
+    double bound;                /* largest allowed magnitude of a recorded value */
+    int64_t n_sig, sig_first;    /* input signals: count and first store slot */
+    const double *chunk;         /* signal values, rows = ticks from chunk_first */
+    int64_t chunk_first;
+    /* outcome of the last call */
+    int64_t fail_slave, fail_call, fail_status, fail_column;
+} Plan;
+
+static int set_inputs(Slave *s, const double *store) {
+    if (s->n_in == 0) return 0;
+    for (int64_t i = 0; i < s->n_in; i++) {
+        double v = store[s->in_src[i]];
+        if (s->convert) {
+            v = v * s->in_scale[i];
+            v = v + s->in_offset[i];
+        }
+        s->in_buf[i] = v;
+    }
+    if (s->version == 2) return ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
+    return ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
+}
+
+static int do_step(Slave *s, double t, double h) {
+    if (s->version == 2) return ((fmi2_step_t)s->step)(s->handle, t, h, 1);
+    bool event = false, terminate = false, early = false;
+    double last = 0.0;
+    int status = ((fmi3_step_t)s->step)(s->handle, t, h, true, &event, &terminate, &early, &last);
+    return (terminate && status <= 1) ? TERMINATED : status;
+}
+
+static int get_outputs(Slave *s, double *store, int recording) {
+    int64_t n = recording ? s->n_read : s->n_wired;
+    if (n == 0) return 0;
+    double *out = store + s->out_first;
+    if (s->version == 2) return ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)n, out);
+    return ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)n, out, (size_t)n);
+}
+
+static int failed(Plan *p, int64_t slave, int64_t call, int status) {
+    p->fail_slave = slave;
+    p->fail_call = call;
+    p->fail_status = status;
+    return FMI_FAILED;
+}
+
+static int step_all(Plan *p, double t, int recording) {
+    double *store = p->store;
+    int status;
+    if (p->jacobi) {
+        for (int64_t k = 0; k < p->n_slaves; k++)
+            if ((status = set_inputs(&p->slaves[k], store)) > 1) return failed(p, k, CALL_SET, status);
+        for (int64_t k = 0; k < p->n_slaves; k++)
+            if ((status = do_step(&p->slaves[k], t, p->h)) > 1) return failed(p, k, CALL_STEP, status);
+        for (int64_t k = 0; k < p->n_slaves; k++)
+            if ((status = get_outputs(&p->slaves[k], store, recording)) > 1) return failed(p, k, CALL_GET, status);
+        return SEGMENT_DONE;
+    }
+    for (int64_t k = 0; k < p->n_slaves; k++) {
+        Slave *s = &p->slaves[k];
+        if ((status = set_inputs(s, store)) > 1) return failed(p, k, CALL_SET, status);
+        if ((status = do_step(s, t, p->h)) > 1) return failed(p, k, CALL_STEP, status);
+        if ((status = get_outputs(s, store, recording)) > 1) return failed(p, k, CALL_GET, status);
+    }
+    return SEGMENT_DONE;
+}
+
+/* Record the row of tick n at time t; ABORTED (fail_column set) when a value breaks the bound. */
+static int record(Plan *p, int64_t n, double t) {
+    double *store = p->store, *row = p->rows + p->row * p->n_cols;
+    store[0] = t;
+    for (int64_t j = 0; j < p->n_cols; j++) {
+        double v = store[p->rec_src[j]] * p->rec_scale[j];
+        row[j] = v + p->rec_offset[j];
+    }
+    p->row++;
+    if (n == p->steps) p->next_row = -1;
+    else p->next_row = (n + p->every < p->steps) ? n + p->every : p->steps;
+    for (int64_t j = 1; j < p->n_cols; j++)
+        if (!(fabs(row[j]) <= p->bound)) {   /* false for nan and inf too */
+            p->fail_column = j - 1;
+            return ABORTED;
+        }
+    return SEGMENT_DONE;
+}
+
+/* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
+EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
+    for (int64_t n = first; n < end; n++) {
+        double t = p->t0 + (double)n * p->h;
+        *reached = n;
+        if (p->n_sig) {
+            const double *values = p->chunk + (n - p->chunk_first) * p->n_sig;
+            for (int64_t j = 0; j < p->n_sig; j++) p->store[p->sig_first + j] = values[j];
+        }
+        if (n == p->next_row) {
+            int outcome = record(p, n, t);
+            if (outcome != SEGMENT_DONE) return outcome;
+        }
+        if (n == p->steps) return RUN_DONE;
+        int outcome = step_all(p, t, n + 1 == p->next_row);
+        if (outcome != SEGMENT_DONE) return outcome;
+    }
+    *reached = end;
+    return SEGMENT_DONE;
+}
+
+static double seconds(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* The C floor: `count` steps of the same FMI calls in plan order, from tick `first`: every slave sets its
+   inputs from its buffer as it is, steps and gets the outputs read every step; no gathering, recording or
+   checks. Returns the seconds taken. */
+EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
+    double begin = seconds();
+    for (int64_t n = first; n < first + count; n++) {
+        double t = p->t0 + (double)n * p->h;
+        for (int64_t k = 0; k < p->n_slaves; k++) {
+            Slave *s = &p->slaves[k];
+            if (s->n_in) {
+                if (s->version == 2) ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
+                else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
+            }
+            do_step(s, t, p->h);
+            if (s->n_wired) {
+                double *out = p->store + s->out_first;
+                if (s->version == 2) ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)s->n_wired, out);
+                else ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)s->n_wired, out, (size_t)s->n_wired);
+            }
+        }
+    }
+    return seconds() - begin;
+}
+
+/* Bare doStep of one instance, `count` steps from t0 (the bench's per-FMU figure); returns the seconds taken,
+   or -1 when a step fails. */
+EXPORT double kernel_dosteps(int version, void *handle, void *step, double t0, double h, int64_t count) {
+    Slave s = {0};
+    s.version = version;
+    s.handle = handle;
+    s.step = step;
+    double begin = seconds();
+    for (int64_t n = 0; n < count; n++)
+        if (do_step(&s, t0 + (double)n * h, h) > 1) return -1.0;
+    return seconds() - begin;
+}

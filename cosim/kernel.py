@@ -1,0 +1,256 @@
+"""The compiled stepping kernel: the fixed-step co-simulation loop in C (cosim/kernel.c), loaded with ctypes.
+
+The kernel calls each FMU's own SetReal/DoStep/GetReal (FMI 2) or SetFloat64/DoStep/GetFloat64 (FMI 3)
+through the function pointers of the binaries fmpy loaded, with the exchange's tables (value references,
+store slots, unit scale and offset) and the recorder's buffer. Python keeps everything that is not a plain
+step: it applies timed events, evaluates signal chunks and reports progress between segments, so results,
+events, progress, run.abort_above and partial results on failure are those of the Python loop
+(cosim.master._loop), bit for bit.
+
+path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
+built by build(compiler) into BUILD_DIR (or the file named by $COSIM_KERNEL); without it the Python loop runs.
+"""
+import ctypes
+import os
+import subprocess
+from ctypes import POINTER, Structure, byref, c_double, c_int, c_int64, c_void_p
+from pathlib import Path
+
+import numpy as np
+
+from .instance import access
+from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
+from .observers import FINITE, LIMIT, Progress
+
+SOURCE = Path(__file__).resolve().parent / "kernel.c"
+BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "kernel"
+LIBRARY_NAME = "libcosim_kernel.so"
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
+
+SEGMENT_DONE, RUN_DONE, FMI_FAILED, ABORTED = 0, 1, 2, 3
+CALLS = ("set", "step", "get")
+
+
+class _Slave(Structure):
+    _fields_ = [("version", c_int), ("handle", c_void_p), ("set", c_void_p), ("step", c_void_p),
+                ("get", c_void_p), ("n_in", c_int64), ("in_vr", c_void_p), ("in_src", c_void_p),
+                ("in_scale", c_void_p), ("in_offset", c_void_p), ("convert", c_int), ("in_buf", c_void_p),
+                ("n_wired", c_int64), ("n_read", c_int64), ("out_vr", c_void_p), ("out_first", c_int64)]
+
+
+class _Plan(Structure):
+    _fields_ = [("n_slaves", c_int64), ("slaves", POINTER(_Slave)), ("jacobi", c_int), ("store", c_void_p),
+                ("t0", c_double), ("h", c_double), ("steps", c_int64), ("every", c_int64), ("n_cols", c_int64),
+                ("rec_src", c_void_p), ("rec_scale", c_void_p), ("rec_offset", c_void_p), ("rows", c_void_p),
+                ("row", c_int64), ("next_row", c_int64), ("bound", c_double), ("n_sig", c_int64),
+                ("sig_first", c_int64), ("chunk", c_void_p), ("chunk_first", c_int64),
+                ("fail_slave", c_int64), ("fail_call", c_int64), ("fail_status", c_int64),
+                ("fail_column", c_int64)]
+
+
+def library_path():
+    return Path(os.environ["COSIM_KERNEL"]) if os.environ.get("COSIM_KERNEL") else BUILD_DIR / LIBRARY_NAME
+
+
+def build(compiler, out_dir=BUILD_DIR):
+    """Compile kernel.c into out_dir/libcosim_kernel.so with `compiler`; returns the path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / LIBRARY_NAME
+    tmp = out_dir / (LIBRARY_NAME + ".tmp")
+    cmd = [compiler] + CFLAGS + [str(SOURCE), "-o", str(tmp), "-lm"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"kernel: compilation failed:\n{' '.join(cmd)}\n{done.stderr}")
+    tmp.replace(target)
+    return target
+
+
+_LIB = None
+
+
+def library():
+    """The loaded kernel library, or None when it is not built."""
+    global _LIB
+    if _LIB is None:
+        path = library_path()
+        if not path.exists():
+            return None
+        lib = ctypes.CDLL(str(path))
+        lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
+        lib.kernel_run.restype = c_int
+        lib.kernel_floor.argtypes = [POINTER(_Plan), c_int64, c_int64]
+        lib.kernel_floor.restype = c_double
+        lib.kernel_dosteps.argtypes = [c_int, c_void_p, c_void_p, c_double, c_double, c_int64]
+        lib.kernel_dosteps.restype = c_double
+        _LIB = lib
+    return _LIB
+
+
+def _exchanged(plan):
+    """(component, variable) of every variable the loop sets or reads."""
+    links = {l.to for l in plan.links}
+    for l in plan.links:
+        yield l.to
+        if l.source:
+            yield l.source
+    for _, c, v in plan.outputs:
+        if plan.components[c].info.variables[v].causality != "input" or (c, v) in links:
+            yield c, v
+    for e in plan.events:
+        if e.kind == "input":
+            yield e.component, e.variable
+
+
+def path(plan):
+    """('kernel' or 'python', reason): the loop `plan` runs in."""
+    if plan.scenario.data.get("run", {}).get("kernel", True) is False:
+        return "python", "run.kernel is false"
+    if plan.me_order:
+        return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
+    if plan.real_time:
+        return "python", "run.real_time paces every step from Python"
+    for c, v in _exchanged(plan):
+        kind, ctype = access(plan.components[c].info, v)
+        if ctype is not c_double:
+            return "python", f"'{c}.{v}' is exchanged as {kind}; the kernel exchanges Real/Float64 only"
+    if library() is None:
+        return "python", f"the kernel library is not built ({library_path()}; run `python build.py`)"
+    return "kernel", "fixed-step loop with held inputs in C"
+
+
+def _address(fn):
+    return ctypes.cast(fn, c_void_p).value
+
+
+class CompiledLoop:
+    """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master._loop."""
+
+    def __init__(self, plan, instances, layout, recorder):
+        self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
+        self.keep = []           # numpy arrays the kernel points into
+        self.order = list(plan.order)
+        slaves = (_Slave * len(self.order))()
+        for k, name in enumerate(self.order):
+            self._slave(slaves[k], instances[name], layout)
+        self.slaves = slaves
+        store = layout.store
+        p = _Plan(n_slaves=len(self.order), slaves=slaves, jacobi=int(plan.algorithm == "jacobi"),
+                  store=store.ctypes.data, t0=plan.start, h=plan.step, steps=plan.steps, every=plan.every,
+                  n_cols=len(layout.rec_src), rec_src=layout.rec_src.ctypes.data,
+                  rec_scale=layout.rec_scale.ctypes.data, rec_offset=layout.rec_offset.ctypes.data,
+                  rows=recorder.rows.ctypes.data, row=recorder.row, next_row=0,
+                  bound=FINITE if plan.abort_above is None else float(plan.abort_above),
+                  n_sig=len(layout.signals), sig_first=layout.signal_first)
+        for a in (layout.rec_src, layout.rec_scale, layout.rec_offset, recorder.rows, store):
+            self._check_array(a)
+        self.chunk = np.zeros((SIGNAL_CHUNK, max(len(layout.signals), 1)))
+        p.chunk = self.chunk.ctypes.data
+        self.p = p
+
+    def _check_array(self, a):
+        if not a.flags.c_contiguous or a.dtype.itemsize != 8:
+            raise ValueError("kernel: an exchange array is not a contiguous 8-byte array")
+
+    def _slave(self, s, inst, layout):
+        name = inst.name
+        v3 = inst.version == 3
+        kind = "Float64" if v3 else "Real"
+        s.version, s.handle = inst.version, inst.handle
+        s.set = _address(inst.raw(f"{inst.prefix}Set{kind}"))
+        s.get = _address(inst.raw(f"{inst.prefix}Get{kind}"))
+        s.step = _address(inst.raw(f"{inst.prefix}DoStep"))
+        groups = {id(i): i for (c, _), (i, _) in layout.inputs.items() if c == name}
+        if len(groups) > 1:
+            raise ValueError(f"kernel: {name} has inputs of more than one type")
+        if groups:
+            inputs = next(iter(groups.values()))
+            for a in (inputs.src, inputs.scale, inputs.offset):
+                self._check_array(a)
+            buf = np.zeros(inputs.n)
+            self.keep.append(buf)
+            s.n_in, s.in_vr = inputs.n, ctypes.addressof(inputs.vr)
+            s.in_src, s.in_scale, s.in_offset = inputs.src.ctypes.data, inputs.scale.ctypes.data, inputs.offset.ctypes.data
+            s.convert, s.in_buf = int(inputs.convert), buf.ctypes.data
+        reads = layout.read_groups[name]
+        if len(reads) > 1:
+            raise ValueError(f"kernel: {name} has outputs of more than one type")
+        for variables in reads.values():
+            vr = np.array([inst.info.variables[v].valueReference for v in variables], dtype=np.uint32)
+            self.keep.append(vr)
+            s.n_read = len(variables)
+            s.n_wired = sum(1 for v in variables if v in layout.connected[name])
+            s.out_vr, s.out_first = vr.ctypes.data, layout.slot[(name, variables[0])]
+
+    def _failure(self):
+        """(component, FMI function, status) of the kernel's failed call."""
+        p = self.p
+        inst = self.instances[self.order[p.fail_slave]]
+        call = CALLS[p.fail_call]
+        function = f"{inst.prefix}DoStep" if call == "step" else self.layout.names[(inst.name, call)]
+        return inst.name, function, int(p.fail_status)
+
+    def __call__(self, progress=None):
+        """Run the loop; returns (steps done, None or (component, function, status)) as cosim.master._loop."""
+        plan, layout, p, lib = self.plan, self.layout, self.p, library()
+        t0, h, steps = plan.start, plan.step, plan.steps
+        events = TimedEvents(plan, self.instances, layout)
+        ticker = Progress(progress, steps)
+        signals = bool(layout.signals)
+        reached = c_int64(0)
+        n, chunk_end = 0, 0
+        try:
+            while True:
+                if n == events.next:
+                    failure = events.apply(n)
+                    if failure:
+                        return n, failure
+                if signals and n >= chunk_end:
+                    fill_signals(layout, plan, n, self.chunk)
+                    p.chunk_first, chunk_end = n, n + SIGNAL_CHUNK
+                end = steps + 1
+                if signals:
+                    end = min(end, chunk_end)
+                if events.next > n:
+                    end = min(end, events.next)
+                if ticker.next >= n:
+                    end = min(end, ticker.next + 1)
+                outcome = lib.kernel_run(byref(p), n, end, byref(reached))
+                n = reached.value
+                if outcome == RUN_DONE:
+                    break
+                if outcome == FMI_FAILED:
+                    return n, self._failure()
+                if outcome == ABORTED:
+                    return n, (LIMIT, int(p.fail_column), None)
+                if n - 1 == ticker.next:
+                    ticker.at(n - 1, (n - 1) / steps, t0 + (n - 1) * h)
+        finally:
+            self.recorder.row = p.row
+        if progress:
+            progress(1.0, t0 + steps * h)
+        return steps, None
+
+    def floor(self, count):
+        """Seconds per macro step of the C floor: `count` steps of the same FMI calls, nothing else."""
+        first = self.plan.steps
+        return self.library_floor(first, count) / count
+
+    def library_floor(self, first, count):
+        return library().kernel_floor(byref(self.p), first, count)
+
+
+def compiled_loop(plan, instances, layout, recorder):
+    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop)."""
+    if path(plan)[0] != "kernel":
+        return None
+    return CompiledLoop(plan, instances, layout, recorder)
+
+
+def bare_dosteps(inst, t0, h, count):
+    """Seconds per bare doStep of an initialized instance, timed inside C (no ctypes call per step)."""
+    seconds = library().kernel_dosteps(inst.version, inst.handle, _address(inst.raw(f"{inst.prefix}DoStep")),
+                                       t0, h, count)
+    if seconds < 0:
+        raise RuntimeError(f"{inst.name}: doStep failed when stepped alone")
+    return seconds / count
