@@ -13,6 +13,9 @@ vendored copy of ``models/`` and ``fmus/``. What raw pythonfmu output lacks is d
 Native backend (build/fmus/native/fmi2/<Block>.fmu and fmi3/<Block>.fmu): the blocks in C, FMI 2.0 and
 3.0, Co-Simulation and Model Exchange, compiled with the system C compiler by fmus/native/build_native.py
 (see docs/native.md).
+
+The co-simulation master's stepping kernel (cosim/kernel.c) is compiled with the same compiler into
+build/kernel/libcosim_kernel.so (see docs/cosim.md, "The compiled kernel").
 """
 import argparse
 import hashlib
@@ -160,6 +163,10 @@ def main(argv=None):
         from fmus.native import build_native
         results = build_native.build_all(out / "native", args.only, integer_variants=True)
         problems += build_native.report(results, validate=not args.no_validate, base=out.parent)
+    from cosim import kernel
+    from fmus.native.build_native import compiler
+    t0 = time.perf_counter()
+    print(f"{kernel.build(compiler())}  ({time.perf_counter() - t0:.2f} s)  cosim stepping kernel")
     return 1 if problems else 0
 
 

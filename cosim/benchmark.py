@@ -1,36 +1,99 @@
-"""Timing the master against the bare doStep cost of the same FMUs."""
+"""Timing the master: the compiled kernel, the Python loop and a C floor of the same FMI calls, in one run."""
 import copy
 import time as clock
 
+from . import kernel
+from .exchange import Layout
 from .instance import FmiFailure, Instance, failure_text as _failure_text
-from .master import simulate
+from .master import _initialize, simulate
+from .observers import Recorder
 from .plan import build_plan
 
 
 def bench(scenario, steps=2000):
-    """Time `steps` macro steps of `scenario` and each FMU's bare doStep.
+    """Time `steps` macro steps of `scenario` in the kernel, in the Python loop, in the C floor, and each FMU's
+    bare doStep, all in this one call.
 
-    Returns {'steps', 'master_us', 'real_time_factor', 'dostep_us' (sum over FMUs), 'per_fmu_us' {name: us},
-    'ratio' (master / bare doStep)}. The master time covers the stepping loop only (no initialization).
+    Returns {'steps', 'step', 'loop' ('kernel' or 'python': the path `cosim run` takes), 'reason', 'master_us' (that
+    path), 'real_time_factor', 'kernel_us' and 'floor_us' (None without the kernel), 'python_us', 'dostep_us'
+    (sum over FMUs), 'per_fmu_us' {name: us}, 'dostep_timed_in' ('C' or 'Python'), 'ratio' (master / bare
+    doStep)}. Loop times cover the stepping loop only (no initialization). The C floor makes the same FMI calls
+    in plan order with no gathering, recording or checks.
     """
+    plan = _bench_plan(scenario, steps)
+    loop, reason = kernel.path(plan)
+    python_plan = _bench_plan(_forced_python(scenario), steps)
+    n, python_us = _loop_us(python_plan)
+    kernel_us = floor_us = None
+    if loop == "kernel":
+        _, kernel_us = _loop_us(plan)
+        floor_us = _floor_us(plan, n)
+    master_us = kernel_us if loop == "kernel" else python_us
+    in_c = kernel.library() is not None
+    per_fmu = {name: _bare_dostep(comp, plan, n, in_c) for name, comp in plan.components.items()
+               if comp.interface != "model_exchange"}   # ME components have no doStep of their own
+    bare = sum(per_fmu.values())
+    return {"steps": n, "step": plan.step, "loop": loop, "reason": reason, "master_us": master_us,
+            "real_time_factor": plan.step / (master_us * 1e-6) if master_us > 0 else float("inf"),
+            "kernel_us": kernel_us, "python_us": python_us, "floor_us": floor_us,
+            "dostep_us": bare, "per_fmu_us": per_fmu, "dostep_timed_in": "C" if in_c else "Python",
+            "ratio": master_us / bare if bare > 0 else float("inf")}
+
+
+def _bench_plan(scenario, steps):
     plan = build_plan(scenario)
     plan.steps = min(steps, plan.steps) if steps else plan.steps
     plan.events = [e for e in plan.events if e.tick < plan.steps]
+    return plan
+
+
+def _forced_python(scenario):
+    forced = copy.copy(scenario)
+    forced.data = copy.deepcopy(scenario.data)
+    forced.data["run"]["kernel"] = False
+    return forced
+
+
+def _loop_us(plan):
+    """(steps done, microseconds per macro step of the stepping loop) of one run of `plan`."""
     result = simulate(plan)
     if result.status == "failed":
         raise RuntimeError(result.error)
     n = max(result.steps, 1)
-    master_us = result.loop_time / n * 1e6
-    per_fmu = {name: _bare_dostep(comp, plan, n) for name, comp in plan.components.items()
-               if comp.interface != "model_exchange"}   # ME components have no doStep of their own
-    bare = sum(per_fmu.values())
-    return {"steps": n, "master_us": master_us,
-            "real_time_factor": plan.step / (master_us * 1e-6) if master_us > 0 else float("inf"),
-            "dostep_us": bare, "per_fmu_us": per_fmu, "ratio": master_us / bare if bare > 0 else float("inf")}
+    return n, result.loop_time / n * 1e6
 
 
-def _bare_dostep(component, plan, steps):
-    """Microseconds per raw doStep of one FMU stepped alone (inputs left at their start values)."""
+def _floor_us(plan, steps):
+    """Microseconds per macro step of the C floor on freshly initialized instances of `plan`."""
+    instances = []
+    try:
+        for name in plan.components:
+            instances.append(Instance(plan.components[name]))
+        for inst in instances:
+            inst.instantiate()
+            values = dict(inst.component.start)
+            values.update(inst.component.parameters)
+            if values:
+                inst.set_values(values, plan.start)
+        layout = Layout(plan, instances)
+        recorder = Recorder(plan, layout)
+        for inst in instances:
+            inst.setup(plan.start, plan.stop, plan.start)
+        _initialize(plan, instances, layout)
+        for inst in instances:
+            inst.exit_initialization(plan.start)
+        compiled = kernel.CompiledLoop(plan, {i.name: i for i in instances}, layout, recorder)
+        return compiled.floor(0, steps) * 1e6
+    except FmiFailure as f:
+        raise RuntimeError(_failure_text(f, f.time)) from None
+    finally:
+        for inst in reversed(instances):
+            inst.close()
+
+
+def _bare_dostep(component, plan, steps, in_c):
+    """Microseconds per raw doStep of one FMU stepped alone (inputs left at their start values), timed inside
+    C when the kernel is built (no ctypes call per step), else in Python."""
     inst = Instance(component)
     try:
         inst.instantiate()
@@ -40,8 +103,10 @@ def _bare_dostep(component, plan, steps):
             inst.set_values(values)
         inst.setup(plan.start, plan.stop)
         inst.exit_initialization()
-        step = inst.stepper(plan.step)
         t0, h = plan.start, plan.step
+        if in_c:
+            return kernel.bare_dosteps(inst, t0, h, steps) * 1e6
+        step = inst.stepper(h)
         begin = clock.perf_counter()
         for n in range(steps):
             if step(t0 + n * h) > 1:
@@ -54,9 +119,27 @@ def _bare_dostep(component, plan, steps):
 
 
 def format_bench(b):
-    lines = [f"master:  {b['master_us']:.2f} us per macro step, real-time factor {b['real_time_factor']:.1f} "
-             f"({b['steps']} steps)",
-             f"doStep:  {b['dostep_us']:.2f} us per step, bare, sum over FMUs ("
-             + ", ".join(f"{k} {v:.2f}" for k, v in b["per_fmu_us"].items()) + ")",
-             f"ratio:   {b['ratio']:.2f} (master / bare doStep)"]
+    def rtf(us):
+        return b["step"] / (us * 1e-6) if us > 0 else float("inf")
+    lines = []
+    if b["kernel_us"] is not None:
+        lines.append(f"kernel:  {b['kernel_us']:.2f} us per macro step, real-time factor {rtf(b['kernel_us']):.1f} "
+                     f"({b['steps']} steps)")
+    else:
+        lines.append(f"kernel:  not used ({b['reason']})")
+    lines.append(f"python:  {b['python_us']:.2f} us per macro step, real-time factor {rtf(b['python_us']):.1f} "
+                 f"({b['steps']} steps)")
+    if b["floor_us"] is not None:
+        lines.append(f"C floor: {b['floor_us']:.2f} us per macro step (the same FMI calls in a bare C loop)")
+    lines.append(f"doStep:  {b['dostep_us']:.2f} us per step, bare, timed in {b['dostep_timed_in']}, sum over FMUs ("
+                 + ", ".join(f"{k} {v:.2f}" for k, v in b["per_fmu_us"].items()) + ")")
+    ratios = []
+    if b["floor_us"]:
+        ratios += [f"kernel / C floor {b['kernel_us'] / b['floor_us']:.2f}",
+                   f"python / C floor {b['python_us'] / b['floor_us']:.2f}"]
+    if b["kernel_us"]:
+        ratios.append(f"python / kernel {b['python_us'] / b['kernel_us']:.2f}")
+    ratios.append(f"{b['loop']} / bare doStep {b['ratio']:.2f}")
+    lines.append("ratios:  " + ", ".join(ratios))
     return "\n".join(lines)
+

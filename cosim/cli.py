@@ -103,6 +103,9 @@ def _validate(args):
         print(f"warning: {w}", file=sys.stderr)
     print(f"{args.scenario}: ok ({len(plan.components)} components, {len(plan.links)} drivers, "
           f"{plan.steps} steps of {plan.step:g} s, {plan.algorithm} order {' -> '.join(plan.order)})")
+    from .kernel import path
+    loop, reason = path(plan)
+    print(f"stepping loop: {loop} ({reason})")
     return 0
 
 

@@ -231,13 +231,11 @@ class CompiledLoop:
             progress(1.0, t0 + steps * h)
         return steps, None
 
-    def floor(self, count):
-        """Seconds per macro step of the C floor: `count` steps of the same FMI calls, nothing else."""
-        first = self.plan.steps
-        return self.library_floor(first, count) / count
-
-    def library_floor(self, first, count):
-        return library().kernel_floor(byref(self.p), first, count)
+    def floor(self, first, count):
+        """Seconds per macro step of the C floor: `count` steps from tick `first` of the same FMI calls in plan
+        order (inputs as they are in the buffers, outputs read every step), with no gathering, recording or
+        checks. The instances must not have stepped past tick `first`."""
+        return library().kernel_floor(byref(self.p), first, count) / count
 
 
 def compiled_loop(plan, instances, layout, recorder):
