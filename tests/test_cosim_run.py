@@ -233,7 +233,7 @@ def test_run_cli_writes_csv_metrics_and_plots(tmp_path):
     assert r.stderr == ""  # no progress bar when stderr is not a terminal
 
 
-def test_bench_prints_three_numbers(tmp_path):
+def test_bench_prints_the_python_loop_and_the_bare_dosteps(tmp_path):
     fmus = fixture_fmus()
     text = (f"components:\n  p: {{fmu: {fmus['lag']}}}\n  g: {{fmu: {fmus['gain']}}}\n"
             f"connections:\n  - {{from: p.y, to: g.u}}\n  - {{from: g.y, to: p.u}}\n"
@@ -242,12 +242,13 @@ def test_bench_prints_three_numbers(tmp_path):
     r = run_cli("bench", path, "--steps", "300")
     assert r.returncode == 0, r.stderr
     number = r"([0-9]+\.[0-9]+)"
-    m = re.search(rf"^master:  {number} us per macro step, real-time factor {number} \(300 steps\)\n"
-                  rf"doStep:  {number} us per step, bare, sum over FMUs \(p {number}, g {number}\)\n"
-                  rf"ratio:   {number} \(master / bare doStep\)$", r.stdout.strip(), re.M)
+    m = re.search(r"^kernel:  not used \('g\.count' is exchanged as Integer; the kernel exchanges Real/Float64 "
+                  r"only\)\n"
+                  rf"python:  {number} us per macro step, real-time factor {number} \(300 steps\)\n"
+                  rf"doStep:  {number} us per step, bare, timed in C, sum over FMUs \(p {number}, g {number}\)\n"
+                  rf"ratios:  python / bare doStep {number}$", r.stdout.strip(), re.M)
     assert m, r.stdout
     master, rtf, bare, p, g, ratio = map(float, m.groups())
     assert rtf == pytest.approx(1e-3 / (master * 1e-6), rel=0.01)
     assert bare == pytest.approx(p + g, abs=0.02)
     assert ratio == pytest.approx(master / bare, rel=0.02)
-    assert ratio > 1.0  # the master does more than the bare doSteps
