@@ -4,7 +4,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import solve_continuous_are
-from scipy.signal import place_poles
 
 from .column import ColumnParams, state_space
 
@@ -88,6 +87,7 @@ def place_observer(A, C, poles):
     poles = np.asarray(poles, dtype=float)
     if poles.shape != (A.shape[0],) or not np.all(np.isfinite(poles)) or np.any(poles >= 0):
         raise ValueError(f"observer poles {poles.tolist()}: need {A.shape[0]} finite values < 0")
+    from scipy.signal import place_poles   # here, not at the top: importing scipy.signal takes about 0.7 s
     with warnings.catch_warnings():  # YT's robustness iteration may stop early; placement is checked below
         warnings.simplefilter("ignore", UserWarning)
         L = place_poles(A.T, C.T, poles).gain_matrix.T
