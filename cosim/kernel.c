@@ -174,24 +174,33 @@ static double seconds(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* The C floor: `count` steps of the same FMI calls in plan order, from tick `first`: every slave sets its
-   inputs from its buffer as it is, steps and gets the outputs read every step; no gathering, recording or
-   checks. Returns the seconds taken. */
+/* The C floor: `count` steps from tick `first` of the same FMI calls in plan order, with the same data flow at
+   its barest: the input signals of each tick are copied into the store from the chunk, each input is copied
+   from its store slot (no unit conversion), and each slave sets, steps and gets (all read variables on the
+   steps that end on a recorded tick, as kernel_run does, else the connected ones); no recording, no checks.
+   Returns the seconds taken. */
 EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
     double begin = seconds();
     for (int64_t n = first; n < first + count; n++) {
         double t = p->t0 + (double)n * p->h;
+        int recording = (n + 1) % p->every == 0 || n + 1 >= p->steps;
+        if (p->n_sig) {
+            const double *values = p->chunk + (n - p->chunk_first) * p->n_sig;
+            for (int64_t j = 0; j < p->n_sig; j++) p->store[p->sig_first + j] = values[j];
+        }
         for (int64_t k = 0; k < p->n_slaves; k++) {
             Slave *s = &p->slaves[k];
+            int64_t n_get = recording ? s->n_read : s->n_wired;
             if (s->n_in) {
+                for (int64_t i = 0; i < s->n_in; i++) s->in_buf[i] = p->store[s->in_src[i]];
                 if (s->version == 2) ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
                 else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
             }
             do_step(s, t, p->h);
-            if (s->n_wired) {
+            if (n_get) {
                 double *out = p->store + s->out_first;
-                if (s->version == 2) ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)s->n_wired, out);
-                else ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)s->n_wired, out, (size_t)s->n_wired);
+                if (s->version == 2) ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out);
+                else ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out, (size_t)n_get);
             }
         }
     }

@@ -10,6 +10,7 @@ events, progress, run.abort_above and partial results on failure are those of th
 path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
 built by build(compiler) into BUILD_DIR (or the file named by $COSIM_KERNEL); without it the Python loop runs.
 """
+import copy
 import ctypes
 import os
 import subprocess
@@ -232,10 +233,21 @@ class CompiledLoop:
         return steps, None
 
     def floor(self, first, count):
-        """Seconds per macro step of the C floor: `count` steps from tick `first` of the same FMI calls in plan
-        order (inputs as they are in the buffers, outputs read every step), with no gathering, recording or
-        checks. The instances must not have stepped past tick `first`."""
-        return library().kernel_floor(byref(self.p), first, count) / count
+        """Seconds per macro step of the C floor (kernel.c kernel_floor): `count` steps from tick `first` of the
+        same FMI calls in plan order, inputs copied from their store slots, signals from a precomputed table,
+        no unit conversion, recording or checks. The instances must be at tick `first`."""
+        p = self.p
+        table = np.zeros((count, max(len(self.layout.signals), 1)))
+        if self.layout.signals:
+            plan = copy.copy(self.plan)
+            plan.steps = max(plan.steps, first + count)
+            fill_signals(self.layout, plan, first, table)
+        saved = p.chunk, p.chunk_first
+        p.chunk, p.chunk_first = table.ctypes.data, first
+        try:
+            return library().kernel_floor(byref(p), first, count) / count
+        finally:
+            p.chunk, p.chunk_first = saved
 
 
 def compiled_loop(plan, instances, layout, recorder):
