@@ -3,10 +3,8 @@ import copy
 import time as clock
 
 from . import kernel
-from .exchange import Layout
 from .instance import FmiFailure, Instance, failure_text as _failure_text
-from .master import _initialize, simulate
-from .observers import Recorder
+from .master import simulate, start
 from .plan import build_plan
 
 
@@ -69,19 +67,7 @@ def _floor_us(plan, steps):
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
-        for inst in instances:
-            inst.instantiate()
-            values = dict(inst.component.start)
-            values.update(inst.component.parameters)
-            if values:
-                inst.set_values(values, plan.start)
-        layout = Layout(plan, instances)
-        recorder = Recorder(plan, layout)
-        for inst in instances:
-            inst.setup(plan.start, plan.stop, plan.start)
-        _initialize(plan, instances, layout)
-        for inst in instances:
-            inst.exit_initialization(plan.start)
+        layout, recorder, _ = start(plan, instances)
         compiled = kernel.CompiledLoop(plan, {i.name: i for i in instances}, layout, recorder)
         return compiled.floor(0, steps) * 1e6
     except FmiFailure as f:

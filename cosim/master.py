@@ -45,23 +45,9 @@ def simulate(plan, progress=None):
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
         by_name = {i.name: i for i in instances}
-        for inst in instances:
-            inst.instantiate()
-            values = dict(inst.component.start)
-            values.update(inst.component.parameters)
-            if values:
-                inst.set_values(values, plan.start)
-        layout = Layout(plan, instances)
-        recorder = Recorder(plan, layout)
-        for inst in instances:
-            inst.setup(plan.start, plan.stop, plan.start)
-        warning = _initialize(plan, instances, layout)
+        layout, recorder, warning = start(plan, instances)
         if warning:
             warnings.append(warning)
-        for inst in instances:
-            inst.exit_initialization(plan.start)
-        for inst in instances:
-            inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
         partition = _partition(plan, by_name, layout)
         slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
                   for name in plan.order]
@@ -91,6 +77,27 @@ def simulate(plan, progress=None):
     if pacer is not None:
         result.pacing = pacer.summary(plan.real_time)
     return result
+
+
+def start(plan, instances):
+    """Instantiate `instances`, set parameters and start values and initialize them; (layout, recorder, warning
+    text of an unsettled initialization or None). Raises FmiFailure."""
+    for inst in instances:
+        inst.instantiate()
+        values = dict(inst.component.start)
+        values.update(inst.component.parameters)
+        if values:
+            inst.set_values(values, plan.start)
+    layout = Layout(plan, instances)
+    recorder = Recorder(plan, layout)
+    for inst in instances:
+        inst.setup(plan.start, plan.stop, plan.start)
+    warning = _initialize(plan, instances, layout)
+    for inst in instances:
+        inst.exit_initialization(plan.start)
+    for inst in instances:
+        inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
+    return layout, recorder, warning
 
 
 def _slave(inst, layout, h):
