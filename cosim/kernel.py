@@ -171,7 +171,8 @@ class CompiledLoop:
             buf = np.zeros(inputs.n)
             self.keep.append(buf)
             s.n_in, s.in_vr = inputs.n, ctypes.addressof(inputs.vr)
-            s.in_src, s.in_scale, s.in_offset = inputs.src.ctypes.data, inputs.scale.ctypes.data, inputs.offset.ctypes.data
+            s.in_src, s.in_scale = inputs.src.ctypes.data, inputs.scale.ctypes.data
+            s.in_offset = inputs.offset.ctypes.data
             s.convert, s.in_buf = int(inputs.convert), buf.ctypes.data
         reads = layout.read_groups[name]
         if len(reads) > 1:
