@@ -145,18 +145,29 @@ class Instance:
         self.mode = "step"   # step mode (CS), or event/continuous-time mode (ME): Terminate is allowed
 
     def stepper(self, h):
-        """A function t -> status doing one doStep of size h from t (raw call)."""
+        """A function t -> status doing one doStep from t (raw call) of size h, or of size h[0] read at each
+        call when h is a one-element list (variable steps, cosim.step_control)."""
         handle = self.handle
+        if isinstance(h, list):
+            size = h
+            if self.version == 2:
+                do2 = self.raw("fmi2DoStep")
+                return lambda t: do2(handle, t, size[0], 1)
+            return self._stepper3(lambda: size[0])
         if self.version == 2:
             do = self.raw("fmi2DoStep")
             return lambda t: do(handle, t, h, 1)
+        return self._stepper3(lambda: h)
+
+    def _stepper3(self, size):
+        handle = self.handle
         do = self.raw("fmi3DoStep")
         event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
         refs = (byref(event), byref(terminate), byref(early), byref(last))
         a, b, c, d = refs
 
         def step(t):
-            status = do(handle, t, h, True, a, b, c, d)
+            status = do(handle, t, size(), True, a, b, c, d)
             if terminate.value and status <= 1:
                 return TERMINATED
             return status

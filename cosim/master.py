@@ -18,6 +18,7 @@ from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .pacing import make_pacer
 from .results import Result
+from . import step_control
 
 # names kept for callers of the single-module master
 _failure_text = failure_text
@@ -40,6 +41,7 @@ def simulate(plan, progress=None):
     warnings = list(plan.warnings)
     t_now = plan.start
     pacer = None
+    step_stats = None
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
@@ -67,7 +69,10 @@ def simulate(plan, progress=None):
         algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
         loop0 = clock.perf_counter()
-        steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
+        if plan.step_control:
+            steps_done, failure, step_stats = step_control.loop(plan, by_name, layout, recorder, progress, pacer)
+        else:
+            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         if failure is not None:
@@ -79,10 +84,11 @@ def simulate(plan, progress=None):
             inst.close()
     rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
     result = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
-                    error=error, steps=steps_done, simulated_time=steps_done * plan.step,
+                    error=error, steps=step_stats["steps_taken"] if step_stats else steps_done, simulated_time=steps_done * plan.step,
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
     result.metrics = metrics(plan, result)
+    result.step_control = step_stats
     if pacer is not None:
         result.pacing = pacer.summary(plan.real_time)
     return result

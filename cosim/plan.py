@@ -112,6 +112,7 @@ class Plan:
     warnings: list = field(default_factory=list)
     model_exchange: dict = None  # ME partition settings (solver, rtol, atol, loop_iterations); None without ME
     me_order: list = field(default_factory=list)     # ME components in feedthrough order
+    step_control: object = None  # cosim.step_control.StepControl, or None for fixed steps
 
     @property
     def stop(self):
@@ -161,12 +162,14 @@ def build_plan(scenario):
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
     _check_record_size(steps, every, len(outputs))
+    from .step_control import settings   # here: cosim.step_control imports the observers, which import this
+    control = settings(run, step, every, components)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
-                model_exchange=model_exchange, me_order=me_order)
+                model_exchange=model_exchange, me_order=me_order, step_control=control)
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)

@@ -27,6 +27,7 @@ class Result:
       steps, simulated_time, run_time (wall s, with initialization), loop_time (wall s of the stepping loop),
       warnings, scenario, algorithm, step
       pacing    None, or {factor, steps, overruns, worst_lateness_s} of a run.real_time run
+      step_control  None, or {steps_taken, steps_rejected, smallest_step, ...} of a run.step_control run
     """
 
     def __init__(self, columns, time, data, status="ok", error=None, steps=0, simulated_time=0.0, run_time=0.0,
@@ -46,6 +47,7 @@ class Result:
         self.step = step
         self.metrics = metrics or {}
         self.pacing = pacing        # real-time pacing figures (cosim.pacing) or None
+        self.step_control = None    # step control figures (cosim.step_control) or None
 
     @property
     def ok(self):
@@ -81,6 +83,8 @@ def _json_number(x):
 def summary(result):
     """The metrics.json content as a dict."""
     extra = {"real_time": result.pacing} if result.pacing is not None else {}
+    if result.step_control is not None:
+        extra["step_control"] = result.step_control
     return {
         "scenario": result.scenario,
         "status": result.status,
