@@ -155,10 +155,13 @@ def loop(plan, instances, layout, recorder, progress, pace=None):
     stats = {"tolerance": control.tolerance, "steps_taken": 0, "steps_rejected": 0, "discards_retried": 0,
              "smallest_step": None, "largest_step": None, "worst_accepted_error": 0.0}
 
+    in_store = [-1]      # the tick whose signal values the store holds
+
     def signals_at(n):
-        if count:
+        if count and n != in_store[0]:
             fill_signals(layout, plan, n, one_tick)
             np.copyto(signal_view, one_tick[0])
+            in_store[0] = n
 
     def taken(ticks, error):
         stats["steps_taken"] += 1
@@ -191,6 +194,7 @@ def loop(plan, instances, layout, recorder, progress, pace=None):
                 failure = algorithm.step(t, n + ticks == next_row)
                 if failure and failure[2] == 2 and failure[1].endswith("DoStep") and ticks > control.min_ticks:
                     snapshot.restore(t)
+                    in_store[0] = n
                     stats["discards_retried"] += 1
                     ticks = max(control.min_ticks, ticks // 2)
                     continue
@@ -200,6 +204,7 @@ def loop(plan, instances, layout, recorder, progress, pace=None):
                 error = mismatch.error(ticks * h)
                 if error > 1.0 and ticks > control.min_ticks:
                     snapshot.restore(t)
+                    in_store[0] = n
                     stats["steps_rejected"] += 1
                     ticks = _next_size(ticks, error, control.min_ticks, ticks - 1)
                     continue
