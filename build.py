@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 sys.path.insert(0, str(ROOT))
 
-from fmus import BLOCKS  # noqa: E402
+from fmus import AUXILIARY, BLOCKS  # noqa: E402
 from fmus.model_description import fmi2_model_description  # noqa: E402
 
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.001}
@@ -99,7 +99,7 @@ def _write(zf, arcname, data):
 
 def build_python_fmu(block, out_dir, files, digest):
     """Write build/fmus/python/<block>.fmu and return its path."""
-    module_name, class_name = BLOCKS[block]
+    module_name, class_name = BLOCKS[block] if block in BLOCKS else AUXILIARY[block]
     cls = getattr(importlib.import_module(module_name), class_name)
     variables = [v for v in cls.VARIABLES]
     package = f"eps_{snake(block)}_{digest}"
@@ -146,7 +146,8 @@ def main(argv=None):
     files = source_files()
     digest = content_hash(files)
     problems = 0
-    for block in (args.only or sorted(BLOCKS)) if args.backend in ("python", "all") else ():
+    python_fmus = args.only or sorted(BLOCKS) + sorted(AUXILIARY)
+    for block in python_fmus if args.backend in ("python", "all") else ():
         t0 = time.perf_counter()
         path = build_python_fmu(block, out / "python", files, digest)
         line = f"{path.relative_to(out.parent) if out.parent in path.parents else path}  ({time.perf_counter() - t0:.2f} s)"

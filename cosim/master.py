@@ -18,7 +18,7 @@ from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .pacing import make_pacer
 from .results import Result
-from . import step_control
+from . import iteration, step_control
 
 # names kept for callers of the single-module master
 _failure_text = failure_text
@@ -42,6 +42,7 @@ def simulate(plan, progress=None):
     t_now = plan.start
     pacer = None
     step_stats = None
+    algorithm = None
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
@@ -66,7 +67,10 @@ def simulate(plan, progress=None):
         partition = _partition(plan, by_name, layout)
         slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
                   for name in plan.order]
-        algorithm = ALGORITHMS[plan.algorithm](slaves)
+        if plan.iterate_loops:
+            algorithm = iteration.IteratedGaussSeidel(plan, slaves, by_name, layout)
+        else:
+            algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
         loop0 = clock.perf_counter()
         if plan.step_control:
@@ -80,6 +84,7 @@ def simulate(plan, progress=None):
     except FmiFailure as f:
         status, error = "failed", failure_text(f, f.time)
     finally:
+        getattr(algorithm, "close", lambda: None)()   # frees saved FMU states before the instances
         for inst in reversed(instances):
             inst.close()
     rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
@@ -89,6 +94,7 @@ def simulate(plan, progress=None):
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
     result.metrics = metrics(plan, result)
     result.step_control = step_stats
+    result.iteration = getattr(algorithm, "stats", None)
     if pacer is not None:
         result.pacing = pacer.summary(plan.real_time)
     return result

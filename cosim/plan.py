@@ -113,6 +113,7 @@ class Plan:
     model_exchange: dict = None  # ME partition settings (solver, rtol, atol, loop_iterations); None without ME
     me_order: list = field(default_factory=list)     # ME components in feedthrough order
     step_control: object = None  # cosim.step_control.StepControl, or None for fixed steps
+    iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
 
     @property
     def stop(self):
@@ -156,20 +157,22 @@ def build_plan(scenario):
     events.sort(key=lambda e: e.tick)
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
-    order, warnings = _order(components, links, algorithm)
+    order, warnings = _order(components, links, algorithm, iterate="iterate_loops" in run)
     me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
     _check_record_size(steps, every, len(outputs))
-    from .step_control import settings   # here: cosim.step_control imports the observers, which import this
-    control = settings(run, step, every, components)
+    from . import iteration, step_control   # here: they import the observers, which import this module
+    control = step_control.settings(run, step, every, components)
+    iterate = iteration.settings(run, algorithm, components, links, order)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
-                model_exchange=model_exchange, me_order=me_order, step_control=control)
+                model_exchange=model_exchange, me_order=me_order, step_control=control,
+                iterate_loops=iterate)
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
@@ -520,8 +523,8 @@ def _event(i, e, components, start, step, steps):
 
 # --- order, outputs, metrics ----------------------------------------------------------------------------------
 
-def _order(components, links, algorithm):
-    """(slave order, warnings); a direct-feedthrough loop is an error for gauss_seidel.
+def _order(components, links, algorithm, iterate=False):
+    """(slave order, warnings); a direct-feedthrough loop is an error for gauss_seidel unless it is iterated.
 
     The Model Exchange components count as one slave, the partition (cosim.model_exchange.PARTITION), whose
     outputs at the end of a step depend on its inputs over the step only: no direct feedthrough.
@@ -538,11 +541,13 @@ def _order(components, links, algorithm):
         shown = graph.format_loop(f"{n.partition('.')[0]}.{components[n.partition('.')[0]].display(n.partition('.')[2])}"
                                   for n in loop)
         message = f"algebraic loop through direct feedthrough: {shown}"
-        if algorithm == "gauss_seidel":
+        if algorithm == "gauss_seidel" and not iterate:
             raise ScenarioError("connections", f"{message}; declare output dependencies in the FMUs "
                                                f"(missing ones mean 'depends on all inputs'), state them with "
-                                               f"components.<name>.feedthrough or use run.algorithm: jacobi")
-        warnings.append(message + " (jacobi delays every connection by one step)")
+                                               f"components.<name>.feedthrough, solve the loop at every step "
+                                               f"with run.iterate_loops, or use run.algorithm: jacobi")
+        if algorithm == "jacobi":
+            warnings.append(message + " (jacobi delays every connection by one step)")
     if algorithm == "jacobi":
         return names, warnings
     return graph.gauss_seidel_order(names, edges, feedthrough), warnings

@@ -28,6 +28,7 @@ class Result:
       warnings, scenario, algorithm, step
       pacing    None, or {factor, steps, overruns, worst_lateness_s} of a run.real_time run
       step_control  None, or {steps_taken, steps_rejected, smallest_step, ...} of a run.step_control run
+      iteration  None, or {iterations, worst_residual, ...} of a run.iterate_loops run
     """
 
     def __init__(self, columns, time, data, status="ok", error=None, steps=0, simulated_time=0.0, run_time=0.0,
@@ -48,6 +49,7 @@ class Result:
         self.metrics = metrics or {}
         self.pacing = pacing        # real-time pacing figures (cosim.pacing) or None
         self.step_control = None    # step control figures (cosim.step_control) or None
+        self.iteration = None       # iterated-coupling figures (cosim.iteration) or None
 
     @property
     def ok(self):
@@ -85,6 +87,8 @@ def summary(result):
     extra = {"real_time": result.pacing} if result.pacing is not None else {}
     if result.step_control is not None:
         extra["step_control"] = result.step_control
+    if result.iteration is not None:
+        extra["iterate_loops"] = result.iteration
     return {
         "scenario": result.scenario,
         "status": result.status,

@@ -16,6 +16,7 @@ def _stale():
     """True if an FMU is missing, or older than a source it is built from (models/, fmus/, build.py)."""
     fmus = [FMU_DIR / sub / f"{block}.fmu" for block in build.BLOCKS
             for sub in ("python", "native/fmi2", "native/fmi3", "native/fmi2-integer")]
+    fmus += [FMU_DIR / "python" / f"{name}.fmu" for name in build.AUXILIARY]
     if not all(p.exists() for p in fmus):
         return True
     sources = [ROOT / "build.py"] + [f for pkg in ("models", "fmus") for f in (ROOT / pkg).rglob("*")

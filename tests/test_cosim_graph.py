@@ -75,7 +75,8 @@ def test_fmu_algebraic_loop_is_an_error_for_gauss_seidel():
         cosim.validate(cosim.from_dict(gain_loop(fixture_fmus(), "gain", "gain")))
     assert str(e.value) == ("connections: algebraic loop through direct feedthrough: g1.y -> g2.u -> g2.y -> g1.u; "
                             "declare output dependencies in the FMUs (missing ones mean 'depends on all inputs'), "
-                            "state them with components.<name>.feedthrough or use run.algorithm: jacobi")
+                            "state them with components.<name>.feedthrough, solve the loop at every step with "
+                            "run.iterate_loops, or use run.algorithm: jacobi")
 
 
 def test_undeclared_dependencies_mean_feedthrough():

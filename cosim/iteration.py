@@ -1,0 +1,177 @@
+"""Iterated coupling: algebraic loops through direct feedthrough solved at every step (run.iterate_loops).
+
+A loop connection is one whose input reaches, through direct feedthrough and connections, the output that
+drives it. In Gauss-Seidel order some loop connection always reads its source before the source has stepped:
+those sources' store slots are the unknowns x. One evaluation G(x) restores the FMUs from the loop's first
+member on (get/set FMU state) and the store, writes x into the slots, runs that part of the sweep and reads the
+slots again. Newton's method solves F(x) = G(x) - x = 0, with a finite-difference Jacobian (one evaluation per
+unknown) kept from step to step while the residual at least halves per iteration, recomputed when it does not.
+A step converges when every |F_j| <= tolerance (1 + |x_j|); otherwise the run fails naming the loop variables.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .algorithms import GaussSeidel
+from .errors import ScenarioError
+from .instance import FmiFailure
+from .step_control import Snapshot
+
+FUNCTION = "run.iterate_loops"   # names the master's own failure in the error text
+
+
+@dataclass
+class IterateLoops:
+    tolerance: float
+    max_iterations: int
+    sources: list = field(default_factory=list)   # (component, output) read before stepped: the unknowns
+    members: list = field(default_factory=list)   # components on the loops, in slave order
+    names: list = field(default_factory=list)     # the loop connections, 'a.y -> b.u', for messages
+
+
+def _reaches(start, goal, edges):
+    seen, stack = {start}, [start]
+    while stack:
+        node = stack.pop()
+        if node == goal:
+            return True
+        for nxt in edges.get(node, ()):
+            if nxt not in seen:
+                seen.add(nxt)
+                stack.append(nxt)
+    return False
+
+
+def loop_links(links, feedthrough):
+    """The connection links that lie on a direct-feedthrough loop."""
+    edges = {}
+    for l in links:
+        if l.source:
+            edges.setdefault(l.source, []).append(l.to)
+    for comp, outputs in feedthrough.items():
+        for y, inputs in outputs.items():
+            for u in inputs:
+                edges.setdefault((comp, u), []).append((comp, y))
+    return [l for l in links if l.source and _reaches(l.to, l.source, edges)]
+
+
+def settings(run, algorithm, components, links, order):
+    """IterateLoops from run.iterate_loops, or None without it; ScenarioError for what it cannot iterate."""
+    spec = run.get("iterate_loops")
+    if spec is None:
+        return None
+    key = "run.iterate_loops"
+    if algorithm != "gauss_seidel":
+        raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
+    if run.get("step_control") is not None:
+        raise ScenarioError(key, "cannot be combined with run.step_control (yet): use one of them")
+    tolerance, max_iterations = float(spec.get("tolerance", 1e-10)), int(spec.get("max_iterations", 20))
+    if not tolerance > 0:
+        raise ScenarioError(f"{key}.tolerance", f"{tolerance} must be > 0")
+    if max_iterations < 1:
+        raise ScenarioError(f"{key}.max_iterations", f"{max_iterations} must be >= 1")
+    on_loop = loop_links(links, {n: c.feedthrough for n, c in components.items()})
+    if not on_loop:
+        raise ScenarioError(key, "the scenario has no algebraic loop through direct feedthrough to iterate")
+    position = {name: i for i, name in enumerate(order)}
+    for l in on_loop:
+        for comp in (l.source[0], l.to[0]):
+            if comp not in position:
+                raise ScenarioError(f"components.{comp}", f"'{comp}' runs through Model Exchange: {key} "
+                                                          f"iterates co-simulation FMUs only")
+    members = sorted({c for l in on_loop for c in (l.source[0], l.to[0])}, key=position.get)
+    for name in order[position[members[0]]:]:
+        comp = components.get(name)
+        if comp is None or comp.interface == "model_exchange":
+            raise ScenarioError(key, f"the Model Exchange partition steps after the loop's first member "
+                                     f"'{members[0]}': {key} cannot re-run it")
+        if not getattr(comp.info.model_description.coSimulation, "canGetAndSetFMUstate", False):
+            raise ScenarioError(f"components.{name}", f"{comp.info.path.name} does not declare "
+                                                      f"canGetAndSetFMUstate: {key} re-runs it from its saved "
+                                                      f"state at every iteration")
+    sources = list(dict.fromkeys(l.source for l in on_loop if position[l.source[0]] >= position[l.to[0]]))
+    names = [f"{l.source[0]}.{components[l.source[0]].display(l.source[1])} -> "
+             f"{l.to[0]}.{components[l.to[0]].display(l.to[1])}" for l in on_loop]
+    return IterateLoops(tolerance, max_iterations, sources, members, names)
+
+
+class IteratedGaussSeidel:
+    """Gauss-Seidel with the loops' unknowns solved by Newton's method at every step (see the module)."""
+
+    def __init__(self, plan, slaves, instances, layout):
+        spec = plan.iterate_loops
+        first = [s.name for s in slaves].index(spec.members[0])
+        before = GaussSeidel(slaves[:first]).step if first else None
+        loop = GaussSeidel(slaves[first:]).step
+        store = layout.store
+        slots = np.array([layout.slot[s] for s in spec.sources], dtype=np.intp)
+        snapshot = Snapshot([instances[s.name] for s in slaves[first:]], store)
+        self.close = snapshot.free
+        tol, most = spec.tolerance, spec.max_iterations
+        n = len(slots)
+        delta = np.sqrt(np.finfo(float).eps)
+        jacobian = [None]
+        stats = self.stats = {"method": "newton, finite-difference Jacobian", "tolerance": tol,
+                              "unknowns": [f"{c}.{v}" for c, v in spec.sources], "steps": 0, "iterations": 0,
+                              "most_iterations_in_a_step": 0, "jacobians": 0, "evaluations": 0,
+                              "worst_residual": 0.0}
+
+        class Failed(Exception):
+            pass
+
+        def evaluate(t, x, recording, restore=True):
+            """F(x) = G(x) - x from the saved state."""
+            if restore:
+                snapshot.restore(t)
+            store[slots] = x
+            failure = loop(t, recording)
+            stats["evaluations"] += 1
+            if failure:
+                raise Failed(failure)
+            return store[slots] - x
+
+        def size(r, x):
+            return float(np.max(np.abs(r) / (1.0 + np.abs(x))))
+
+        def step(t, recording):
+            if before is not None:
+                failure = before(t, recording)
+                if failure:
+                    return failure
+            snapshot.save(t)
+            x = store[slots].copy()
+            try:
+                r = evaluate(t, x, recording, restore=False)
+                iterations = 0
+                while size(r, x) > tol:
+                    if iterations == most:
+                        worst = int(np.argmax(np.abs(r) / (1.0 + np.abs(x))))
+                        raise FmiFailure(None, FUNCTION, 3, t, (
+                            f"the loop {'; '.join(spec.names)} did not converge in {most} iterations: "
+                            f"residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
+                            f"{stats['unknowns'][worst]}"))
+                    if jacobian[0] is None:
+                        jac = np.empty((n, n))
+                        for k in range(n):
+                            xp = x.copy()
+                            xp[k] += delta * (1.0 + abs(x[k]))
+                            jac[:, k] = (evaluate(t, xp, recording) - r) / (xp[k] - x[k])
+                        jacobian[0] = jac
+                        stats["jacobians"] += 1
+                    x_new = x - np.linalg.solve(jacobian[0], r)
+                    r_new = evaluate(t, x_new, recording)
+                    if not np.linalg.norm(r_new) <= 0.5 * np.linalg.norm(r):
+                        jacobian[0] = None      # no longer a good model of the loop
+                    x, r = x_new, r_new
+                    iterations += 1
+            except Failed as f:
+                return f.args[0]
+            except np.linalg.LinAlgError:
+                raise FmiFailure(None, FUNCTION, 3, t, f"the loop {'; '.join(spec.names)} has a singular "
+                                                       f"Jacobian: its unknowns do not determine it") from None
+            stats["steps"] += 1
+            stats["iterations"] += iterations
+            stats["most_iterations_in_a_step"] = max(stats["most_iterations_in_a_step"], iterations)
+            stats["worst_residual"] = max(stats["worst_residual"], size(r, x))
+            return None
+        self.step = step
