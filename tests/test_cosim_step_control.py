@@ -13,6 +13,7 @@ from cosim_testkit import fixture_fmus, run_cli, write_scenario  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
+from cosim.results import summary  # noqa: E402
 from cosim.instance import Instance  # noqa: E402
 from cosim.step_control import Snapshot  # noqa: E402
 from models import reference  # noqa: E402
@@ -130,6 +131,7 @@ def test_a_discarding_fmu_runs_to_the_end_under_step_control():
     assert r.ok, r.error
     stats = r.step_control
     assert stats["discards_retried"] > 0 and stats["largest_step"] <= 0.025 + 1e-12
+    assert summary(r)["step_control"] == stats          # what metrics.json reports
     assert r.time[-1] == pytest.approx(1.0)
     exact = 1.0 - np.exp(-2.0 * r.time)      # exact for a constant input, whatever the steps
     assert np.max(np.abs(r.values("lag.y") - exact)) < 1e-12
