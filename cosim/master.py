@@ -88,8 +88,9 @@ def simulate(plan, progress=None):
         for inst in reversed(instances):
             inst.close()
     rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
+    macro_steps = step_stats["steps_taken"] if step_stats else steps_done   # steps_done counts run.step ticks
     result = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
-                    error=error, steps=step_stats["steps_taken"] if step_stats else steps_done, simulated_time=steps_done * plan.step,
+                    error=error, steps=macro_steps, simulated_time=steps_done * plan.step,
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
     result.metrics = metrics(plan, result)

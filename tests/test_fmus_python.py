@@ -296,7 +296,7 @@ def test_build_is_deterministic(tmp_path):
     for name in ("a", "b"):
         assert build.main(["--out", str(tmp_path / name), "--backend", "python", "--no-validate"]) == 0
         outs.append({p.name: p.read_bytes() for p in sorted((tmp_path / name / "python").glob("*.fmu"))})
-    assert sorted(outs[0]) == ["EpsEcu.fmu", "LuGreTire.fmu", "SteeringColumn.fmu"]
+    assert sorted(outs[0]) == ["DriverArm.fmu", "EpsEcu.fmu", "LuGreTire.fmu", "SteeringColumn.fmu"]
     assert outs[0] == outs[1]
 
 
