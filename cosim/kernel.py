@@ -111,6 +111,10 @@ def path(plan):
         return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
     if plan.real_time:
         return "python", "run.real_time paces every step from Python"
+    if plan.step_control:
+        return "python", "run.step_control sizes and rolls back steps in Python (cosim.step_control)"
+    if plan.iterate_loops:
+        return "python", "run.iterate_loops iterates each step's loop in Python (cosim.iteration)"
     for c, v in _exchanged(plan):
         kind, ctype = access(plan.components[c].info, v)
         if ctype is not c_double:

@@ -19,6 +19,7 @@ from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .pacing import make_pacer
 from .results import Result
+from . import iteration, step_control
 
 # names kept for callers of the single-module master
 _failure_text = failure_text
@@ -41,6 +42,8 @@ def simulate(plan, progress=None):
     warnings = list(plan.warnings)
     t_now = plan.start
     pacer = None
+    step_stats = None
+    algorithm = None
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
@@ -51,11 +54,16 @@ def simulate(plan, progress=None):
         partition = _partition(plan, by_name, layout)
         slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
                   for name in plan.order]
-        algorithm = ALGORITHMS[plan.algorithm](slaves)
+        if plan.iterate_loops:
+            algorithm = iteration.IteratedGaussSeidel(plan, slaves, by_name, layout)
+        else:
+            algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
         compiled = compiled_loop(plan, by_name, layout, recorder)   # None: this plan runs the Python loop
         loop0 = clock.perf_counter()
-        if compiled is not None:
+        if plan.step_control:
+            steps_done, failure, step_stats = step_control.loop(plan, by_name, layout, recorder, progress, pacer)
+        elif compiled is not None:
             steps_done, failure = compiled(progress)
         else:
             steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
@@ -66,14 +74,18 @@ def simulate(plan, progress=None):
     except FmiFailure as f:
         status, error = "failed", failure_text(f, f.time)
     finally:
+        getattr(algorithm, "close", lambda: None)()   # frees saved FMU states before the instances
         for inst in reversed(instances):
             inst.close()
     rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
+    macro_steps = step_stats["steps_taken"] if step_stats else steps_done   # steps_done counts run.step ticks
     result = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
-                    error=error, steps=steps_done, simulated_time=steps_done * plan.step,
+                    error=error, steps=macro_steps, simulated_time=steps_done * plan.step,
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
     result.metrics = metrics(plan, result)
+    result.step_control = step_stats
+    result.iteration = getattr(algorithm, "stats", None)
     if pacer is not None:
         result.pacing = pacer.summary(plan.real_time)
     return result
