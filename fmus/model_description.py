@@ -123,11 +123,13 @@ def _type_attributes(block, v, calculated, nominal, derivative_ref):
 
 
 def fmi2_native_model_description(block, description, variables, guid, default_experiment, generation_tool,
-                                  states, source_files, version="0.1.0"):
-    """FMI 2.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation."""
+                                  states, source_files, version="0.1.0", derivative_order=0):
+    """FMI 2.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation;
+    derivative_order 1: it interpolates inputs and gives output derivatives of order 1."""
     me = {"modelIdentifier": block, **NATIVE_CAPABILITIES, "completedIntegratorStepNotNeeded": "true", **FMU_STATE_2}
     cs = {"modelIdentifier": block, **NATIVE_CAPABILITIES, "canHandleVariableCommunicationStepSize": "true",
-          "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+          "canInterpolateInputs": "true" if derivative_order else "false",
+          "maxOutputDerivativeOrder": str(derivative_order), "canRunAsynchronuously": "false",
           **FMU_STATE_2}
     return fmi2_document(block, description, variables, guid, default_experiment, generation_tool,
                          {"ModelExchange": me, "CoSimulation": cs}, states, source_files, version)
@@ -191,7 +193,7 @@ def fmi2_document(block, description, variables, guid, default_experiment, gener
 
 
 def fmi3_model_description(block, description, variables, token, default_experiment, generation_tool, states,
-                           version="0.1.0"):
+                           version="0.1.0", derivative_order=0):
     """FMI 3.0 modelDescription.xml of a native FMU offering both ModelExchange and CoSimulation.
 
     Value references are the FMI 2 ones (index in ``variables``); the independent variable ``time`` comes
@@ -205,7 +207,7 @@ def fmi3_model_description(block, description, variables, token, default_experim
                                        "providesEvaluateDiscreteStates": "false"})
     SubElement(root, "CoSimulation", {
         "modelIdentifier": block, **NATIVE_CAPABILITIES, **FMU_STATE_3,
-        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": str(derivative_order),
         "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
         "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "true",
         "providesEvaluateDiscreteStates": "false"})

@@ -99,18 +99,27 @@ def foh_discretize(A, B0, B1, h):
 
 
 class ColumnStepper:
-    """Exact (matrix-exponential) column step for inputs held over the step; caches per h."""
+    """Exact (matrix-exponential) column step for inputs held or linear over the step; caches per h."""
 
     def __init__(self, p: ColumnParams):
         self.p = p
         self.Ac, self.Bc = absolute_matrices(p)
-        self._h = None
+        self._h = self._h_ramp = None
 
-    def step(self, s, tau_v, tau_a, u, h):
-        if h != self._h:
-            self._Phi, self._Gamma = zoh_discretize(self.Ac, self.Bc, h)
-            self._h = h
-        return self._Phi @ s + self._Gamma @ np.array([tau_v, tau_a, u])
+    def step(self, s, tau_v, tau_a, u, h, slopes=None):
+        """s after h with the inputs [tau_v, tau_a, u] held, or, when slopes (d/dt of each input) is given and
+        not all zero, each input w_i + slopes_i t for t in [0, h] (exact first-order-hold step)."""
+        w = np.array([tau_v, tau_a, u])
+        if slopes is None or not np.any(slopes):
+            if h != self._h:
+                self._Phi, self._Gamma = zoh_discretize(self.Ac, self.Bc, h)
+                self._h = h
+            return self._Phi @ s + self._Gamma @ w
+        if h != self._h_ramp:
+            self._ramp = foh_discretize(self.Ac, self.Bc, self.Bc, h)
+            self._h_ramp = h
+        Phi, Gamma0, Gamma1 = self._ramp
+        return Phi @ s + Gamma0 @ w + Gamma1 @ np.asarray(slopes, float)
 
     def outputs(self, s, tau_v):
         return outputs(self.p, s, tau_v)
@@ -125,4 +134,17 @@ def outputs(p: ColumnParams, s, tau_v):
         "alpha_sw": (tau_v - p.k * twist - p.Bv * omega_v) / p.Jv,
         "theta_s": theta_s, "omega_s": omega_s, "torsion": twist,
         "tau_torsion": p.k * twist, "delta": theta_s / p.N1, "delta_dot": omega_s / p.N1,
+    }
+
+
+def output_derivatives(p: ColumnParams, s, tau_v, tau_a, u, tau_v_rate=0.0):
+    """d/dt of every column output (same keys as ``outputs``) at state s with the present inputs; the
+    feedthrough of tau_v into alpha_sw takes tau_v_rate, the driver torque's derivative."""
+    omega_v, omega_s, alpha_v, alpha_s = rhs(p, s, tau_v, tau_a, u)
+    twist_rate = omega_v - omega_s
+    return {
+        "theta_sw": omega_v, "omega_sw": alpha_v,
+        "alpha_sw": (tau_v_rate - p.k * twist_rate - p.Bv * alpha_v) / p.Jv,
+        "theta_s": omega_s, "omega_s": alpha_s, "torsion": twist_rate,
+        "tau_torsion": p.k * twist_rate, "delta": omega_s / p.N1, "delta_dot": alpha_s / p.N1,
     }

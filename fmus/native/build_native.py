@@ -73,6 +73,7 @@ class NativeBlock:
     n_x: int = None             # internal state length (default: the continuous states)
     rules: dict = dataclasses.field(default_factory=dict)  # rules of parameters outside ``params``
     tables: object = None       # function -> extra C lines generated from models/ (e.g. the ECU modes)
+    derivatives: bool = False   # order-1 input derivatives (FMI 2) and output derivatives (FMI 2 and 3)
 
     def __post_init__(self):
         if self.n_x is None:
@@ -104,7 +105,8 @@ NATIVE = {
         source="steering_column.c", params=ColumnParams,
         states=[("theta_sw", "omega_sw", 1.0), ("theta_s", "omega_s", 1.0),
                 ("omega_sw", "alpha_sw", 1.0), ("omega_s", "alpha_s", 1.0)],
-        extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")]),
+        extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")],
+        derivatives=True),
     "LuGreTire": NativeBlock(
         source="lugre_tire.c", params=TireParams, linalg=False,
         states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
@@ -285,10 +287,12 @@ def build_fmu(block, fmi_version, out_dir):
         entries[f"binaries/{PLATFORM[fmi_version]}/{block}.so"] = binary.read_bytes()
     if fmi_version == 2:
         entries["modelDescription.xml"] = fmi2_native_model_description(
-            block, declaration.description, variables, token, DEFAULT_EXPERIMENT, tool, nb.states, c_files)
+            block, declaration.description, variables, token, DEFAULT_EXPERIMENT, tool, nb.states, c_files,
+            derivative_order=int(nb.derivatives))
     else:
         entries["modelDescription.xml"] = fmi3_model_description(
-            block, declaration.description, variables, token, DEFAULT_EXPERIMENT, tool, nb.states)
+            block, declaration.description, variables, token, DEFAULT_EXPERIMENT, tool, nb.states,
+            derivative_order=int(nb.derivatives))
         entries["sources/buildDescription.xml"] = fmi3_build_description(
             block, c_files, f"{block}: shared FMI 3 glue, matrix helpers and the block physics")
     target = Path(out_dir) / f"fmi{fmi_version}"

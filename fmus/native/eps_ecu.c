@@ -161,8 +161,9 @@ static void observer_step(Observer *o, double *x, const double *in, const double
     for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
 }
 
-static void step(const double *v, void *work, double *x, double h)
+static void step(const double *v, const double *dv, void *work, double *x, double h)
 {
+    (void)dv;  /* no input derivatives: canInterpolateInputs is false */
     EcuWork *w = (EcuWork *)work;
     Observer *obs[3] = {&w->known, &w->ext, &w->dec};
     double y[2];

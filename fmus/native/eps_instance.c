@@ -181,13 +181,15 @@ EpsInstance *eps_instantiate(int fmi_version, EpsInterface iface, const char *na
     if (c) {
         c->name = malloc(strlen(name) + 1);
         c->v = calloc(eps_model.n_vars, sizeof(double));
+        c->dv = calloc(eps_model.n_vars, sizeof(double));
         c->work = calloc(1, eps_model.work_size ? eps_model.work_size : 1);
     }
-    if (!c || !c->name || !c->v || !c->work) {
+    if (!c || !c->name || !c->v || !c->dv || !c->work) {
         eps_log(&probe, EPS_ERROR, "%s: out of memory", fn);
         if (c) {
             free(c->name);
             free(c->v);
+            free(c->dv);
             free(c->work);
             free(c);
         }
@@ -232,13 +234,21 @@ void eps_free_instance(void *p)
     c->cookie = 0;
     free(c->name);
     free(c->v);
+    free(c->dv);
     free(c->work);
     free(c);
+}
+
+static void clear_input_derivatives(EpsInstance *c)
+{
+    if (c->has_dv) memset(c->dv, 0, c->m->n_vars * sizeof(double));
+    c->has_dv = 0;
 }
 
 void eps_reset(EpsInstance *c)
 {
     set_start_values(c);
+    clear_input_derivatives(c);
     c->state = ST_INSTANTIATED;
 }
 
@@ -367,10 +377,61 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     if (c->has_stop && t + h > c->stop_time && !same_time(t + h, c->stop_time, h))
         return eps_fail(c, "%s: the step from %.15g by %.15g ends past the stop time %.15g of the experiment",
                         fn, t, h, c->stop_time);
-    c->m->step(c->v, c->work, c->x, h);
+    c->m->step(c->v, c->has_dv ? c->dv : NULL, c->work, c->x, h);
+    if (c->has_dv) {  /* each input ends the step at its extrapolated value; the derivatives are used up */
+        for (unsigned i = 0; i < c->m->n_vars; i++) c->v[i] += h * c->dv[i];
+        clear_input_derivatives(c);
+    }
     c->time = t + h;
     c->dirty = 1;
     return finite_state(c, fn) ? EPS_OK : EPS_ERROR;
+}
+
+/* Checks shared by the input- and output-derivative calls: the block provides them, order 1 only, and every
+ * value reference names a Real of the given causality. */
+static int check_derivative_call(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
+                                 const void *values, int causality)
+{
+    if (!c->m->output_derivatives)
+        return eps_unsupported(c, fn, causality == EPS_INPUT
+                               ? "input derivatives are not supported (canInterpolateInputs=false)"
+                               : "output derivatives are not provided (maxOutputDerivativeOrder=0)"), 0;
+    if (n && (!vr || !order || !values)) return eps_fail(c, "%s: an array argument is NULL with n = %zu", fn, n), 0;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] >= c->m->n_vars)
+            return eps_fail(c, "%s: %s has no variable with value reference %u", fn, c->m->identifier, vr[i]), 0;
+        const EpsVar *var = &c->m->vars[vr[i]];
+        if (var->type != EPS_REAL || var->causality != causality)
+            return eps_fail(c, "%s: %s (value reference %u) is not a Real %s", fn, var->name, vr[i],
+                            causality == EPS_INPUT ? "input" : "output"), 0;
+        if (order[i] != 1)
+            return eps_fail(c, "%s: %s: derivative order %d: only order 1 is provided", fn, var->name, order[i]), 0;
+    }
+    return 1;
+}
+
+EpsStatus eps_set_input_derivatives(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
+                                    const double *values)
+{
+    if (!check_derivative_call(c, fn, vr, n, order, values, EPS_INPUT)) return EPS_ERROR;
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(values[i]))
+            return eps_fail(c, "%s: d/dt %s = %g: must be finite", fn, c->m->vars[vr[i]].name, values[i]);
+    for (size_t i = 0; i < n; i++) c->dv[vr[i]] = values[i];
+    c->has_dv = 1;
+    return EPS_OK;
+}
+
+EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
+                                     double *out)
+{
+    if (!check_derivative_call(c, fn, vr, n, order, out, EPS_OUTPUT)) return EPS_ERROR;
+    double *all = calloc(c->m->n_vars, sizeof(double));
+    if (!all) return eps_fail(c, "%s: out of memory", fn);
+    c->m->output_derivatives(c->v, c->dv, c->work, c->x, all);
+    for (size_t i = 0; i < n; i++) out[i] = all[vr[i]];
+    free(all);
+    return EPS_OK;
 }
 
 /* ---- variables --------------------------------------------------------------------------------- */
@@ -739,6 +800,7 @@ static void apply_state(EpsInstance *c, const ParsedState *s)
     c->state = s->state;
     c->ready = s->ready;
     if (c->ready) c->m->setup(c->v, c->work);
+    clear_input_derivatives(c);  /* they belong to the next step of the state they were set in */
     c->dirty = 1;
 }
 

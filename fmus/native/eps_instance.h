@@ -52,6 +52,8 @@ struct EpsInstance {
     int has_stop;             /* a stop time was defined in the experiment setup */
     double stop_time;
     double *v;                /* every variable by value reference */
+    double *dv;               /* input derivatives for the next step only, by value reference */
+    int has_dv;               /* some dv was set since the last step */
     double x[EPS_MAX_X];      /* internal state: continuous states first */
     void *work;               /* block constants and caches */
     int ready;                /* parameters validated and set up */
@@ -79,6 +81,11 @@ EpsStatus eps_set_debug_logging(EpsInstance *c, const char *fn, int on, size_t n
 EpsStatus eps_setup_experiment(EpsInstance *c, const char *fn, double start, int stop_defined, double stop);
 EpsStatus eps_exit_init(EpsInstance *c, const char *fn);
 EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h);
+/* order-1 input derivatives (held for the next step only) and output derivatives */
+EpsStatus eps_set_input_derivatives(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
+                                    const double *values);
+EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
+                                     double *out);
 
 /* variables: Real/Float64 and Enumeration (FMI 2 Integer, FMI 3 Int64); time_vr is FMI 3's time, or -1 */
 EpsStatus eps_get_real(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, double *out, long time_vr);

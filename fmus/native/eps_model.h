@@ -53,8 +53,9 @@ typedef struct {
     /* Initial continuous state from the parameters. */
     void (*initial_state)(const double *v, const void *work, double *x);
     /* Co-Simulation: advance x over a communication step h > 0 (inputs as the block defines: held, or
-     * interpolated from values it keeps in x). */
-    void (*step)(const double *v, void *work, double *x, double h);
+     * interpolated from values it keeps in x). dv: d/dt of every input by value reference for this step
+     * (fmi2SetRealInputDerivatives), each input then linear over the step; NULL when none was set. */
+    void (*step)(const double *v, const double *dv, void *work, double *x, double h);
     /* Every output (and non-state local) into v from x and the current inputs in v. */
     void (*outputs)(double *v, const void *work, const double *x);
     /* Model Exchange: dx/dt at x with the current inputs (NULL if n_states = 0). */
@@ -63,6 +64,11 @@ typedef struct {
      * continuous states (the ECU's command and sampled sensors) follow the inputs at every instant. Called
      * before outputs and derivatives of a Model Exchange instance; NULL if there is nothing held. */
     void (*track_inputs)(const double *v, const void *work, double *x);
+    /* Co-Simulation: d/dt of every output into dout (by value reference) from x, the inputs in v and their
+     * derivatives dv (zero after a step). NULL: no input or output derivatives (canInterpolateInputs false,
+     * maxOutputDerivativeOrder 0). */
+    void (*output_derivatives)(const double *v, const double *dv, const void *work, const double *x,
+                               double *dout);
 } EpsModel;
 
 extern const EpsModel eps_model;

@@ -298,19 +298,15 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component instance, fmi2Real x_
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
 {
-    (void)vr; (void)nvr; (void)order; (void)value;
     ENTER_CS("fmi2SetRealInputDerivatives", ST_INSTANTIATED | ST_INIT | ST_STEP);
-    return (fmi2Status)eps_unsupported(c, "fmi2SetRealInputDerivatives",
-                                       "input derivatives are not supported (canInterpolateInputs=false)");
+    return (fmi2Status)eps_set_input_derivatives(c, "fmi2SetRealInputDerivatives", vr, nvr, order, value);
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
 {
-    (void)vr; (void)nvr; (void)order; (void)value;
     ENTER_CS("fmi2GetRealOutputDerivatives", ST_STEP | ST_TERMINATED | ST_ERROR);
-    return (fmi2Status)eps_unsupported(c, "fmi2GetRealOutputDerivatives",
-                                       "output derivatives are not provided (maxOutputDerivativeOrder=0)");
+    return (fmi2Status)eps_get_output_derivatives(c, "fmi2GetRealOutputDerivatives", vr, nvr, order, value);
 }
 
 fmi2Status fmi2DoStep(fmi2Component instance, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,

@@ -468,10 +468,12 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
                                     size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
                                     size_t nValues)
 {
-    (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
     ENTER_CS("fmi3GetOutputDerivatives", ST_STEP | ST_TERMINATED | ST_ERROR);
-    return (fmi3Status)eps_unsupported(c, "fmi3GetOutputDerivatives",
-                                       "output derivatives are not provided (maxOutputDerivativeOrder=0)");
+    if (nValues != nValueReferences)
+        return (fmi3Status)eps_fail(c, "fmi3GetOutputDerivatives: nValues = %zu != nValueReferences = %zu", nValues,
+                                    nValueReferences);
+    return (fmi3Status)eps_get_output_derivatives(c, "fmi3GetOutputDerivatives", valueReferences, nValueReferences,
+                                                  orders, values);
 }
 
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,

@@ -185,8 +185,9 @@ static void initial_state(const double *v, const void *work, double *x)
     x[0] = x[1] = x[2] = 0.0;
 }
 
-static void step(const double *v, void *work, double *x, double h)
+static void step(const double *v, const double *dv, void *work, double *x, double h)
 {
+    (void)dv;  /* no input derivatives: canInterpolateInputs is false */
     const Coefficients k = coefficients(v, (const TireWork *)work);
     const double zb0 = x[0], zh0 = x[1], zz0 = x[2];
     const double zb = zb0 * exp(-k.b1 * h) + k.a1 * h * phi1(k.b1 * h);

@@ -5,7 +5,8 @@
  *
  * State s = [theta_v, theta_s, omega_v, omega_s]; inputs [tau_v, tau_a, u] = [tau_driver, tau_load, tau_motor].
  * Co-Simulation: exact zero-order-hold step s+ = Phi s + Gamma w, Phi and Gamma from the matrix exponential
- * of the augmented 7x7 matrix, cached per step size. Model Exchange: s' = Ac s + Bc w.
+ * of the augmented 7x7 matrix, cached per step size; with input derivatives dw the exact first-order-hold step
+ * s+ = Phi s + Gamma0 w + Gamma1 dw (10x10 matrix, cached too). Model Exchange: s' = Ac s + Bc w.
  */
 #include <math.h>
 #include <string.h>
@@ -17,6 +18,8 @@ typedef struct {
     double Ac[16], Bc[12];   /* s' = Ac s + Bc w */
     double h;                /* step size of the cached discretization; 0 = none */
     double Phi[16], Gamma[12];
+    double h_ramp;           /* step size of the cached first-order-hold discretization; 0 = none */
+    double PhiR[16], Gamma0[12], Gamma1[12];
 } ColumnWork;
 
 static double total_inertia(const double *v)
@@ -53,11 +56,24 @@ static void initial_state(const double *v, const void *work, double *x)
     x[3] = v[VR_omega_s_0];
 }
 
-static void step(const double *v, void *work, double *x, double h)
+static void step(const double *v, const double *dv, void *work, double *x, double h)
 {
     ColumnWork *w = (ColumnWork *)work;
     const double in[3] = {v[VR_tau_driver], v[VR_tau_load], v[VR_tau_motor]};
     double a[4], b[4];
+    if (dv && (dv[VR_tau_driver] != 0.0 || dv[VR_tau_load] != 0.0 || dv[VR_tau_motor] != 0.0)) {
+        const double rate[3] = {dv[VR_tau_driver], dv[VR_tau_load], dv[VR_tau_motor]};
+        double r[4];
+        if (h != w->h_ramp) {
+            eps_foh(4, 3, 3, w->Ac, w->Bc, w->Bc, h, w->PhiR, w->Gamma0, w->Gamma1);
+            w->h_ramp = h;
+        }
+        eps_matvec(4, 4, w->PhiR, x, a);
+        eps_matvec(4, 3, w->Gamma0, in, b);
+        eps_matvec(4, 3, w->Gamma1, rate, r);
+        for (int i = 0; i < 4; i++) x[i] = a[i] + b[i] + r[i];
+        return;
+    }
     if (h != w->h) {
         eps_zoh(4, 3, w->Ac, w->Bc, h, w->Phi, w->Gamma);
         w->h = h;
@@ -100,6 +116,22 @@ static void derivatives(const double *v, const void *work, const double *x, doub
             / total_inertia(v);
 }
 
+static void output_derivatives(const double *v, const double *dv, const void *work, const double *x, double *dout)
+{
+    double s[4];
+    derivatives(v, work, x, s);  /* [omega_sw, omega_s, alpha_sw, alpha_s] */
+    const double twist_rate = s[0] - s[1];
+    dout[VR_theta_sw] = s[0];
+    dout[VR_omega_sw] = s[2];
+    dout[VR_alpha_sw] = (dv[VR_tau_driver] - v[VR_k] * twist_rate - v[VR_Bv] * s[2]) / v[VR_Jv];
+    dout[VR_theta_s] = s[1];
+    dout[VR_omega_s] = s[3];
+    dout[VR_torsion] = twist_rate;
+    dout[VR_tau_torsion] = v[VR_k] * twist_rate;
+    dout[VR_delta] = s[1] / v[VR_N1];
+    dout[VR_delta_dot] = s[3] / v[VR_N1];
+}
+
 const EpsModel eps_model = {
     .identifier = EPS_MODEL_IDENTIFIER, .token = EPS_TOKEN,
     .n_vars = EPS_N_VARS, .vars = EPS_VARIABLES,
@@ -107,5 +139,5 @@ const EpsModel eps_model = {
     .state_vrs = EPS_STATE_VRS, .derivative_vrs = EPS_DERIVATIVE_VRS, .nominals = EPS_NOMINALS,
     .work_size = sizeof(ColumnWork),
     .check = NULL, .setup = setup, .initial_state = initial_state, .step = step,
-    .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL,
+    .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL, .output_derivatives = output_derivatives,
 };
