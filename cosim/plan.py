@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import coupling, graph
+from . import coupling, graph, interpolation
 from .blocks import DEFAULT_BACKEND, REPO, built_block_path, contract
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
@@ -106,6 +106,8 @@ class Plan:
     abort_above: float = None   # stop the run when a recorded value's magnitude exceeds this (or is NaN)
     real_time: float = None     # pace the loop to this many times wall-clock time (None: flat out)
     warnings: list = field(default_factory=list)
+    input_derivatives: int = None  # run.input_derivatives as given (None: the default rule)
+    derivative_links: list = field(default_factory=list)  # links whose input gets an order-1 derivative
 
     @property
     def stop(self):
@@ -154,7 +156,9 @@ def build_plan(scenario):
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
-                abort_above=run.get("abort_above"), real_time=run.get("real_time"))
+                abort_above=run.get("abort_above"), real_time=run.get("real_time"),
+                input_derivatives=run.get("input_derivatives"),
+                derivative_links=interpolation.derivative_links(run.get("input_derivatives"), components, links))
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)

@@ -50,10 +50,11 @@ MODE_DESCRIPTIONS = {
     "decoupled_observer": "u = -K x_hat, decoupled ramp-model torque observer",
 }
 
-# Layout of the internal state vector (the C FMU uses the same offsets); "tick": samples taken so far.
+# Layout of the internal state vector (the C FMU uses the same offsets); "tick": samples taken so far;
+# "x_meas_rate": slope of the measured state over the last step with input derivatives (else 0).
 LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2),
-          "tick": (21, 1)}
-N_INTERNAL = 22
+          "tick": (21, 1), "x_meas_rate": (22, 3)}
+N_INTERNAL = 25
 _MASK = (1 << 64) - 1
 
 
@@ -112,7 +113,7 @@ class EcuStepper:
         self.K = np.asarray(design.K, float).ravel()
         self.k_ff = float(design.k_ff)
         self.systems = observer_systems(p, design)
-        self._h = None
+        self._h = self._h_ramp = None
 
     @staticmethod
     def part(z, name):
@@ -153,8 +154,13 @@ class EcuStepper:
         self.sample(mode, z, self.noisy(sensors, 0), measured, known_torques)
         return z
 
-    def step(self, mode, z, sensors, measured, known_torques, h):
-        """z after one step of length h; sensors and measured are the values at its end."""
+    def step(self, mode, z, sensors, measured, known_torques, h, rates=None):
+        """z after one step of length h; sensors and measured are the values at its end.
+
+        rates: None, or the input derivatives (sensor rates, measured-state rates, known-torque rates) of a step
+        whose inputs are linear over it; see ``step_linear``."""
+        if rates is not None:
+            return self.step_linear(mode, z, sensors, measured, known_torques, h, *rates)
         if h != self._h:
             self._steps = {name: column.foh_discretize(F, Bin, B1, h) for name, (F, Bin, B1) in self.systems.items()}
             self._h = h
@@ -175,6 +181,66 @@ class EcuStepper:
             x[:] = Phi @ x + G0 @ v + G1 @ s
         self.sample(mode, z, sensors, measured, known_torques)
         return z
+
+    def step_linear(self, mode, z, sensors, measured, known_torques, h, sensor_rates, measured_rates, known_rates):
+        """z after a step whose inputs start at the given values with the given slopes (input derivatives).
+
+        The sensors ramp from their last sample to their values at the end of the step, sensors + h rates; the
+        known torques ramp with their rates; the command u ramps from its held value with the slope
+        ``output_rates`` announces for tau_motor, the slope the master gives the command's receiver. Then the
+        sensors and the measured state are sampled at the end of the step as in ``step``.
+
+        The ramp of u extrapolates the ECU's inner loop x_hat -> u -> x_hat explicitly (eigenvalues of F - B K
+        near -660 +- 3100j 1/s for the known-input design): the observer loops are stable at order 1 up to about
+        1.2 ms, not at 2 ms (docs/cosim.md). Closing that loop inside the step instead (u = -K x_hat at every
+        instant) leaves a growing mode at 100-160 rad/s at every step from 1 ms up: rejected."""
+        if h != self._h_ramp:
+            self._ramps = {name: column.foh_discretize(F, Bin, Bin, h) for name, (F, Bin, _) in self.systems.items()}
+            self._h_ramp = h
+        z = z.copy()
+        u, u_rate = z[LAYOUT["u"][0]], self.output_rates(mode, z, known_torques, known_rates)["tau_motor"]
+        known_end = tuple(np.add(known_torques, h * np.asarray(known_rates, float)))
+        tick = z[LAYOUT["tick"][0]] + 1.0
+        z[LAYOUT["tick"][0]] = tick
+        sensors = self.noisy(np.add(sensors, h * np.asarray(sensor_rates, float)), tick)
+        y_prev = self.part(z, "y_prev").copy()
+        slope = (sensors - y_prev) / h
+        inputs = {"known_inputs": ([u, known_torques[0], known_torques[1], y_prev[0]],
+                                   [u_rate, known_rates[0], known_rates[1], slope[0]]),
+                  "extended": ([u, y_prev[0], y_prev[1]], [u_rate, slope[0], slope[1]]),
+                  "decoupled": ([u, y_prev[0], y_prev[1]], [u_rate, slope[0], slope[1]])}
+        for name, key in OBSERVER_STATE.items():
+            Phi, G0, G1 = self._ramps[name]
+            v, s = inputs[name]
+            x = self.part(z, key)
+            x[:] = Phi @ x + G0 @ np.array(v) + G1 @ np.array(s)
+        self.part(z, "x_meas_rate")[:] = measured_rates
+        self.sample(mode, z, sensors, np.add(measured, h * np.asarray(measured_rates, float)), known_end)
+        return z
+
+    def output_rates(self, mode, z, known_torques, known_rates=(0.0, 0.0)):
+        """d/dt of every output (keys of ``outputs``): the observers' derivatives at the last sample, the
+        measured state's slope over the last step, the known torques' rates."""
+        u = z[LAYOUT["u"][0]]
+        sensors = self.part(z, "y_prev")
+
+        def rate_of(observer):
+            return self.derivatives(observer, z, sensors, known_torques, u)
+        x_rate = self.part(z, "x_meas_rate") if mode.estimate == "measured" else rate_of(mode.estimate)[:3]
+        if mode.torques == "known":
+            tau_rates = tuple(known_rates)
+        else:
+            dx = rate_of(mode.torques)
+            i, j = TORQUE_OFFSET[mode.torques]
+            first = LAYOUT[OBSERVER_STATE[mode.torques]][0]
+            tau_rates = (dx[i - first], dx[j - first])
+        u_rate = 0.0
+        if mode.command:
+            u_rate = -float(self.K @ x_rate)
+            if mode.feedforward:
+                u_rate -= self.k_ff * tau_rates[0]
+        return {"tau_motor": u_rate, "omega_sw_hat": x_rate[0], "omega_s_hat": x_rate[1], "torsion_hat": x_rate[2],
+                "tau_driver_hat": tau_rates[0], "tau_load_hat": tau_rates[1]}
 
     def outputs(self, mode, z, known_torques):
         x = self.estimate(mode, z)

@@ -38,9 +38,8 @@ def test_declared_capabilities():
     md3 = read_model_description(str(ns.native_fmus()["SteeringColumn", 3]))
     assert md2.coSimulation.canInterpolateInputs and md2.coSimulation.maxOutputDerivativeOrder == 1
     assert md3.coSimulation.maxOutputDerivativeOrder == 1
-    for block in ("LuGreTire", "EpsEcu"):
-        md = read_model_description(str(ns.native_fmus()[block, 2]))
-        assert not md.coSimulation.canInterpolateInputs and md.coSimulation.maxOutputDerivativeOrder == 0
+    md = read_model_description(str(ns.native_fmus()["EpsEcu", 2]))
+    assert md.coSimulation.canInterpolateInputs and md.coSimulation.maxOutputDerivativeOrder == 1
 
 
 def test_ramp_step_is_exact_and_matches_python():

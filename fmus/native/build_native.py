@@ -119,7 +119,8 @@ NATIVE = {
         states=[(n, f"der({n})", nom) for (n, _, _), nom in
                 zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1, 1, 1, 0.01, 1, 10, 1, 10))],
         extra=[_local(n, u, d) for n, u, d in _ECU_STATES]
-        + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _ECU_STATES]),
+        + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _ECU_STATES],
+        derivatives=True),
 }
 
 

@@ -15,6 +15,10 @@
  * held, the sensors (omega_s, tau_torsion) ramp linearly from their previous to their present values, and
  * every observer takes the exact step of that (first-order hold, cached per step size); then the sensors
  * are sampled and u is recomputed. The outputs depend on this internal state only.
+ * With input derivatives (models/ecu.py step_linear) the sensors ramp from their last sample to their values at
+ * the end of the step, the known torques ramp with their rates and u ramps with the slope announced as the
+ * output derivative of tau_motor (the slope its receiver gets); the output derivatives are the observers'
+ * derivatives at the last sample, the measured state's slope over the last step and the known torques' rates.
  * Model Exchange: the same observers in continuous time with u computed at every instant.
  */
 #include <math.h>
@@ -28,11 +32,13 @@ typedef struct {
     int n, m;            /* states, inputs v */
     double F[49], Bin[49], B1[14];   /* x' = F x + Bin v; B1: the sensor columns of Bin */
     double Phi[49], G0[49], G1[14];  /* the cached first-order-hold step */
+    double PhiR[49], G0R[49], G1R[49];  /* ... and that of every input ramping (input derivatives) */
 } Observer;
 
 typedef struct {
     Observer known, ext, dec;
     double h;            /* step size of the cached discretizations; 0 = none */
+    double h_ramp;       /* the same for the ramps of every input */
 } EcuWork;
 
 /* F = Ax - Lx C, Bin = [Bx | Lx] for the outputs omega_s (state 1) and k * torsion (state 2) */
@@ -161,10 +167,87 @@ static void observer_step(Observer *o, double *x, const double *in, const double
     for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
 }
 
+static void observer_derivatives(const Observer *o, const double *x, const double *in, double *dx);
+
+/* d/dt of the whole internal state as far as outputs need it: the observers at the last sample (u held, the
+ * sensors as sampled), the measured state's slope of the last step; 0 elsewhere */
+static void state_rates(const double *v, const EcuWork *w, const double *x, double *rate)
+{
+    const double in3[4] = {x[ECU_U], v[VR_tau_driver_known], v[VR_tau_load_known], x[ECU_Y_PREV]};
+    const double in2[3] = {x[ECU_U], x[ECU_Y_PREV], x[ECU_Y_PREV + 1]};
+    memset(rate, 0, EPS_N_X * sizeof(double));
+    observer_derivatives(&w->known, x + ECU_X3, in3, rate + ECU_X3);
+    observer_derivatives(&w->ext, x + ECU_XE, in2, rate + ECU_XE);
+    observer_derivatives(&w->dec, x + ECU_XD, in2, rate + ECU_XD);
+    for (int i = 0; i < 3; i++) rate[ECU_X_MEAS + i] = x[ECU_X_MEAS_RATE + i];
+}
+
+/* d/dt of [tau_motor, omega_sw_hat, omega_s_hat, torsion_hat, tau_driver_hat, tau_load_hat] */
+static void output_rates(const double *v, const EcuWork *w, const double *x, const double *known_rate, double *r)
+{
+    double rate[EPS_N_X];
+    const int mode = (int)v[VR_mode];
+    const int d = ECU_DRIVER_TORQUE_AT[mode], l = ECU_LOAD_TORQUE_AT[mode];
+    state_rates(v, w, x, rate);
+    const double *xr = rate + ECU_ESTIMATE_AT[mode];
+    r[1] = xr[0];
+    r[2] = xr[1];
+    r[3] = xr[2];
+    r[4] = d < 0 ? known_rate[0] : rate[d];
+    r[5] = l < 0 ? known_rate[1] : rate[l];
+    r[0] = 0.0;
+    if (ECU_COMMAND_ON[mode]) {
+        r[0] = -(v[VR_K_1] * xr[0] + v[VR_K_2] * xr[1] + v[VR_K_3] * xr[2]);
+        if (ECU_FEEDFORWARD[mode]) r[0] -= v[VR_k_ff] * r[4];
+    }
+}
+
+static void ramp_step(const Observer *o, double *x, const double *in, const double *slope)
+{
+    double a[7], b[7], c[7];
+    eps_matvec(o->n, o->n, o->PhiR, x, a);
+    eps_matvec(o->n, o->m, o->G0R, in, b);
+    eps_matvec(o->n, o->m, o->G1R, slope, c);
+    for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
+}
+
+/* models/ecu.py EcuStepper.step_linear */
+static void step_linear(const double *v, const double *dv, EcuWork *w, double *x, double h)
+{
+    Observer *obs[3] = {&w->known, &w->ext, &w->dec};
+    const double known_rate[2] = {dv[VR_tau_driver_known], dv[VR_tau_load_known]};
+    double r[6], end[EPS_N_VARS], y[2];
+    if (h != w->h_ramp) {
+        for (int i = 0; i < 3; i++)
+            eps_foh(obs[i]->n, obs[i]->m, obs[i]->m, obs[i]->F, obs[i]->Bin, obs[i]->Bin, h, obs[i]->PhiR,
+                    obs[i]->G0R, obs[i]->G1R);
+        w->h_ramp = h;
+    }
+    output_rates(v, w, x, known_rate, r);
+    for (unsigned i = 0; i < EPS_N_VARS; i++) end[i] = v[i] + h * dv[i];  /* the inputs at the end of the step */
+    read_sensors(end, x[ECU_TICK] + 1.0, y);
+    x[ECU_TICK] += 1.0;
+    const double slope[2] = {(y[0] - x[ECU_Y_PREV]) / h, (y[1] - x[ECU_Y_PREV + 1]) / h};
+    const double in3[4] = {x[ECU_U], v[VR_tau_driver_known], v[VR_tau_load_known], x[ECU_Y_PREV]};
+    const double s3[4] = {r[0], known_rate[0], known_rate[1], slope[0]};
+    const double in2[3] = {x[ECU_U], x[ECU_Y_PREV], x[ECU_Y_PREV + 1]};
+    const double s2[3] = {r[0], slope[0], slope[1]};
+    ramp_step(&w->known, x + ECU_X3, in3, s3);
+    ramp_step(&w->ext, x + ECU_XE, in2, s2);
+    ramp_step(&w->dec, x + ECU_XD, in2, s2);
+    x[ECU_X_MEAS_RATE + 0] = dv[VR_omega_sw_meas];
+    x[ECU_X_MEAS_RATE + 1] = dv[VR_omega_s_meas];
+    x[ECU_X_MEAS_RATE + 2] = dv[VR_torsion_meas];
+    sample(end, x, y);
+}
+
 static void step(const double *v, const double *dv, void *work, double *x, double h)
 {
-    (void)dv;  /* no input derivatives: canInterpolateInputs is false */
     EcuWork *w = (EcuWork *)work;
+    if (dv) {
+        step_linear(v, dv, w, x, h);
+        return;
+    }
     Observer *obs[3] = {&w->known, &w->ext, &w->dec};
     double y[2];
     read_sensors(v, x[ECU_TICK] + 1.0, y);
@@ -223,6 +306,19 @@ static void track_inputs(const double *v, const void *work, double *x)
     sample(v, x, y);
 }
 
+static void output_derivatives(const double *v, const double *dv, const void *work, const double *x, double *dout)
+{
+    const double known_rate[2] = {dv[VR_tau_driver_known], dv[VR_tau_load_known]};
+    double r[6];
+    output_rates(v, (const EcuWork *)work, x, known_rate, r);
+    dout[VR_tau_motor] = r[0];
+    dout[VR_omega_sw_hat] = r[1];
+    dout[VR_omega_s_hat] = r[2];
+    dout[VR_torsion_hat] = r[3];
+    dout[VR_tau_driver_hat] = r[4];
+    dout[VR_tau_load_hat] = r[5];
+}
+
 const EpsModel eps_model = {
     .identifier = EPS_MODEL_IDENTIFIER, .token = EPS_TOKEN,
     .n_vars = EPS_N_VARS, .vars = EPS_VARIABLES,
@@ -231,4 +327,5 @@ const EpsModel eps_model = {
     .work_size = sizeof(EcuWork),
     .check = NULL, .setup = setup, .initial_state = initial_state, .step = step,
     .outputs = outputs, .derivatives = derivatives, .track_inputs = track_inputs,
+    .output_derivatives = output_derivatives,
 };

@@ -19,7 +19,7 @@ enum { EPS_FIXED = 0, EPS_TUNABLE = 1, EPS_DISCRETE = 2, EPS_CONTINUOUS = 3 };
 /* validity rules of models/params.py: any (finite), positive (> 0), nonnegative (>= 0) */
 enum { EPS_RULE_ANY = 0, EPS_RULE_POSITIVE = 1, EPS_RULE_NONNEGATIVE = 2 };
 
-#define EPS_MAX_X 24  /* internal state vector: continuous states first, then held values */
+#define EPS_MAX_X 32  /* internal state vector: continuous states first, then held values */
 
 typedef struct {
     const char *name;

@@ -1,0 +1,160 @@
+"""Order-1 input derivatives: which inputs get one (the plan) and the exchange that sets them (the master).
+
+An input gets a derivative when its FMU can interpolate inputs (FMI 2 ``canInterpolateInputs``; FMI 3 has no
+input derivatives) and it is a Real. ``run.input_derivatives`` picks the order: 0 none, 1 every such input;
+without the key, 1 for the inputs whose source gives a slope of its own (an input signal, or an output of an
+FMU with ``maxOutputDerivativeOrder`` >= 1) and 0 for the others.
+
+Per macro step from t to t + h, for an input fed by source value y (scale k, offset o of the connection):
+- its source already stepped in this macro step (Gauss-Seidel, source earlier in the order): the input is set
+  to k y(t) + o with slope k (y(t + h) - y(t)) / h, so it runs exactly through both values;
+- else, source declares output derivatives: slope k y'(t) from GetRealOutputDerivatives / GetOutputDerivatives;
+- else: slope k (y(t) - y(t - h)) / h from the last two values (0 on the first step);
+- an input signal: its own slope (s(t + h) - s(t)) / h; an input overridden by an event: 0.
+"""
+from ctypes import c_double, c_int, c_int32, c_uint
+
+import numpy as np
+
+from .errors import ScenarioError
+
+ORDERS = (0, 1)
+
+
+def interpolates(component):
+    """Whether the FMU takes order-1 input derivatives."""
+    info = component.info
+    return info.fmi_version == 2 and bool(getattr(info.model_description.coSimulation, "canInterpolateInputs", False))
+
+
+def output_derivative_order(component):
+    return int(getattr(component.info.model_description.coSimulation, "maxOutputDerivativeOrder", 0) or 0)
+
+
+def derivative_links(setting, components, links):
+    """The links whose input gets a derivative, for run.input_derivatives = setting (None: the default rule)."""
+    if setting is not None and setting not in ORDERS:
+        raise ScenarioError("run.input_derivatives", f"= {setting!r}: must be 0 or 1")
+    if setting == 0:
+        return []
+    chosen = []
+    for l in links:
+        comp = components[l.to[0]]
+        if not interpolates(comp) or comp.info.variables[l.to[1]].type != "Real":
+            continue
+        if setting is None and l.source and not source_has_derivative(components, l):
+            continue
+        chosen.append(l)
+    return chosen
+
+
+def source_has_derivative(components, link):
+    src = components[link.source[0]]
+    return output_derivative_order(src) >= 1 and src.info.variables[link.source[1]].type in ("Real", "Float64")
+
+
+class DerivativeExchange:
+    """Sets the input derivatives of ``plan.derivative_links`` before each doStep (see the module docstring).
+
+    ``calls(name)`` gives the functions t -> status the master runs for one instance: ``set`` right after its
+    inputs are set, ``get`` right after its outputs are read; ``begin`` starts every macro step."""
+
+    def __init__(self, plan, instances, layout):
+        self.h = plan.step
+        self.store = layout.store
+        self.snapshot = layout.store.copy()   # values at the start of this macro step
+        self.previous = layout.store.copy()   # ... and of the previous one
+        self.first = True
+        self.rates = np.zeros_like(layout.store)  # output derivatives of the sources, by store slot
+        signal_slot = {id(l): layout.signal_first + i for i, l in enumerate(layout.signals)}
+        position = {n: i for i, n in enumerate(plan.order)}
+        self.setters, self.getters = {}, {}
+        wanted = {}  # source component -> slots whose output derivative is read
+        for name, inst in instances.items():
+            mine = [l for l in plan.derivative_links if l.to[0] == name]
+            if mine:
+                self.setters[name] = self._setter(inst, mine, layout, signal_slot, plan, position)
+            for l in mine:
+                if l.source and source_has_derivative(plan.components, l):
+                    wanted.setdefault(l.source[0], []).append(l.source[1])
+        for name, variables in wanted.items():
+            self.getters[name] = self._getter(instances[name], sorted(set(variables)), layout)
+
+    def begin(self, t):
+        self.previous, self.snapshot = self.snapshot, self.previous
+        np.copyto(self.snapshot, self.store)
+        if self.first:
+            np.copyto(self.previous, self.store)
+            self.first = False
+        return 0
+
+    def prime(self):
+        """Read the sources' output derivatives at the start time (after initialization)."""
+        worst = 0
+        for get in self.getters.values():
+            worst = max(worst, get(0.0))
+        return worst
+
+    def _setter(self, inst, mine, layout, signal_slot, plan, position):
+        n = len(mine)
+        vr = (c_uint * n)(*[inst.info.variables[l.to[1]].valueReference for l in mine])
+        order = (c_int * n)(*([1] * n))
+        rate_buf = (c_double * n)()
+        rates = np.ctypeslib.as_array(rate_buf)
+        set_derivatives = inst.raw("fmi2SetRealInputDerivatives")
+        set_real = inst.raw("fmi2SetReal")
+        handle, h = inst.handle, self.h
+        signals = [(i, l.signal) for i, l in enumerate(mine) if l.signal is not None]
+        # inputs whose source steps before this instance in the macro step: value and secant reset here
+        stepped = [i for i, l in enumerate(mine) if l.source and plan.algorithm == "gauss_seidel"
+                   and position[l.source[0]] < position[l.to[0]]]
+        value_vr = (c_uint * len(stepped))(*[vr[i] for i in stepped])
+        value_buf = (c_double * len(stepped))()
+        values = np.ctypeslib.as_array(value_buf) if stepped else None
+        entries = [layout.inputs[l.to] for l in mine]   # (_Inputs, index): follows event overrides
+        constant = set(layout.constant.values())
+        own_rate = {i: l.source and source_has_derivative(plan.components, l) for i, l in enumerate(mine)}
+        store = self.store
+
+        def set_rates(t):
+            snap, prev = self.snapshot, self.previous
+            for i, (inputs, j) in enumerate(entries):
+                src, k = inputs.src[j], inputs.scale[j]
+                if src in constant:
+                    rates[i] = 0.0
+                elif i in stepped:
+                    rates[i] = k * (store[src] - snap[src]) / h
+                elif own_rate[i]:
+                    rates[i] = k * self.rates[src]
+                else:
+                    rates[i] = k * (snap[src] - prev[src]) / h
+            for i, signal in signals:
+                if entries[i][0].src[entries[i][1]] not in constant:
+                    a, b = signal(np.array([t, t + h]))
+                    rates[i] = (b - a) / h
+            if stepped:
+                for m, i in enumerate(stepped):
+                    inputs, j = entries[i]
+                    values[m] = snap[inputs.src[j]] * inputs.scale[j] + inputs.offset[j]
+                status = set_real(handle, value_vr, len(stepped), value_buf)
+                if status > 1:
+                    return status
+            return set_derivatives(handle, vr, n, order, rate_buf)
+        return set_rates
+
+    def _getter(self, inst, variables, layout):
+        n = len(variables)
+        vr = (c_uint * n)(*[inst.info.variables[v].valueReference for v in variables])
+        fmi3 = inst.version == 3
+        order = ((c_int32 if fmi3 else c_int) * n)(*([1] * n))
+        buf = (c_double * n)()
+        out = np.ctypeslib.as_array(buf)
+        slots = np.array([layout.slot[(inst.name, v)] for v in variables], dtype=np.intp)
+        fn = inst.raw("fmi3GetOutputDerivatives" if fmi3 else "fmi2GetRealOutputDerivatives")
+        handle, rates = inst.handle, self.rates
+
+        def get_rates(t):
+            status = fn(handle, vr, n, order, buf, n) if fmi3 else fn(handle, vr, n, order, buf)
+            rates[slots] = out
+            return status
+        return get_rates
