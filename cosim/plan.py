@@ -12,11 +12,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import coupling, graph, interpolation
-from .blocks import DEFAULT_BACKEND, REPO, built_block_path, contract
+from . import registry as registries
+from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
+from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
-from .signals import make_signal
+from .signals import make_signal, signal_breaks
 from .units import UnitMismatch, conversion
 
 EXCHANGEABLE = {"float", "int", "enum", "bool"}
@@ -33,6 +35,7 @@ class Component:
     ports: dict = field(default_factory=dict)       # contract port -> FMU variable
     parameters: dict = field(default_factory=dict)  # FMU variable -> typed value
     start: dict = field(default_factory=dict)
+    interface: str = "co_simulation"                # or "model_exchange": integrated in the ME partition
     feedthrough: dict = field(default_factory=dict)  # FMU output -> FMU inputs it depends on directly
     boundary: dict = field(default_factory=dict)     # FMU variable -> (scale, offset) to the contract unit
     assumed: dict = field(default_factory=dict)      # FMU variable without a unit -> contract unit assumed
@@ -74,6 +77,7 @@ class Link:
     signal: object = None      # function of the time array, already in the input's unit
     scale: float = 1.0
     offset: float = 0.0
+    breaks: tuple = ()         # times where the signal jumps or has a kink
 
 
 @dataclass
@@ -106,6 +110,8 @@ class Plan:
     abort_above: float = None   # stop the run when a recorded value's magnitude exceeds this (or is NaN)
     real_time: float = None     # pace the loop to this many times wall-clock time (None: flat out)
     warnings: list = field(default_factory=list)
+    model_exchange: dict = None  # ME partition settings (solver, rtol, atol, loop_iterations); None without ME
+    me_order: list = field(default_factory=list)     # ME components in feedthrough order
     input_derivatives: int = None  # run.input_derivatives as given (None: the default rule)
     derivative_links: list = field(default_factory=list)  # links whose input gets an order-1 derivative
 
@@ -144,10 +150,15 @@ def build_plan(scenario):
     for comp in components.values():
         _check_contract(comp, drivers, links, components)
     events = [_event(i, e, components, start, step, steps) for i, e in enumerate(data.get("events", []))]
+    for e in events:
+        if e.kind == "parameter" and components[e.component].interface == "model_exchange":
+            raise ScenarioError(f"{e.key}.set", f"'{e.component}' runs through Model Exchange: events on its "
+                                                f"parameters are not supported, only on its inputs")
     events.sort(key=lambda e: e.tick)
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
     order, warnings = _order(components, links, algorithm)
+    me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
@@ -157,7 +168,7 @@ def build_plan(scenario):
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
-                input_derivatives=run.get("input_derivatives"),
+                model_exchange=model_exchange, me_order=me_order, input_derivatives=run.get("input_derivatives"),
                 derivative_links=interpolation.derivative_links(run.get("input_derivatives"), components, links))
 
 
@@ -182,23 +193,22 @@ def _check_record_size(steps, every, columns):
 def _component(name, spec, base_dir, notes):
     key = f"components.{name}"
     block = spec.get("block")
+    interface = spec.get("interface", "co_simulation")
     if "fmu" in spec:
         for option in ("backend", "fmi_version"):
             if option in spec:
                 raise ScenarioError(f"{key}.{option}", "only applies to built blocks (block: without fmu:)")
         path = (Path(base_dir) / spec["fmu"]).resolve()
-        info = read_fmu(path, f"{key}.fmu")
+        info = read_fmu(path, f"{key}.fmu", interface)
     else:
-        backend = spec.get("backend", DEFAULT_BACKEND)
-        if spec.get("fmi_version", 2) == 3 and backend != "native":
-            raise ScenarioError(f"{key}.fmi_version", f"FMI 3 builds exist for backend native only, got backend {backend}")
-        contract(block, f"{key}.block")
-        path = built_block_path(block, backend, spec.get("fmi_version"))
+        path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
+        contract(block, f"{key}.block", base_dir)
         if not path.is_file():
-            raise ScenarioError(key, f"built block {block} not found at {path}; run `python build.py`")
-        info = read_fmu(path, key)
-    comp = Component(name=name, path=path, info=info, block=block,
-                     contract=contract(block, f"{key}.block") if block else None, ports=dict(spec.get("ports", {})))
+            build = registries.required(key, base_dir).build_command
+            raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
+        info = read_fmu(path, key, interface)
+    comp = Component(interface=interface, name=name, path=path, info=info, block=block,
+                     contract=contract(block, f"{key}.block", base_dir) if block else None, ports=dict(spec.get("ports", {})))
     if comp.contract:
         coupling.check_port_map(comp.ports, comp.contract, f"{key}.ports")
     for port, var in comp.ports.items():
@@ -326,7 +336,9 @@ def _design(spec, components, base_dir):
                                 + close_names(d["apply_to"], components))
         comp = components[d["apply_to"]]
         module_name, func_name = d["function"].split(":")
-        added = [p for p in (str(REPO), str(base_dir)) if p not in sys.path]
+        project = registries.registry(base_dir)
+        paths = [str(p) for p in (project.python_path if project else [])] + [str(base_dir)]
+        added = [p for p in dict.fromkeys(paths) if p not in sys.path]
         sys.path[:0] = added
         try:
             try:
@@ -431,11 +443,12 @@ def _signal(i, s, components, drivers, base_dir):
             raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{unit}] -> "
                                                f"{_label(comp, var, s['to'])} [{target}] ({e})") from None
     function = make_signal(s, key, base_dir)
+    breaks = signal_breaks(s, getattr(function, "times", None))
     _drive(drivers, comp, var, key, s["to"])
     if scale != 1.0 or offset != 0.0:
         raw = function
         function = lambda t: scale * raw(t) + offset  # noqa: E731 (converted once per chunk, not per step)
-    return Link(key=key, to=(comp.name, var), signal=function)
+    return Link(key=key, to=(comp.name, var), signal=function, breaks=breaks)
 
 
 def _check_contract(comp, drivers, links, components):
@@ -508,10 +521,17 @@ def _event(i, e, components, start, step, steps):
 # --- order, outputs, metrics ----------------------------------------------------------------------------------
 
 def _order(components, links, algorithm):
-    """(component order, warnings); a direct-feedthrough loop is an error for gauss_seidel."""
-    names = list(components)
-    edges = [(l.source[0], l.source[1], l.to[0], l.to[1]) for l in links if l.source]
-    feedthrough = {c.name: c.feedthrough for c in components.values()}
+    """(slave order, warnings); a direct-feedthrough loop is an error for gauss_seidel.
+
+    The Model Exchange components count as one slave, the partition (cosim.model_exchange.PARTITION), whose
+    outputs at the end of a step depend on its inputs over the step only: no direct feedthrough.
+    """
+    me = {n for n, c in components.items() if c.interface == "model_exchange"}
+    slave = {n: (PARTITION if n in me else n) for n in components}
+    names = list(dict.fromkeys(slave[n] for n in components))
+    edges = [(slave[l.source[0]], l.source[1], slave[l.to[0]], l.to[1]) for l in links
+             if l.source and not (l.source[0] in me and l.to[0] in me)]
+    feedthrough = {c.name: c.feedthrough for c in components.values() if c.name not in me}
     loop = graph.algebraic_loop(edges, feedthrough)
     warnings = []
     if loop:
@@ -526,6 +546,39 @@ def _order(components, links, algorithm):
     if algorithm == "jacobi":
         return names, warnings
     return graph.gauss_seidel_order(names, edges, feedthrough), warnings
+
+
+def _model_exchange(components, links, specs):
+    """(ME components in feedthrough order, partition settings) or ([], None) without ME components."""
+    me = [n for n, c in components.items() if c.interface == "model_exchange"]
+    given = {}
+    for name, spec in specs.items():
+        if "solver" in spec and name not in me:
+            raise ScenarioError(f"components.{name}.solver", "applies to interface: model_exchange only")
+        if "solver" in spec:
+            given[name] = spec["solver"]
+    if not me:
+        return [], None
+    chosen = next(iter(given.values()), {})
+    for name, solver in given.items():
+        if solver != chosen:
+            first = next(iter(given))
+            raise ScenarioError(f"components.{name}.solver", f"differs from components.{first}.solver: all Model "
+                                                             f"Exchange components are integrated by one solver")
+    edges = [(l.source[0], l.source[1], l.to[0], l.to[1]) for l in links
+             if l.source and l.source[0] in me and l.to[0] in me]
+    feedthrough = {n: components[n].feedthrough for n in me}
+    order = graph.gauss_seidel_order(me, edges, feedthrough)
+    settings = {"solver": chosen.get("method", "cvode"), "rtol": float(chosen.get("rtol", 1e-6)),
+                "atol": float(chosen.get("atol", 1e-10)), "loop_iterations": int(chosen.get("loop_iterations", 50)),
+                "max_step": chosen.get("max_step")}
+    key = f"components.{next(iter(given))}.solver.method" if given else "components"
+    with_indicators = [n for n in me if components[n].info.model_description.numberOfEventIndicators]
+    if settings["solver"] != "cvode" and with_indicators:
+        count = components[with_indicators[0]].info.model_description.numberOfEventIndicators
+        raise ScenarioError(key, f"solver {settings['solver']} does not handle event indicators (component "
+                                 f"{with_indicators[0]} has {count}); use method: cvode")
+    return order, settings
 
 
 def _outputs(requested, components, links):
