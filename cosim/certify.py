@@ -89,7 +89,8 @@ def run_case(block, fmu_path, ports, name):
     data = {"name": f"certify {block} {name}", "components": {"dut": entry}, "inputs": inputs,
             "run": {"start": options["StartTime"], "stop": options["StopTime"], "step": options["StepSize"],
                     "output_interval": options.get("OutputInterval", options["StepSize"]),
-                    "outputs": [f"dut.{y}" for y in outputs]}}
+                    "outputs": [f"dut.{y}" for y in outputs],
+                    "input_derivatives": 0}}  # the references hold the inputs over each step (make_cases)
     try:
         plan = build_plan(from_dict(data, base_dir=folder))
     except ScenarioError as e:

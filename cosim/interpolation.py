@@ -11,28 +11,41 @@ Per macro step from t to t + h, for an input fed by source value y (scale k, off
 - else, source declares output derivatives: slope k y'(t) from GetRealOutputDerivatives / GetOutputDerivatives;
 - else: slope k (y(t) - y(t - h)) / h from the last two values (0 on the first step);
 - an input signal: its own slope (s(t + h) - s(t)) / h; an input overridden by an event: 0.
+
+``plan.derivative_links`` is the plain list of those links (a stepping kernel can read it); with it empty the
+master runs no per-step Python code for derivatives.
 """
 from ctypes import c_double, c_int, c_int32, c_uint
+from dataclasses import replace
 
 import numpy as np
 
 from .errors import ScenarioError
+from .exchange import chain
+from .model_exchange import PARTITION
 
 ORDERS = (0, 1)
 
 
 def interpolates(component):
-    """Whether the FMU takes order-1 input derivatives."""
+    """Whether the co-simulation FMU takes order-1 input derivatives."""
     info = component.info
-    return info.fmi_version == 2 and bool(getattr(info.model_description.coSimulation, "canInterpolateInputs", False))
+    cs = info.model_description.coSimulation
+    return (component.interface == "co_simulation" and info.fmi_version == 2 and cs is not None
+            and bool(getattr(cs, "canInterpolateInputs", False)))
 
 
 def output_derivative_order(component):
-    return int(getattr(component.info.model_description.coSimulation, "maxOutputDerivativeOrder", 0) or 0)
+    cs = component.info.model_description.coSimulation
+    if component.interface != "co_simulation" or cs is None:
+        return 0
+    return int(getattr(cs, "maxOutputDerivativeOrder", 0) or 0)
 
 
-def derivative_links(setting, components, links):
-    """The links whose input gets a derivative, for run.input_derivatives = setting (None: the default rule)."""
+def derivative_links(setting, components, links, plan_order=None):
+    """The links whose input gets a derivative, for run.input_derivatives = setting (None: the default rule).
+
+    plan_order: the slaves in order (an input of the Model Exchange partition is never one: it is no slave)."""
     if setting is not None and setting not in ORDERS:
         raise ScenarioError("run.input_derivatives", f"= {setting!r}: must be 0 or 1")
     if setting == 0:
@@ -40,7 +53,7 @@ def derivative_links(setting, components, links):
     chosen = []
     for l in links:
         comp = components[l.to[0]]
-        if not interpolates(comp) or comp.info.variables[l.to[1]].type != "Real":
+        if plan_order is not None and l.to[0] not in plan_order or not interpolates(comp) or comp.info.variables[l.to[1]].type != "Real":
             continue
         if setting is None and l.source and not source_has_derivative(components, l):
             continue
@@ -53,14 +66,28 @@ def source_has_derivative(components, link):
     return output_derivative_order(src) >= 1 and src.info.variables[link.source[1]].type in ("Real", "Float64")
 
 
+def with_derivatives(plan, instances, layout, slaves):
+    """The slaves with the input derivatives of ``plan.derivative_links`` wired in (the same slaves when there
+    are none); reads the sources' output derivatives at the start time (FmiFailure if that fails)."""
+    if not plan.derivative_links:
+        return slaves
+    exchange = DerivativeExchange(plan, instances, layout)
+    for name, get in exchange.getters.items():
+        inst = instances[name]
+        inst.check(exchange.get_names[name], get(plan.start), plan.start)
+    return [exchange.wrap(s) for s in slaves]
+
+
 class DerivativeExchange:
     """Sets the input derivatives of ``plan.derivative_links`` before each doStep (see the module docstring).
 
-    ``calls(name)`` gives the functions t -> status the master runs for one instance: ``set`` right after its
-    inputs are set, ``get`` right after its outputs are read; ``begin`` starts every macro step."""
+    ``wrap(slave)``: the slave whose set also sets its input derivatives and whose gets also read the output
+    derivatives other slaves need; the first slave's set starts each macro step (``begin``), as every fixed
+    sequence starts with it."""
 
     def __init__(self, plan, instances, layout):
         self.h = plan.step
+        self.first_name = plan.order[0]
         self.store = layout.store
         self.snapshot = layout.store.copy()   # values at the start of this macro step
         self.previous = layout.store.copy()   # ... and of the previous one
@@ -77,8 +104,21 @@ class DerivativeExchange:
             for l in mine:
                 if l.source and source_has_derivative(plan.components, l):
                     wanted.setdefault(l.source[0], []).append(l.source[1])
+        self.get_names = {}
         for name, variables in wanted.items():
             self.getters[name] = self._getter(instances[name], sorted(set(variables)), layout)
+            self.get_names[name] = ("fmi3GetOutputDerivatives" if instances[name].version == 3
+                                    else "fmi2GetRealOutputDerivatives")
+
+    def wrap(self, slave):
+        name = slave.name
+        sets = ([self.begin] if slave.name == self.first_name else []) + [slave.set] + \
+            ([self.setters[name]] if name in self.setters else [])
+        extra = [self.getters[name]] if name in self.getters else []
+        return replace(slave, set=chain(sets), get=chain([slave.get] + extra),
+                       record_get=chain([slave.record_get] + extra),
+                       set_name=slave.set_name + ("/SetRealInputDerivatives" if name in self.setters else ""),
+                       get_name=slave.get_name + (f"/{self.get_names[name]}" if extra else ""))
 
     def begin(self, t):
         self.previous, self.snapshot = self.snapshot, self.previous
@@ -87,13 +127,6 @@ class DerivativeExchange:
             np.copyto(self.previous, self.store)
             self.first = False
         return 0
-
-    def prime(self):
-        """Read the sources' output derivatives at the start time (after initialization)."""
-        worst = 0
-        for get in self.getters.values():
-            worst = max(worst, get(0.0))
-        return worst
 
     def _setter(self, inst, mine, layout, signal_slot, plan, position):
         n = len(mine)
@@ -107,7 +140,7 @@ class DerivativeExchange:
         signals = [(i, l.signal) for i, l in enumerate(mine) if l.signal is not None]
         # inputs whose source steps before this instance in the macro step: value and secant reset here
         stepped = [i for i, l in enumerate(mine) if l.source and plan.algorithm == "gauss_seidel"
-                   and position[l.source[0]] < position[l.to[0]]]
+                   and position.get(l.source[0], position.get(PARTITION, -1)) < position[l.to[0]]]
         value_vr = (c_uint * len(stepped))(*[vr[i] for i in stepped])
         value_buf = (c_double * len(stepped))()
         values = np.ctypeslib.as_array(value_buf) if stepped else None

@@ -13,6 +13,7 @@ import numpy as np
 from .algorithms import ALGORITHMS, Slave
 from .exchange import Layout
 from .instance import TERMINATED, FmiFailure, Instance, failure_text
+from .interpolation import with_derivatives
 from .manipulators import Signals, TimedEvents, fill_signals
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
@@ -64,6 +65,7 @@ def simulate(plan, progress=None):
         partition = _partition(plan, by_name, layout)
         slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
                   for name in plan.order]
+        slaves = with_derivatives(plan, by_name, layout, slaves)
         algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
         loop0 = clock.perf_counter()

@@ -12,6 +12,7 @@ import numpy as np
 from .params import param, validate
 
 KMH = 1.0 / 3.6
+RATE_DT = 1e-7  # s, half-width of the central difference of the output derivatives
 KAPPA_NU_MODES = ("consistent", "paper")
 
 
@@ -195,8 +196,14 @@ class TireModel:
         zb, zh, zz = z
         return np.array([a1 - b1 * zb, a2 - b2 * zh + c * zb, a3 - b3 * zz])
 
-    def step(self, z, delta, delta_dot, v, h):
-        """Exact update over h with inputs frozen; returns the new state."""
+    def step(self, z, delta, delta_dot, v, h, rates=None):
+        """Exact update over h with inputs frozen; returns the new state.
+
+        rates: d/dt of (delta, delta_dot, v) for inputs linear over the step (input derivatives): the step is
+        then the same exponential formula with the inputs frozen at the step's midpoint, second order in h."""
+        if rates is not None and any(rates):
+            half = 0.5 * h
+            return self.step(z, delta + half * rates[0], delta_dot + half * rates[1], v + half * rates[2], h)
         _, _, (a1, b1), (a2, b2, c), (a3, b3) = self.coefficients(delta, delta_dot, v)
         zb0, zh0, zz0 = z
         zb = zb0 * math.exp(-b1 * h) + a1 * h * phi1(b1 * h)
@@ -224,6 +231,15 @@ class TireModel:
         m_st = -p.L * self.Fn * (p.sigma0z * zz + p.sigma1z * dzz + p.sigma2z * delta_dot) \
             * math.exp(-abs(v) / p.v_k)
         return {"tau_load": m_sa + m_st, "M_sa": m_sa, "M_st": m_st, "beta": beta}
+
+    def output_rates(self, z, delta, delta_dot, v, rates):
+        """d/dt of every output of ``outputs`` along the trajectory with input rates (d/dt of delta, delta_dot,
+        v): central difference over +-RATE_DT of the state (moving with its derivative) and of the inputs."""
+        dz = self.derivatives(z, delta, delta_dot, v)
+        e = RATE_DT
+        plus = self.outputs(z + e * dz, delta + e * rates[0], delta_dot + e * rates[1], v + e * rates[2])
+        minus = self.outputs(z - e * dz, delta - e * rates[0], delta_dot - e * rates[1], v - e * rates[2])
+        return {name: (plus[name] - minus[name]) / (2 * e) for name in plus}
 
     def zhat_decay_rate(self, beta, v, guard=True):
         """Decay rate C0y + nu |omega r| of zhat_y at slip angle beta (floored if guard)."""

@@ -32,7 +32,7 @@ def scenario(backend, fmi_version=2):
         "inputs": [{"to": "column.tau_driver", "type": "driver_profile", "amplitude": 1.0, "t_release": 1.5},
                    {"to": "tire.v", "type": "constant", "value": 10 / 3.6}],
         "run": {"stop": 2.0, "step": 0.001, "algorithm": "gauss_seidel", "output_interval": 0.001,
-                "outputs": OUTPUTS},
+                "outputs": OUTPUTS, "input_derivatives": 0},  # the pythonfmu FMUs hold their inputs
     }
 
 

@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).parent / "native"))
 import native_support as ns  # noqa: E402
-from models import column  # noqa: E402
+from models import column, control, ecu, tire  # noqa: E402
 
 INPUTS = ("tau_driver", "tau_load", "tau_motor")
 W0 = {"tau_driver": 0.8, "tau_load": -1.5, "tau_motor": 0.05}
@@ -123,5 +123,96 @@ def test_bad_derivative_calls_are_refused():
     t = ns.Fmu(ns.native_fmus()["LuGreTire", 2])
     t.init()
     with pytest.raises(Exception):
-        t.fmu.setRealInputDerivatives([t.vr("delta")], [1], [1.0])
-    assert any("canInterpolateInputs=false" in m for m in t.messages)
+        t.fmu.setRealInputDerivatives([t.vr("delta")], [1], [float("nan")])
+    assert any("d/dt delta = nan: must be finite" in m for m in t.messages)
+
+
+TIRE_IN = ("delta", "delta_dot", "v")
+TIRE_OUT = ("tau_load", "M_sa", "M_st", "beta")
+
+
+def test_tire_ramp_step_and_output_derivatives_match_python():
+    """C against models.tire over 200 steps with input derivatives: states via outputs, output derivatives."""
+    h = 1e-3
+    f = ns.Fmu(ns.native_fmus()["LuGreTire", 2])
+    f.init()
+    model = tire.TireModel(tire.TireParams())
+    z = np.zeros(3)
+    worst = 0.0
+    for i in range(200):
+        t = i * h
+        u = (0.03 * np.sin(2 * t), 0.06 * np.cos(2 * t), 2.0 + t)
+        r = (0.06 * np.cos(2 * t), -0.12 * np.sin(2 * t), 1.0)
+        f.set(**dict(zip(TIRE_IN, u)))
+        f.fmu.setRealInputDerivatives([f.vr(n) for n in TIRE_IN], [1] * 3, list(r))
+        f.step(t, h)
+        z = model.step(z, *u, h, rates=r)
+        end = [a + h * b for a, b in zip(u, r)]
+        want = model.outputs(z, *end)
+        want_rate = model.output_rates(z, *end, r)
+        got = f.get(TIRE_OUT)
+        got_rate = f.fmu.getRealOutputDerivatives([f.vr(n) for n in TIRE_OUT], [1] * 4)
+        for name, g, gr in zip(TIRE_OUT, got, got_rate):
+            worst = max(worst, abs(g - want[name]) / (abs(want[name]) + 1e-12),
+                        abs(gr - want_rate[name]) / (abs(want_rate[name]) + 1e-9))
+    assert worst <= 1e-9
+    f.free()
+
+
+def test_tire_ramp_step_is_second_order():
+    """One step with linear inputs against solve_ivp: the local error falls by >= 6 per halving (h^3: 8)."""
+    model = tire.TireModel(tire.TireParams())
+    z0 = np.array([1e-4, 5e-5, 1e-3])
+    u0, r = np.array([0.02, 0.3, 2.0]), np.array([0.3, -40.0, 5.0])
+
+    def rhs(t, z):
+        return model.derivatives(z, *(u0 + r * t))
+    errors = []
+    for h in (2e-3, 1e-3, 5e-4):
+        exact = solve_ivp(rhs, (0.0, h), z0, method="DOP853", rtol=1e-13, atol=1e-18).y[:, -1]
+        errors.append(np.max(np.abs(model.step(z0, *u0, h, rates=r) - exact) / np.abs(exact)))
+    assert errors[0] / errors[1] >= 6 and errors[1] / errors[2] >= 6, errors
+
+
+ECU_IN = ("omega_sw_meas", "omega_s_meas", "torsion_meas", "tau_torsion_meas", "tau_driver_known", "tau_load_known")
+ECU_OUT = ("tau_motor", "omega_sw_hat", "omega_s_hat", "torsion_hat", "tau_driver_hat", "tau_load_hat")
+# as test_native_agreement: the decoupled observer's badly scaled exponential, 25 steps of the unstable replay
+ECU_RTOL = {"decoupled_observer": 1e-6}
+
+
+@pytest.mark.parametrize("mode", ecu.MODE_NAMES)
+def test_ecu_ramp_step_and_output_derivatives_match_python(mode):
+    h = 1e-3
+    p = column.ColumnParams()
+    d = control.design_ecu(p)
+    m = ecu.mode_by_name(mode)
+    start = dict(zip(ECU_IN, [0.2, 0.1, 0.005, 0.5, 0.3, 0.2]))
+    f = ns.Fmu(ns.native_fmus()["EpsEcu", 2])
+    f.set(**start)
+    f.init(mode=ecu.MODE_NAMES.index(mode) + 1)
+    stepper = ecu.EcuStepper(p, d)
+    z = stepper.initial(m, np.array([start["omega_s_meas"], start["tau_torsion_meas"]]),
+                        np.array([start["omega_sw_meas"], start["omega_s_meas"], start["torsion_meas"]]),
+                        (start["tau_driver_known"], start["tau_load_known"]))
+    worst = 0.0
+    for k in range(25):
+        t = k * h
+        v = {n: start[n] + 0.1 * np.sin(3 * t + i) for i, n in enumerate(ECU_IN)}
+        r = {n: 0.3 * np.cos(3 * t + i) for i, n in enumerate(ECU_IN)}
+        f.set(**v)
+        f.fmu.setRealInputDerivatives([f.vr(n) for n in ECU_IN], [1] * 6, [r[n] for n in ECU_IN])
+        f.step(t, h)
+        rates = ([r["omega_s_meas"], r["tau_torsion_meas"]],
+                 [r["omega_sw_meas"], r["omega_s_meas"], r["torsion_meas"]], [r["tau_driver_known"], r["tau_load_known"]])
+        z = stepper.step(m, z, np.array([v["omega_s_meas"], v["tau_torsion_meas"]]),
+                         np.array([v["omega_sw_meas"], v["omega_s_meas"], v["torsion_meas"]]),
+                         (v["tau_driver_known"], v["tau_load_known"]), h, rates=rates)
+        known_end = (v["tau_driver_known"] + h * r["tau_driver_known"], v["tau_load_known"] + h * r["tau_load_known"])
+        want, want_rate = stepper.outputs(m, z, known_end), stepper.output_rates(m, z, known_end)
+        got = f.get(ECU_OUT)
+        got_rate = f.fmu.getRealOutputDerivatives([f.vr(n) for n in ECU_OUT], [1] * 6)
+        a = np.array([want[n] for n in ECU_OUT])
+        b = np.array([want_rate[n] for n in ECU_OUT])
+        worst = max(worst, np.max(np.abs(got - a)) / np.max(np.abs(a)), np.max(np.abs(got_rate - b)) / np.max(np.abs(b)))
+    assert worst <= ECU_RTOL.get(mode, 1e-9)
+    f.free()

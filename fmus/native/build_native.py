@@ -108,7 +108,7 @@ NATIVE = {
         extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")],
         derivatives=True),
     "LuGreTire": NativeBlock(
-        source="lugre_tire.c", params=TireParams, linalg=False,
+        source="lugre_tire.c", params=TireParams, linalg=False, n_x=6, derivatives=True,
         states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
         extra=[_local(n, u, d) for n, u, d in _TIRE_STATES]
         + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _TIRE_STATES]),

@@ -182,12 +182,11 @@ static void initial_state(const double *v, const void *work, double *x)
 {
     (void)v;
     (void)work;
-    x[0] = x[1] = x[2] = 0.0;
+    x[0] = x[1] = x[2] = x[3] = x[4] = x[5] = 0.0;
 }
 
-static void step(const double *v, const double *dv, void *work, double *x, double h)
+static void frozen_step(const double *v, void *work, double *x, double h)
 {
-    (void)dv;  /* no input derivatives: canInterpolateInputs is false */
     const Coefficients k = coefficients(v, (const TireWork *)work);
     const double zb0 = x[0], zh0 = x[1], zz0 = x[2];
     const double zb = zb0 * exp(-k.b1 * h) + k.a1 * h * phi1(k.b1 * h);
@@ -202,6 +201,52 @@ static void step(const double *v, const double *dv, void *work, double *x, doubl
     x[0] = zb;
     x[1] = zh;
     x[2] = zz0 * exp(-k.b3 * h) + k.a3 * h * phi1(k.b3 * h);
+}
+
+/* inputs delta, delta_dot, v and the slots x[3..5] that keep their rates of the last step */
+static const unsigned RATE_VRS[3] = {VR_delta, VR_delta_dot, VR_v};
+#define RATE_DT 1e-7  /* models/tire.py RATE_DT */
+
+/* models/tire.py TireModel.step: with input derivatives the inputs frozen at the step's midpoint */
+static void step(const double *v, const double *dv, void *work, double *x, double h)
+{
+    double mid[EPS_N_VARS];
+    int ramp = 0;
+    for (int i = 0; i < 3; i++) {
+        x[3 + i] = dv ? dv[RATE_VRS[i]] : 0.0;
+        ramp |= x[3 + i] != 0.0;
+    }
+    if (!ramp) {
+        frozen_step(v, work, x, h);
+        return;
+    }
+    memcpy(mid, v, sizeof mid);
+    for (int i = 0; i < 3; i++) mid[RATE_VRS[i]] = v[RATE_VRS[i]] + 0.5 * h * x[3 + i];
+    frozen_step(mid, work, x, h);
+}
+
+static void outputs(double *v, const void *work, const double *x);
+static void rhs(const Coefficients *k, const double *x, double *dx);
+
+/* models/tire.py TireModel.output_rates with the input rates of the last step */
+static void output_derivatives(const double *v, const double *dv, const void *work, const double *x, double *dout)
+{
+    static const unsigned OUT[4] = {VR_tau_load, VR_M_sa, VR_M_st, VR_beta};
+    double plus[EPS_N_VARS], minus[EPS_N_VARS], xp[3], xm[3], dz[3];
+    const Coefficients k = coefficients(v, (const TireWork *)work);
+    (void)dv;
+    rhs(&k, x, dz);
+    memcpy(plus, v, sizeof plus);
+    memcpy(minus, v, sizeof minus);
+    for (int i = 0; i < 3; i++) {
+        xp[i] = x[i] + RATE_DT * dz[i];
+        xm[i] = x[i] - RATE_DT * dz[i];
+        plus[RATE_VRS[i]] = v[RATE_VRS[i]] + RATE_DT * x[3 + i];
+        minus[RATE_VRS[i]] = v[RATE_VRS[i]] - RATE_DT * x[3 + i];
+    }
+    outputs(plus, work, xp);
+    outputs(minus, work, xm);
+    for (int i = 0; i < 4; i++) dout[OUT[i]] = (plus[OUT[i]] - minus[OUT[i]]) / (2 * RATE_DT);
 }
 
 static void rhs(const Coefficients *k, const double *x, double *dx)
@@ -241,5 +286,5 @@ const EpsModel eps_model = {
     .state_vrs = EPS_STATE_VRS, .derivative_vrs = EPS_DERIVATIVE_VRS, .nominals = EPS_NOMINALS,
     .work_size = sizeof(TireWork),
     .check = check, .setup = setup, .initial_state = initial_state, .step = step,
-    .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL,
+    .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL, .output_derivatives = output_derivatives,
 };
