@@ -1,0 +1,98 @@
+"""run.input_derivatives: which inputs get order-1 derivatives, and the closed loops' convergence order with them.
+
+The errors are omega_sw's RMS error / its RMS against ``models.reference`` over the first 2 s (steering, no
+release), on the reference's 2 ms grid (a point of every run's grid: no interpolation error). Measured: LQR
+0.0011 / 0.00030 / 0.000078 % at 2 / 1 / 0.5 ms (slopes 1.89, 1.95); torque_estimation 0.024 / 0.0044 /
+0.00063 % at 1 / 0.5 / 0.25 ms (slopes 2.4, 2.8), 0.22 % at 1 ms with held inputs. The observer loops diverge
+at 2 ms with derivatives (docs/cosim.md: the command's extrapolation through the ECU's inner loop), so their
+order is measured from 1 ms down.
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import cosim
+from cosim.errors import ScenarioError
+from cosim.report import Report
+from models import reference
+
+SCENARIOS = Path(cosim.__file__).parent / "scenarios"
+T = 2.0
+REFERENCE = {"closed_loop_lqr": {"controller": "state_feedback"},
+             "closed_loop_observer": {"controller": "observer_known_inputs"},
+             "torque_estimation": {"controller": "extended_observer", "tire": True, "speed": 2.7777777777777777}}
+
+
+def scenario(name, **run):
+    with open(SCENARIOS / f"{name}.yaml") as f:
+        data = yaml.safe_load(f)
+    data["run"].update(run)
+    return data
+
+
+def plan_of(data):
+    return cosim.build_plan(cosim.from_dict(data, base_dir=SCENARIOS))
+
+
+def driven(plan):
+    return sorted(f"{l.to[0]}.{plan.components[l.to[0]].display(l.to[1])}" for l in plan.derivative_links)
+
+
+def test_default_rule_picks_the_inputs_of_interpolating_fmus():
+    every = ["column.tau_driver", "column.tau_load", "column.tau_motor", "ecu.omega_s_meas",
+             "ecu.tau_torsion_meas", "tire.delta", "tire.delta_dot", "tire.v"]
+    assert driven(plan_of(scenario("torque_estimation"))) == every          # native FMI 2: all of them
+    assert driven(plan_of(scenario("torque_estimation", input_derivatives=1))) == every
+    assert plan_of(scenario("torque_estimation", input_derivatives=0)).derivative_links == []
+    data = scenario("torque_estimation")
+    data["components"]["ecu"]["backend"] = "python"   # pythonfmu: no input or output derivatives
+    assert driven(plan_of(data)) == [n for n in every if not n.startswith("ecu.") and n != "column.tau_motor"]
+    data["run"]["input_derivatives"] = 1             # the command then gets its slope from its last two values
+    assert "column.tau_motor" in driven(plan_of(data)) and "ecu.omega_s_meas" not in driven(plan_of(data))
+    for comp in data["components"].values():          # FMI 3 has no input derivatives
+        comp.update(backend="native", fmi_version=3)
+    assert plan_of(data).derivative_links == []
+
+
+def test_bad_order_is_a_scenario_error():
+    with pytest.raises(ScenarioError) as e:
+        plan_of(scenario("closed_loop_lqr", input_derivatives=2))
+    assert "run.input_derivatives" in str(e.value) and "0" in str(e.value) and "1" in str(e.value)
+
+
+def errors(name, steps, order, backend_ecu=None):
+    ref = reference.simulate(t_end=T, dt_out=0.002, **REFERENCE[name])
+    out = []
+    for h in steps:
+        data = scenario(name, stop=T, step=h, output_interval=h, input_derivatives=order)
+        if backend_ecu:
+            data["components"]["ecu"]["backend"] = backend_ecu
+        r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS))
+        assert r.ok, r.error
+        out.append(Report.errors(r, "column.omega_sw", ref, "omega_sw")[0])
+    return np.array(out)
+
+
+def slopes(e):
+    return np.log2(e[:-1] / e[1:])
+
+
+def test_lqr_converges_second_order_with_derivatives():
+    e = errors("closed_loop_lqr", (0.002, 0.001, 0.0005), 1)
+    assert np.all(slopes(e) >= 1.8), (e, slopes(e))
+
+
+def test_lqr_second_order_from_last_two_values():
+    """The pythonfmu ECU gives no output derivatives: the column's command slope comes from its last two values."""
+    e = errors("closed_loop_lqr", (0.002, 0.001, 0.0005), 1, backend_ecu="python")
+    assert np.all(slopes(e) >= 1.8), (e, slopes(e))
+
+
+@pytest.mark.parametrize("name", ["closed_loop_observer", "torque_estimation"])
+def test_observer_loops_converge_second_order_from_1ms(name):
+    e = errors(name, (0.001, 0.0005, 0.00025), 1)
+    assert np.all(slopes(e) >= 1.8), (e, slopes(e))
+    held = errors(name, (0.001,), 0)[0]
+    assert e[0] < held / 5   # at 1 ms: 0.02 % against 0.18-0.22 % held
