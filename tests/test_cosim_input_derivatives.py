@@ -96,3 +96,41 @@ def test_observer_loops_converge_second_order_from_1ms(name):
     assert np.all(slopes(e) >= 1.8), (e, slopes(e))
     held = errors(name, (0.001,), 0)[0]
     assert e[0] < held / 5   # at 1 ms: 0.02 % against 0.18-0.22 % held
+
+
+def step_map_radius(h, ramp):
+    """Spectral radius of one Gauss-Seidel macro step (column, then ECU in mode observer_known_inputs, the
+    scenario's design) as the master runs it, built from models/ (the map is linear); eigenvalues 1 (the angle
+    integrators, the sample counter) left out."""
+    from models import column, control, ecu
+    p = column.ColumnParams()
+    stepper = ecu.EcuStepper(p, control.design_ecu(p, 3.0, 12.0, 1.0, (-300.0, -330.0, -360.0)))
+    col = column.ColumnStepper(p)
+    mode = ecu.mode_by_name("observer_known_inputs")
+    none = (0.0, 0.0)
+
+    def macro_step(state):
+        s, z = state[:4], state[4:]
+        u = z[ecu.LAYOUT["u"][0]]
+        x = column.paper_state(s)
+        if not ramp:
+            s1 = col.step(s, 0.0, 0.0, u, h)
+            x1 = column.paper_state(s1)
+            return np.concatenate([s1, stepper.step(mode, z, np.array([x1[1], p.k * x1[2]]), x1, none, h)])
+        s1 = col.step(s, 0.0, 0.0, u, h, slopes=[0.0, 0.0, stepper.output_rates(mode, z, none)["tau_motor"]])
+        x1 = column.paper_state(s1)
+        y, y1 = np.array([x[1], p.k * x[2]]), np.array([x1[1], p.k * x1[2]])
+        return np.concatenate([s1, stepper.step(mode, z, y, x, none, h, rates=((y1 - y) / h, (x1 - x) / h, none))])
+    n = 4 + ecu.N_INTERNAL
+    base = macro_step(np.zeros(n))
+    M = np.column_stack([macro_step(e) - base for e in np.eye(n)])
+    ev = np.linalg.eigvals(M)
+    return float(np.max(np.abs(ev[np.abs(ev - 1.0) > 1e-9])))
+
+
+def test_why_the_observer_loop_diverges_at_2ms():
+    """The command's ramp makes the step map unstable at 2 ms (radius 3.7), not at 1 ms (0.992, the slowest
+    pole); held, it is stable at both (docs/cosim.md)."""
+    assert step_map_radius(0.002, ramp=True) > 3.0
+    assert step_map_radius(0.001, ramp=True) == pytest.approx(np.exp(-8.39 * 0.001), abs=2e-4)
+    assert step_map_radius(0.002, ramp=False) < 1.0
