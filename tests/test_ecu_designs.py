@@ -98,8 +98,9 @@ def test_sensor_noise_is_seeded_standard_normal():
     assert abs(np.corrcoef(g[:-1], g[1:])[0, 1]) < 0.03   # white
 
 
-def _noise_gain(clean, mode, parameter, sigma=0.01, backend=None):
+def _noise_gain(clean, mode, parameter, sigma=0.01, backend=None, **run):
     over = {"components.ecu.parameters.mode": mode, f"components.ecu.parameters.{parameter}": sigma}
+    over.update({f"run.{k}": v for k, v in run.items()})
     if backend:
         over["components.ecu.backend"] = backend
     r = cosim.run("cosim/scenarios/torque_estimation.yaml", overrides=over)
@@ -116,9 +117,11 @@ def test_decoupled_observer_has_the_lower_driver_torque_noise_gain_on_both_senso
 
 
 def test_noisy_run_python_equals_native(torque_runs):
-    _, native = _noise_gain(torque_runs["extended_observer"], "extended_observer", "noise_omega_s", 0.01)
+    # held inputs on both sides: the pythonfmu ECU takes no input derivatives
+    _, native = _noise_gain(torque_runs["extended_observer"], "extended_observer", "noise_omega_s", 0.01,
+                            input_derivatives=0)
     _, python = _noise_gain(torque_runs["extended_observer"], "extended_observer", "noise_omega_s", 0.01,
-                            backend="python")
+                            backend="python", input_derivatives=0)
     x, y = native.values("ecu.tau_driver_hat"), python.values("ecu.tau_driver_hat")
     assert np.max(np.abs(x - y)) < 1e-9 * np.max(np.abs(y))
 

@@ -49,7 +49,8 @@ def test_native_column_and_tire_in_libcosim_match_the_cosim_master(fmu_dir):
                         {"from": "tire.tau_load", "to": "column.tau_load"}],
         "inputs": [{"to": "column.tau_driver", "type": "constant", "value": 0.0},
                    {"to": "tire.v", "type": "constant", "value": 2.0}],
-        "run": {"stop": N * H, "step": H, "algorithm": "jacobi", "outputs": ["column.omega_sw"]},
+        "run": {"stop": N * H, "step": H, "algorithm": "jacobi", "outputs": ["column.omega_sw"],
+                "input_derivatives": 0},  # libcosim holds the inputs
     }
     ours = cosim.run(scenario)
     assert ours.ok, ours.error
@@ -73,7 +74,8 @@ def column_and_ecu_scenario():
                        "ecu": {"block": "EpsEcu", "parameters": {"mode": "state_feedback"}}},
         "connections": [{"from": a, "to": b} for a, b in ECU_LINKS],
         "inputs": [{"to": "column.tau_driver", "type": "constant", "value": 0.0}],
-        "run": {"stop": N * H, "step": H, "algorithm": "jacobi", "outputs": ["column.omega_sw", "ecu.tau_motor"]},
+        "run": {"stop": N * H, "step": H, "algorithm": "jacobi", "outputs": ["column.omega_sw", "ecu.tau_motor"],
+                "input_derivatives": 0},  # libcosim holds the inputs
     }
 
 

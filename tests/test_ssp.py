@@ -32,7 +32,7 @@ TOL = 1e-6
 def _overrides(name):
     h = STEP[name]
     return {"run.algorithm": "jacobi", "run.stop": STOP, "run.step": h, "run.output_interval": h,
-            "inputs[0].t_release": STOP / 2}
+            "inputs[0].t_release": STOP / 2, "run.input_derivatives": 0}  # the other masters hold the inputs
 
 
 @pytest.fixture(scope="module")
@@ -205,14 +205,15 @@ def test_ecos_refuses_closed_loop_lqr_its_ecu_mode_is_an_enumeration(exported):
 @pytest.mark.parametrize("name", list(STEP))
 def test_cosim_run_of_the_export_matches_the_scenario(exported, name, tmp_path):
     ours, path, _ = exported[name]
-    scenario = load_ssp(path)
+    scenario = load_ssp(path, {"run.input_derivatives": 0})  # as ours: the signal source gives no slopes
     assert scenario.ssp_warnings == []
     assert scenario.data["run"]["step"] == STEP[name]     # from the signal source's DefaultExperiment
     theirs = cosim.run(scenario)
     assert theirs.ok, theirs.error
     assert theirs.steps == ours.steps
     _assert_columns_match(ours, np.column_stack([theirs.values(c)[1:] for c in ours.columns]), ours.columns)
-    r = run_cli("run", path, "--out", tmp_path / "out", "--no-plots", "--quiet", cwd=ROOT)
+    r = run_cli("run", path, "--out", tmp_path / "out", "--no-plots", "--quiet", "--set", "run.input_derivatives=0",
+                cwd=ROOT)   # jacobi at 0.5 ms: the observer loop diverges with input derivatives (docs/cosim.md)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "out" / "results.csv").is_file()
 
@@ -244,7 +245,7 @@ def test_events_go_into_the_signal_table_or_are_listed_as_not_exported(fmu_dir, 
     """An input event on a sampled signal is part of the table; a parameter event is not exported and
     printed as a warning, so the runs agree until it."""
     events = ["events=[{time: 0.5, set: column.tau_driver, value: 0.25}, {time: 1.5, set: ecu.mode, value: off}]",
-              "run.stop=2.0", "run.algorithm=jacobi"]
+              "run.stop=2.0", "run.algorithm=jacobi", "run.input_derivatives=0"]
     path = tmp_path / "events.ssp"
     r = run_cli("export-ssp", SCENARIOS / "closed_loop_lqr.yaml", "--out", path, *[x for e in events for x in ("--set", e)])
     assert r.returncode == 0, r.stderr
@@ -252,7 +253,7 @@ def test_events_go_into_the_signal_table_or_are_listed_as_not_exported(fmu_dir, 
     assert r.stderr == ("warning: NOT EXPORTED events[1]: setting ecu.mode = off at t = 1.5 s (SSP 1.0 has no "
                         "timed events; the tool keeps the initial value)\n")
     ours = cosim.run(SCENARIOS / "closed_loop_lqr.yaml", overrides=events)
-    theirs = cosim.run(load_ssp(path))
+    theirs = cosim.run(load_ssp(path, {"run.input_derivatives": 0}))  # the signal source gives no slopes
     assert ours.ok and theirs.ok
     before = ours.time < 1.5
     for column in ours.columns:
@@ -354,6 +355,7 @@ def test_import_of_a_hand_written_ssd_warns_by_name_and_matches_libcosim(fmu_dir
         "ignored"]
     assert scenario.data["components"]["wheel"]["parameters"] == {"theta_sw_0": 0.5}
     assert scenario.data["components"]["tire"]["start"] == {"v": 2.0}
+    scenario.data["run"]["input_derivatives"] = 0   # libcosim holds the inputs
     ours = cosim.run(scenario, overrides=None)
     assert ours.ok, ours.error
     r = run_cli("run", path, "--out", tmp_path / "out", "--no-plots", "--quiet", cwd=ROOT)

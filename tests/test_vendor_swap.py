@@ -25,6 +25,7 @@ def shipped(name, overrides=(), metrics=False):
     scenario = cosim.load_scenario(SCENARIOS / f"{name}.yaml", list(overrides))
     kept = [m for m in scenario.data.get("metrics", []) if metrics and m["type"] != "lag"]
     scenario.data["metrics"] = kept
+    scenario.data["run"]["input_derivatives"] = 0   # the vendor FMUs (pythonfmu) hold their inputs: both sides
     return scenario
 
 
