@@ -5,7 +5,8 @@
 The spec (default ``cosim/scenarios/report.yaml``) names everything the report knows; this module
 only runs scenarios, calls the reference callables the spec names and measures recorded signals.
 Spec keys: ``title``, ``intro``, ``runs`` {name: {scenario, set}}, ``references`` [{run, function,
-args, compare {recorded: reference signal}, convergence {signal, steps, set}}], ``figures``,
+args, compare {recorded: reference signal}, convergence {signal, steps, algorithms, input_derivatives (orders,
+default [0, 1]), set}}], ``figures``,
 ``claims`` [{paper, measure, expect, format, note}].
 """
 import importlib
@@ -115,24 +116,34 @@ class Report:
                 continue
             steps = conv["steps"]
             for algorithm in conv.get("algorithms", ["gauss_seidel"]):
-                for h in steps:
-                    over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm}
-                    over.update(_substitute(conv.get("set"), h))
-                    rr = cosim.run(self.scenario_path(name), overrides=over)
-                    if rr.ok:
-                        rel, mx = self.errors(rr, conv["signal"], ref, ref_spec["compare"][conv["signal"]])
-                    else:
-                        rel = mx = math.nan
-                    self.convergence.append((name, conv["signal"], algorithm, h, rel, mx,
-                                             "" if rr.ok else rr.error.split(";")[0]))
-                    self.log(f"  convergence {name} {algorithm} h={h:g}: "
-                             + (f"{100 * rel:.3f} %" if rr.ok else "failed"))
+                for order in conv.get("input_derivatives", [0, 1]):
+                    for h in steps:
+                        over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm,
+                                "run.input_derivatives": order}
+                        over.update(_substitute(conv.get("set"), h))
+                        rr = cosim.run(self.scenario_path(name), overrides=over)
+                        if rr.ok:
+                            rel, mx = self.errors(rr, conv["signal"], ref, ref_spec["compare"][conv["signal"]],
+                                                  on_grid=True)
+                        else:
+                            rel = mx = math.nan
+                        self.convergence.append((name, conv["signal"], algorithm, order, h, rel, mx,
+                                                 "" if rr.ok else rr.error.split(";")[0]))
+                        self.log(f"  convergence {name} {algorithm} order {order} h={h:g}: "
+                                 + (f"{100 * rel:.4f} %" if rr.ok else "failed"))
 
     @staticmethod
-    def errors(result, recorded, ref, signal):
-        """(RMS error / RMS of the reference, max error / max of the reference) on the reference grid."""
+    def errors(result, recorded, ref, signal, on_grid=False):
+        """(RMS error / RMS of the reference, max error / max of the reference) on the reference grid.
+
+        on_grid: only at the reference times that are communication points of the run (no interpolation
+        error, which is second order in a step longer than the reference's output interval)."""
         got = np.interp(ref.t, result.time, result.values(recorded))
         want = ref[signal]
+        if on_grid:
+            ticks = ref.t / result.step
+            on = np.abs(ticks - np.round(ticks)) < 1e-6
+            got, want = got[on], want[on]
         scale_rms = float(np.sqrt(np.mean(want ** 2))) or 1.0
         scale_max = float(np.max(np.abs(want))) or 1.0
         err = got - want
@@ -280,6 +291,18 @@ class Report:
             made.append((fig_spec.get("caption", fig_spec["file"]), fig_spec["file"]))
         return made
 
+    def orders(self):
+        """Measured order of each convergence row against the previous row of its study (None for the first)."""
+        out, previous = [], None
+        for run, sig, alg, order, h, rel, *_ in self.convergence:
+            key = (run, sig, alg, order)
+            if previous and previous[0] == key:
+                out.append(math.log(previous[2] / rel) / math.log(previous[1] / h) if rel > 0 else math.nan)
+            else:
+                out.append(None)
+            previous = (key, h, rel)
+        return out
+
     def markdown(self, figures):
         s = self.spec
         lines = [f"# {s['title']}", "", s.get("intro", "").strip(), "", "## Claims", "",
@@ -293,12 +316,17 @@ class Report:
             lines.append(f"| {run} | {rec} | {1000 * h:g} | {_percent(rel)} | {_percent(mx)} |")
         if self.convergence:
             lines += ["", "## Convergence as the step halves", "",
-                      "| run | signal | algorithm | step [ms] | RMS error | max error | note |",
-                      "|---|---|---|---|---|---|---|"]
-            for run, sig, alg, h, rel, mx, note in self.convergence:
-                cell = "failed" if math.isnan(rel) else f"{100 * rel:.4f} %"
-                cellm = "" if math.isnan(mx) else f"{100 * mx:.4f} %"
-                lines.append(f"| {run} | {sig} | {alg} | {1000 * h:g} | {cell} | {cellm} | {note} |")
+                      "Input derivatives 0: inputs held over each step; 1: order-1 input derivatives "
+                      "(docs/cosim.md). Errors on the run's communication points; measured order: "
+                      "log(e(previous step) / e(step)) / log(previous step / step).", "",
+                      "| run | signal | algorithm | input derivatives | step [ms] | RMS error | max error | "
+                      "measured order | note |", "|---|---|---|---|---|---|---|---|---|"]
+            for (run, sig, alg, order, h, rel, mx, note), slope in zip(self.convergence, self.orders()):
+                cell = "failed" if math.isnan(rel) else f"{100 * rel:.5f} %"
+                cellm = "" if math.isnan(mx) else f"{100 * mx:.5f} %"
+                cells = "" if slope is None or math.isnan(slope) else f"{slope:.2f}"
+                lines.append(f"| {run} | {sig} | {alg} | {order} | {1000 * h:g} | {cell} | {cellm} | {cells} | "
+                             f"{note} |")
         if s.get("accuracy_notes"):
             lines += ["", s["accuracy_notes"].strip()]
         lines += ["", "## Figures", ""]
@@ -319,8 +347,9 @@ class Report:
         (out / "report.md").write_text(self.markdown(figures))
         data = {"claims": [{k: v for k, v in c.items()} for c in self.claims],
                 "accuracy": [dict(zip(("run", "signal", "step", "rms_rel", "max_rel"), a)) for a in self.accuracy],
-                "convergence": [dict(zip(("run", "signal", "algorithm", "step", "rms_rel", "max_rel", "note"), c))
-                                for c in self.convergence]}
+                "convergence": [dict(zip(("run", "signal", "algorithm", "input_derivatives", "step", "rms_rel",
+                                          "max_rel", "note", "order"), (*c, o)))
+                                for c, o in zip(self.convergence, self.orders())]}
         (out / "report.json").write_text(json.dumps(data, indent=2, default=float))
         return out / "report.md"
 
