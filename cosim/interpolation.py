@@ -10,7 +10,9 @@ Per macro step from t to t + h, for an input fed by source value y (scale k, off
   to k y(t) + o with slope k (y(t + h) - y(t)) / h, so it runs exactly through both values;
 - else, source declares output derivatives: slope k y'(t) from GetRealOutputDerivatives / GetOutputDerivatives;
 - else: slope k (y(t) - y(t - h)) / h from the last two values (0 on the first step);
-- an input signal: its own slope (s(t + h) - s(t)) / h; an input overridden by an event: 0.
+- an input signal: its own slope (s(t + h-) - s(t)) / h, with s(t + h-) the left limit at the step's end (1e-9 h
+  before it), so that a jump at a communication point (the driver's release) starts the next step instead of
+  being ramped over this one; an input overridden by an event: 0.
 
 ``plan.derivative_links`` is the plain list of those links (a stepping kernel can read it); with it empty the
 master runs no per-step Python code for derivatives.
@@ -137,6 +139,7 @@ class DerivativeExchange:
         set_derivatives = inst.raw("fmi2SetRealInputDerivatives")
         set_real = inst.raw("fmi2SetReal")
         handle, h = inst.handle, self.h
+        left = h * (1.0 - 1e-9)   # the step's end as a left limit: a jump at a communication point starts the next
         signals = [(i, l.signal) for i, l in enumerate(mine) if l.signal is not None]
         # inputs whose source steps before this instance in the macro step: value and secant reset here
         stepped = [i for i, l in enumerate(mine) if l.source and plan.algorithm == "gauss_seidel"
@@ -163,8 +166,8 @@ class DerivativeExchange:
                     rates[i] = k * (snap[src] - prev[src]) / h
             for i, signal in signals:
                 if entries[i][0].src[entries[i][1]] not in constant:
-                    a, b = signal(np.array([t, t + h]))
-                    rates[i] = (b - a) / h
+                    a, b = signal(np.array([t, t + left]))
+                    rates[i] = (b - a) / left
             if stepped:
                 for m, i in enumerate(stepped):
                     inputs, j = entries[i]

@@ -62,11 +62,12 @@ def test_bad_order_is_a_scenario_error():
     assert "run.input_derivatives" in str(e.value) and "0" in str(e.value) and "1" in str(e.value)
 
 
-def errors(name, steps, order, backend_ecu=None):
-    ref = reference.simulate(t_end=T, dt_out=0.002, **REFERENCE[name])
+def errors(name, steps, order, backend_ecu=None, t_release=16.0):
+    ref = reference.simulate(t_end=T, dt_out=0.002, t_release=t_release, **REFERENCE[name])
     out = []
     for h in steps:
         data = scenario(name, stop=T, step=h, output_interval=h, input_derivatives=order)
+        data["inputs"][0]["t_release"] = t_release
         if backend_ecu:
             data["components"]["ecu"]["backend"] = backend_ecu
         r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS))
@@ -81,6 +82,13 @@ def slopes(e):
 
 def test_lqr_converges_second_order_with_derivatives():
     e = errors("closed_loop_lqr", (0.002, 0.001, 0.0005), 1)
+    assert np.all(slopes(e) >= 1.8), (e, slopes(e))
+
+
+def test_a_jump_of_the_driver_torque_keeps_second_order():
+    """The release at 1 s falls on a communication point: the signal's slope is its left limit at the step's end,
+    so the jump starts the next step (a ramp over the step before it would make the loop first order)."""
+    e = errors("closed_loop_lqr", (0.002, 0.001, 0.0005), 1, t_release=1.0)
     assert np.all(slopes(e) >= 1.8), (e, slopes(e))
 
 
