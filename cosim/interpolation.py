@@ -44,10 +44,9 @@ def output_derivative_order(component):
     return int(getattr(cs, "maxOutputDerivativeOrder", 0) or 0)
 
 
-def derivative_links(setting, components, links, plan_order=None):
+def derivative_links(setting, components, links):
     """The links whose input gets a derivative, for run.input_derivatives = setting (None: the default rule).
-
-    plan_order: the slaves in order (an input of the Model Exchange partition is never one: it is no slave)."""
+    A Model Exchange component's input never does (it is integrated, not stepped)."""
     if setting is not None and setting not in ORDERS:
         raise ScenarioError("run.input_derivatives", f"= {setting!r}: must be 0 or 1")
     if setting == 0:
@@ -55,7 +54,7 @@ def derivative_links(setting, components, links, plan_order=None):
     chosen = []
     for l in links:
         comp = components[l.to[0]]
-        if plan_order is not None and l.to[0] not in plan_order or not interpolates(comp) or comp.info.variables[l.to[1]].type != "Real":
+        if not interpolates(comp) or comp.info.variables[l.to[1]].type != "Real":
             continue
         if setting is None and l.source and not source_has_derivative(components, l):
             continue
@@ -95,14 +94,13 @@ class DerivativeExchange:
         self.previous = layout.store.copy()   # ... and of the previous one
         self.first = True
         self.rates = np.zeros_like(layout.store)  # output derivatives of the sources, by store slot
-        signal_slot = {id(l): layout.signal_first + i for i, l in enumerate(layout.signals)}
         position = {n: i for i, n in enumerate(plan.order)}
         self.setters, self.getters = {}, {}
         wanted = {}  # source component -> slots whose output derivative is read
         for name, inst in instances.items():
             mine = [l for l in plan.derivative_links if l.to[0] == name]
             if mine:
-                self.setters[name] = self._setter(inst, mine, layout, signal_slot, plan, position)
+                self.setters[name] = self._setter(inst, mine, layout, plan, position)
             for l in mine:
                 if l.source and source_has_derivative(plan.components, l):
                     wanted.setdefault(l.source[0], []).append(l.source[1])
@@ -130,7 +128,7 @@ class DerivativeExchange:
             self.first = False
         return 0
 
-    def _setter(self, inst, mine, layout, signal_slot, plan, position):
+    def _setter(self, inst, mine, layout, plan, position):
         n = len(mine)
         vr = (c_uint * n)(*[inst.info.variables[l.to[1]].valueReference for l in mine])
         order = (c_int * n)(*([1] * n))
@@ -140,34 +138,39 @@ class DerivativeExchange:
         set_real = inst.raw("fmi2SetReal")
         handle, h = inst.handle, self.h
         left = h * (1.0 - 1e-9)   # the step's end as a left limit: a jump at a communication point starts the next
-        signals = [(i, l.signal) for i, l in enumerate(mine) if l.signal is not None]
-        # inputs whose source steps before this instance in the macro step: value and secant reset here
-        stepped = [i for i, l in enumerate(mine) if l.source and plan.algorithm == "gauss_seidel"
-                   and position.get(l.source[0], position.get(PARTITION, -1)) < position[l.to[0]]]
+
+        def kind(l):
+            if l.signal is not None:
+                return "signal"
+            if plan.algorithm == "gauss_seidel" and \
+                    position.get(l.source[0], position.get(PARTITION, -1)) < position[l.to[0]]:
+                return "stepped"   # its source stepped before this instance: value and secant set here
+            return "own" if source_has_derivative(plan.components, l) else "last_two"
+        kinds = [kind(l) for l in mine]
+        stepped = [i for i, k in enumerate(kinds) if k == "stepped"]
         value_vr = (c_uint * len(stepped))(*[vr[i] for i in stepped])
         value_buf = (c_double * len(stepped))()
         values = np.ctypeslib.as_array(value_buf) if stepped else None
-        entries = [layout.inputs[l.to] for l in mine]   # (_Inputs, index): follows event overrides
+        entries = [layout.inputs[l.to] for l in mine]   # (Inputs, index): follows event overrides
         constant = set(layout.constant.values())
-        own_rate = {i: l.source and source_has_derivative(plan.components, l) for i, l in enumerate(mine)}
-        store = self.store
+        items = list(zip(kinds, entries, [l.signal for l in mine]))
+        store, source_rates = self.store, self.rates
 
         def set_rates(t):
             snap, prev = self.snapshot, self.previous
-            for i, (inputs, j) in enumerate(entries):
+            for i, (what, (inputs, j), signal) in enumerate(items):
                 src, k = inputs.src[j], inputs.scale[j]
                 if src in constant:
                     rates[i] = 0.0
-                elif i in stepped:
-                    rates[i] = k * (store[src] - snap[src]) / h
-                elif own_rate[i]:
-                    rates[i] = k * self.rates[src]
-                else:
-                    rates[i] = k * (snap[src] - prev[src]) / h
-            for i, signal in signals:
-                if entries[i][0].src[entries[i][1]] not in constant:
+                elif what == "signal":
                     a, b = signal(np.array([t, t + left]))
                     rates[i] = (b - a) / left
+                elif what == "stepped":
+                    rates[i] = k * (store[src] - snap[src]) / h
+                elif what == "own":
+                    rates[i] = k * source_rates[src]
+                else:
+                    rates[i] = k * (snap[src] - prev[src]) / h
             if stepped:
                 for m, i in enumerate(stepped):
                     inputs, j = entries[i]

@@ -169,8 +169,7 @@ def build_plan(scenario):
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, input_derivatives=run.get("input_derivatives"),
-                derivative_links=interpolation.derivative_links(run.get("input_derivatives"), components, links,
-                                                                plan_order=order))
+                derivative_links=interpolation.derivative_links(run.get("input_derivatives"), components, links))
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
