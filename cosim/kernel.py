@@ -111,6 +111,9 @@ def path(plan):
         return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
     if plan.real_time:
         return "python", "run.real_time paces every step from Python"
+    if plan.derivative_links:
+        return "python", ("input derivatives (run.input_derivatives) are set from Python; "
+                          "run.input_derivatives: 0 runs the kernel")
     if plan.step_control:
         return "python", "run.step_control sizes and rolls back steps in Python (cosim.step_control)"
     if plan.iterate_loops:

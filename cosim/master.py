@@ -14,6 +14,7 @@ from .algorithms import ALGORITHMS, Slave
 from .exchange import Layout
 from .instance import TERMINATED, FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
+from .interpolation import with_derivatives
 from .manipulators import Signals, TimedEvents, fill_signals
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
@@ -54,6 +55,7 @@ def simulate(plan, progress=None):
         partition = _partition(plan, by_name, layout)
         slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
                   for name in plan.order]
+        slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
             algorithm = iteration.IteratedGaussSeidel(plan, slaves, by_name, layout)
         else:

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import coupling, graph
+from . import coupling, graph, interpolation
 from . import registry as registries
 from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
@@ -112,8 +112,21 @@ class Plan:
     warnings: list = field(default_factory=list)
     model_exchange: dict = None  # ME partition settings (solver, rtol, atol, loop_iterations); None without ME
     me_order: list = field(default_factory=list)     # ME components in feedthrough order
-    step_control: object = None  # cosim.step_control.StepControl, or None for fixed steps
-    iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
+                model_exchange=model_exchange, me_order=me_order, step_control=control,
+                iterate_loops=iterate, input_derivatives=run.get("input_derivatives"),
+                derivative_links=_derivative_links(run, components, links, control or iterate))
+
+
+def _derivative_links(run, components, links, own_loop):
+    """The links whose input gets an order-1 derivative (cosim.interpolation); none under step control or
+    iterated coupling, whose loops re-run steps and hold their inputs."""
+    setting = run.get("input_derivatives")
+    if own_loop:
+        if setting == 1:
+            raise ScenarioError("run.input_derivatives", "= 1 does not combine with run.step_control or "
+                                                         "run.iterate_loops (their steps hold the inputs); use 0")
+        return []
+    return interpolation.derivative_links(setting, components, links)
 
     @property
     def stop(self):
@@ -172,7 +185,20 @@ def build_plan(scenario):
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
-                iterate_loops=iterate)
+                iterate_loops=iterate, input_derivatives=run.get("input_derivatives"),
+                derivative_links=_derivative_links(run, components, links, control or iterate))
+
+
+def _derivative_links(run, components, links, own_loop):
+    """The links whose input gets an order-1 derivative (cosim.interpolation); none under step control or
+    iterated coupling, whose loops re-run steps and hold their inputs."""
+    setting = run.get("input_derivatives")
+    if own_loop:
+        if setting == 1:
+            raise ScenarioError("run.input_derivatives", "= 1 does not combine with run.step_control or "
+                                                         "run.iterate_loops (their steps hold the inputs); use 0")
+        return []
+    return interpolation.derivative_links(setting, components, links)
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
