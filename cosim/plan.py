@@ -112,21 +112,10 @@ class Plan:
     warnings: list = field(default_factory=list)
     model_exchange: dict = None  # ME partition settings (solver, rtol, atol, loop_iterations); None without ME
     me_order: list = field(default_factory=list)     # ME components in feedthrough order
-                model_exchange=model_exchange, me_order=me_order, step_control=control,
-                iterate_loops=iterate, input_derivatives=run.get("input_derivatives"),
-                derivative_links=_derivative_links(run, components, links, control or iterate))
-
-
-def _derivative_links(run, components, links, own_loop):
-    """The links whose input gets an order-1 derivative (cosim.interpolation); none under step control or
-    iterated coupling, whose loops re-run steps and hold their inputs."""
-    setting = run.get("input_derivatives")
-    if own_loop:
-        if setting == 1:
-            raise ScenarioError("run.input_derivatives", "= 1 does not combine with run.step_control or "
-                                                         "run.iterate_loops (their steps hold the inputs); use 0")
-        return []
-    return interpolation.derivative_links(setting, components, links)
+    step_control: object = None  # cosim.step_control.StepControl, or None for fixed steps
+    iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
+    input_derivatives: int = None  # run.input_derivatives as given (None: the default rule)
+    derivative_links: list = field(default_factory=list)  # links whose input gets an order-1 derivative
 
     @property
     def stop(self):
