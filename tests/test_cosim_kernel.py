@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
 from cosim_testkit import fixture_fmus, fmi3_fixture, run_cli  # noqa: E402
@@ -56,13 +57,20 @@ def assert_identical(a, b, tmp_path=None):
 
 
 def scenario_data(name, **run):
+    """A shipped scenario with held inputs (run.input_derivatives: 0, the plans the kernel runs) and `run` set."""
     data = cosim.scenario.parse_yaml((SCENARIOS / f"{name}.yaml").read_text())
-    data["run"].update(run)
+    data["run"].update(dict({"input_derivatives": 0}, **run))
     return data
 
 
+def _fixed_step_cs(name):
+    """A shipped scenario the kernel runs: no Model Exchange partition, step control or iterated loops."""
+    run = yaml.safe_load((SCENARIOS / f"{name}.yaml").read_text())["run"]
+    return not name.endswith("_me") and "step_control" not in run and "iterate_loops" not in run
+
+
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
-@pytest.mark.parametrize("name", [n for n in SHIPPED if not n.endswith("_me")])
+@pytest.mark.parametrize("name", [n for n in SHIPPED if _fixed_step_cs(n)])
 def test_shipped_scenario_results_csv_is_bit_identical(fmu_dir, tmp_path, name, algorithm):
     a, b = both(scenario_data(name, algorithm=algorithm))
     assert a.steps > 0
@@ -157,6 +165,8 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     def reason(name, **run):
         return kernel.path(cosim.validate(cosim.from_dict(scenario_data(name, **run), base_dir=SCENARIOS)))
     assert reason("torque_estimation") == ("kernel", "fixed-step loop with held inputs in C")
+    default = cosim.validate(cosim.load_scenario(SCENARIOS / "torque_estimation.yaml"))   # input derivatives on
+    assert kernel.path(default)[0] == "python" and kernel.path(default)[1].startswith("input derivatives")
     assert reason("torque_estimation", kernel=False) == ("python", "run.kernel is false")
     assert reason("torque_estimation", real_time=1.0) == ("python", "run.real_time paces every step from Python")
     assert reason("torque_estimation_me") == \
@@ -170,9 +180,11 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
 
 
 def test_validate_names_the_stepping_loop(fmu_dir):
-    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", cwd=ROOT)
+    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.input_derivatives=0", cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with held inputs in C)"
+    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", cwd=ROOT)
+    assert r.stdout.splitlines()[-1].startswith("stepping loop: python (input derivatives")
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=false", cwd=ROOT)
     assert r.stdout.splitlines()[-1] == "stepping loop: python (run.kernel is false)"
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=3", cwd=ROOT)
@@ -180,7 +192,8 @@ def test_validate_names_the_stepping_loop(fmu_dir):
 
 
 def test_bench_prints_kernel_python_and_c_floor(fmu_dir):
-    r = run_cli("bench", SCENARIOS / "closed_loop_observer.yaml", "--steps", "2000", cwd=ROOT)
+    r = run_cli("bench", SCENARIOS / "closed_loop_observer.yaml", "--steps", "2000", "--set", "run.input_derivatives=0",
+                cwd=ROOT)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert [line.split(":")[0] for line in lines] == ["kernel", "python", "C floor", "doStep", "ratios"]

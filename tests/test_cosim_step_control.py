@@ -31,6 +31,8 @@ def _lqr(step, control=None):
     sc["run"].pop("step_control")
     if control:
         sc["run"]["step_control"] = control
+    else:   # the fixed-step run it is measured against holds its inputs too, as step control does
+        sc["run"]["input_derivatives"] = 0
     sc["metrics"] = []
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
