@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -177,8 +178,31 @@ RESULT_FILES = re.compile(r"^(results\.csv|metrics\.json|.+\.png)$")
 
 
 def check_out_dir(directory):
-    """Refuse an output folder that holds anything but earlier results (it is replaced as a whole)."""
-    directory = Path(directory)
+    """Refuse an output folder that holds anything but earlier results (it is replaced as a whole).
+
+    Read under the folder's lock, so that another run replacing it at that moment is never mistaken for
+    foreign files."""
+    directory = Path(directory).absolute()
+    if not directory.parent.is_dir():
+        return
+    with _locked(directory):
+        _check_unlocked(directory)
+
+
+@contextmanager
+def _locked(directory):
+    """Hold the exclusive lock of an output folder: `.<name>.lock` beside it."""
+    path = directory.parent / f".{directory.name}.lock"
+    try:
+        lock = open(path, "w")
+    except OSError as e:
+        raise ScenarioError("--out", f"cannot write beside {directory}: {e.strerror}") from None
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield   # closing the file releases the lock
+
+
+def _check_unlocked(directory):
     if directory.exists() and not directory.is_dir():
         raise ScenarioError("--out", f"{directory} exists and is not a folder")
     if directory.is_dir():
@@ -210,9 +234,8 @@ def write_all(result, directory, plots=True):
         write_metrics(result, work / "metrics.json")
         if plots and len(result.time) > 1:
             plot(result, work)
-        with open(directory.parent / f".{directory.name}.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            check_out_dir(directory)
+        with _locked(directory):
+            _check_unlocked(directory)
             old = None
             if directory.exists():
                 old = directory.parent / f"{work.name}.old"
