@@ -1,9 +1,10 @@
 """Order-1 input derivatives: which inputs get one (the plan) and the exchange that sets them (the master).
 
 An input gets a derivative when its FMU can interpolate inputs (FMI 2 ``canInterpolateInputs``; FMI 3 has no
-input derivatives) and it is a Real. ``run.input_derivatives`` picks the order: 0 none, 1 every such input;
-without the key, 1 for the inputs whose source gives a slope of its own (an input signal, or an output of an
-FMU with ``maxOutputDerivativeOrder`` >= 1) and 0 for the others.
+input derivatives) and it is a Real. ``run.input_derivatives`` picks the order: 0 (the default) none, 1 every
+such input. The default holds the inputs: order 1 extrapolates every coupling, and where a loop's own dynamics
+are fast against the step it rings or diverges (the EPS observer loops above about 1.2 ms, and at the driver's
+release at 1 ms; docs/cosim.md), so it is asked for where it is known to help.
 
 Per macro step from t to t + h, for an input fed by source value y (scale k, offset o of the connection):
 - its source already stepped in this macro step (Gauss-Seidel, source earlier in the order): the input is set
@@ -45,18 +46,16 @@ def output_derivative_order(component):
 
 
 def derivative_links(setting, components, links):
-    """The links whose input gets a derivative, for run.input_derivatives = setting (None: the default rule).
+    """The links whose input gets a derivative, for run.input_derivatives = setting (None: 0, the default).
     A Model Exchange component's input never does (it is integrated, not stepped)."""
     if setting is not None and setting not in ORDERS:
         raise ScenarioError("run.input_derivatives", f"= {setting!r}: must be 0 or 1")
-    if setting == 0:
+    if not setting:
         return []
     chosen = []
     for l in links:
         comp = components[l.to[0]]
         if not interpolates(comp) or comp.info.variables[l.to[1]].type != "Real":
-            continue
-        if setting is None and l.source and not source_has_derivative(components, l):
             continue
         chosen.append(l)
     return chosen

@@ -40,17 +40,16 @@ def driven(plan):
     return sorted(f"{l.to[0]}.{plan.components[l.to[0]].display(l.to[1])}" for l in plan.derivative_links)
 
 
-def test_default_rule_picks_the_inputs_of_interpolating_fmus():
+def test_order_1_picks_the_inputs_of_interpolating_fmus_and_the_default_holds_them():
     every = ["column.tau_driver", "column.tau_load", "column.tau_motor", "ecu.omega_s_meas",
              "ecu.tau_torsion_meas", "tire.delta", "tire.delta_dot", "tire.v"]
-    assert driven(plan_of(scenario("torque_estimation"))) == every          # native FMI 2: all of them
-    assert driven(plan_of(scenario("torque_estimation", input_derivatives=1))) == every
+    assert driven(plan_of(scenario("torque_estimation", input_derivatives=1))) == every   # native FMI 2: all
+    assert plan_of(scenario("torque_estimation")).derivative_links == []                    # default: held
     assert plan_of(scenario("torque_estimation", input_derivatives=0)).derivative_links == []
-    data = scenario("torque_estimation")
+    data = scenario("torque_estimation", input_derivatives=1)
     data["components"]["ecu"]["backend"] = "python"   # pythonfmu: no input or output derivatives
-    assert driven(plan_of(data)) == [n for n in every if not n.startswith("ecu.") and n != "column.tau_motor"]
-    data["run"]["input_derivatives"] = 1             # the command then gets its slope from its last two values
-    assert "column.tau_motor" in driven(plan_of(data)) and "ecu.omega_s_meas" not in driven(plan_of(data))
+    got = driven(plan_of(data))                      # the command gets its slope from its last two values
+    assert "column.tau_motor" in got and not any(n.startswith("ecu.") for n in got)
     for comp in data["components"].values():          # FMI 3 has no input derivatives
         comp.update(backend="native", fmi_version=3)
     assert plan_of(data).derivative_links == []

@@ -3,8 +3,9 @@ title: "Reproducing 'Oscillation annealing and driver/tire load torque estimatio
 intro: |
   Every number below is measured on records of the co-simulation (cosim master; FMUs of the column,
   the LuGre tire and the ECU, native backend by default, the pythonfmu ones give the same records to
-  1e-9, with inputs held) at a 1 ms communication step with order-1 input derivatives (the default for the
-  native FMUs), except the analytic curves (wide pale lines in Fig. 3) and the reference errors.
+  1e-9) at a 1 ms communication step with inputs held over each step (the default; the convergence table
+  also shows order-1 input derivatives), except the analytic curves (wide pale lines in Fig. 3) and the
+  reference errors.
   The paper's figures are simulations with undisclosed inputs; the driver profile, the slip-angle law,
   v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions, listed in `docs/model.md`.
   The verdict says whether the measurement bears out the paper's claim; it is never tuned. Rows marked
@@ -129,7 +130,7 @@ accuracy_notes: |
   Target: omega_sw RMS error <= 0.5 % of its RMS at 1 ms in the closed loop. With held inputs
   (input derivatives 0; Gauss-Seidel, column before the ECU, the ECU holding its command over the step
   and interpolating its sensors between communication points) every controller reaches it, first order
-  in the step. With order-1 input derivatives (the default) the LQR loop converges second order; the
+  in the step. With order-1 input derivatives (run.input_derivatives: 1) the LQR loop converges second order; the
   observer loops gain a factor of about 9 at 1 ms but diverge at 2 ms: the ramp of the command
   u = -K x_hat extrapolates the ECU's inner loop x_hat -> u -> x_hat (eigenvalues near -660 +- 3100j 1/s),
   stable only up to about 1.2 ms (docs/cosim.md). Under Jacobi the ECU reads sensors one step old: state
