@@ -3,6 +3,7 @@ import copy
 import time as clock
 
 from . import kernel
+from .interpolation import with_derivatives
 from .instance import FmiFailure, Instance, failure_text as _failure_text
 from .master import simulate, start
 from .plan import build_plan
@@ -68,7 +69,9 @@ def _floor_us(plan, steps):
         for name in plan.components:
             instances.append(Instance(plan.components[name]))
         layout, recorder, _ = start(plan, instances)
-        compiled = kernel.CompiledLoop(plan, {i.name: i for i in instances}, layout, recorder)
+        by_name = {i.name: i for i in instances}
+        with_derivatives(plan, by_name, layout, [])   # the floor makes the derivative calls too
+        compiled = kernel.CompiledLoop(plan, by_name, layout, recorder)
         return compiled.floor(0, steps) * 1e6
     except FmiFailure as f:
         raise RuntimeError(_failure_text(f, f.time)) from None

@@ -122,6 +122,7 @@ class Layout:
 
     def __init__(self, plan, instances):
         self.links_to = {l.to: l for l in plan.links}
+        self.derivatives = None         # cosim.interpolation.DerivativeExchange, when the plan has one
         n = self._read_slots(plan)
         self.signals = [l for l in plan.links if l.signal is not None]
         self.signal_first = n

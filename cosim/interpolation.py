@@ -14,11 +14,12 @@ Per macro step from t to t + h, for an input fed by source value y (scale k, off
   before it), so that a jump at a communication point (the driver's release) starts the next step instead of
   being ramped over this one; an input overridden by an event: 0.
 
-``plan.derivative_links`` is the plain list of those links (a stepping kernel can read it); with it empty the
-master runs no per-step Python code for derivatives.
+``plan.derivative_links`` is the plain list of those links; with it empty the master runs no per-step Python code
+for derivatives. The exchange's tables (``receivers``, ``sources``) and state (snapshots, source rates) are what
+the compiled kernel (cosim.kernel) runs from; with_derivatives leaves the exchange in ``layout.derivatives``.
 """
 from ctypes import c_double, c_int, c_int32, c_uint
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,14 +70,27 @@ def source_has_derivative(components, link):
 
 def with_derivatives(plan, instances, layout, slaves):
     """The slaves with the input derivatives of ``plan.derivative_links`` wired in (the same slaves when there
-    are none); reads the sources' output derivatives at the start time (FmiFailure if that fails)."""
+    are none); reads the sources' output derivatives at the start time (FmiFailure if that fails). The exchange
+    is kept as layout.derivatives (the compiled kernel runs from it)."""
     if not plan.derivative_links:
         return slaves
-    exchange = DerivativeExchange(plan, instances, layout)
+    exchange = layout.derivatives = DerivativeExchange(plan, instances, layout)
     for name, get in exchange.getters.items():
         inst = instances[name]
         inst.check(exchange.get_names[name], get(plan.start), plan.start)
     return [exchange.wrap(s) for s in slaves]
+
+
+@dataclass
+class Receiver:
+    """The derivative inputs of one FMU: value references, slope kinds ('signal', 'stepped', 'own', 'last_two'),
+    (Inputs, index) entries of the exchange, the links' signals (None but for 'signal') and the indices of the
+    'stepped' ones, whose values are set again from the step's start snapshot."""
+    vr: list
+    kinds: list
+    entries: list
+    signals: list
+    stepped: list
 
 
 class DerivativeExchange:
@@ -88,6 +102,7 @@ class DerivativeExchange:
 
     def __init__(self, plan, instances, layout):
         self.h = plan.step
+        self.left = plan.step * (1.0 - 1e-9)   # the step's end as a left limit: a jump there starts the next step
         self.first_name = plan.order[0]
         self.store = layout.store
         self.snapshot = layout.store.copy()   # values at the start of this macro step
@@ -95,7 +110,10 @@ class DerivativeExchange:
         self.first = True
         self.rates = np.zeros_like(layout.store)  # output derivatives of the sources, by store slot
         position = {n: i for i, n in enumerate(plan.order)}
+        self.constant = set(layout.constant.values())
         self.setters, self.getters = {}, {}
+        self.receivers = {}   # name -> Receiver: the derivative inputs of one FMU
+        self.sources = {}     # name -> (value references, store slots) of the output derivatives read
         wanted = {}  # source component -> slots whose output derivative is read
         for name, inst in instances.items():
             mine = [l for l in plan.derivative_links if l.to[0] == name]
@@ -115,10 +133,14 @@ class DerivativeExchange:
         sets = ([self.begin] if slave.name == self.first_name else []) + [slave.set] + \
             ([self.setters[name]] if name in self.setters else [])
         extra = [self.getters[name]] if name in self.getters else []
+        set_name, get_name = self.call_names(name, slave.set_name, slave.get_name)
         return replace(slave, set=chain(sets), get=chain([slave.get] + extra),
-                       record_get=chain([slave.record_get] + extra),
-                       set_name=slave.set_name + ("/SetRealInputDerivatives" if name in self.setters else ""),
-                       get_name=slave.get_name + (f"/{self.get_names[name]}" if extra else ""))
+                       record_get=chain([slave.record_get] + extra), set_name=set_name, get_name=get_name)
+
+    def call_names(self, name, set_name, get_name):
+        """The FMI function names of `name`'s set and get calls in messages, with the derivative calls added."""
+        return (set_name + ("/SetRealInputDerivatives" if name in self.setters else ""),
+                get_name + (f"/{self.get_names[name]}" if name in self.getters else ""))
 
     def begin(self, t):
         self.previous, self.snapshot = self.snapshot, self.previous
@@ -136,8 +158,7 @@ class DerivativeExchange:
         rates = np.ctypeslib.as_array(rate_buf)
         set_derivatives = inst.raw("fmi2SetRealInputDerivatives")
         set_real = inst.raw("fmi2SetReal")
-        handle, h = inst.handle, self.h
-        left = h * (1.0 - 1e-9)   # the step's end as a left limit: a jump at a communication point starts the next
+        handle, h, left = inst.handle, self.h, self.left
 
         def kind(l):
             if l.signal is not None:
@@ -152,7 +173,9 @@ class DerivativeExchange:
         value_buf = (c_double * len(stepped))()
         values = np.ctypeslib.as_array(value_buf) if stepped else None
         entries = [layout.inputs[l.to] for l in mine]   # (Inputs, index): follows event overrides
-        constant = set(layout.constant.values())
+        self.receivers[inst.name] = Receiver(vr=list(vr), kinds=kinds, entries=entries,
+                                             signals=[l.signal for l in mine], stepped=stepped)
+        constant = self.constant
         items = list(zip(kinds, entries, [l.signal for l in mine]))
         store, source_rates = self.store, self.rates
 
@@ -191,6 +214,7 @@ class DerivativeExchange:
         slots = np.array([layout.slot[(inst.name, v)] for v in variables], dtype=np.intp)
         fn = inst.raw("fmi3GetOutputDerivatives" if fmi3 else "fmi2GetRealOutputDerivatives")
         handle, rates = inst.handle, self.rates
+        self.sources[inst.name] = (list(vr), list(slots))
 
         def get_rates(t):
             status = fn(handle, vr, n, order, buf, n) if fmi3 else fn(handle, vr, n, order, buf)

@@ -6,6 +6,11 @@
    the Python loop (cosim/master.py _loop): copy the input signals of tick n into the store, record the row
    of tick n and check it (abort bound, non-finite), then step every slave from t = t0 + n h in plan order.
 
+   Order-1 input derivatives follow cosim/interpolation.py: the first slave's set starts the macro step (the
+   store is snapshotted, the previous snapshot kept), each receiver sets its inputs, then (for 'stepped' inputs)
+   their values at the step's start, then its input derivatives; a source's output derivatives are read after
+   its outputs. The slopes of input signals are precomputed by Python per tick (a second chunk).
+
    Only Real (FMI 2) / Float64 (FMI 3) inputs and outputs are handled; Python falls back for other types.
    Arithmetic matches numpy's separately rounded multiply and add (built with -ffp-contract=off). */
 #define _POSIX_C_SOURCE 199309L   /* clock_gettime */
@@ -26,15 +31,18 @@ typedef int (*fmi2_get_t)(void *, const unsigned int *, size_t, double *);
 typedef int (*fmi2_step_t)(void *, double, double, int);
 typedef int (*fmi3_set_t)(void *, const uint32_t *, size_t, const double *, size_t);
 typedef int (*fmi3_get_t)(void *, const uint32_t *, size_t, double *, size_t);
+typedef int (*fmi2_set_der_t)(void *, const unsigned int *, size_t, const int *, const double *);
+typedef int (*fmi2_get_der_t)(void *, const unsigned int *, size_t, const int *, double *);
+typedef int (*fmi3_get_der_t)(void *, const uint32_t *, size_t, const int32_t *, double *, size_t);
 typedef int (*fmi3_step_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
 enum { CALL_SET = 0, CALL_STEP = 1, CALL_GET = 2 };
 enum { SEGMENT_DONE = 0, RUN_DONE = 1, FMI_FAILED = 2, ABORTED = 3 };
+enum { SLOPE_SIGNAL = 0, SLOPE_STEPPED = 1, SLOPE_OWN = 2, SLOPE_LAST_TWO = 3 };   /* interpolation.py kinds */
 #define TERMINATED 100   /* pseudo status: an FMI 3 FMU asked to terminate (cosim.instance.TERMINATED) */
 
-/* One slave. The input table is one row per input: value reference, store slot, scale, offset. An input
-   derivative call would add a parallel table (slot of the derivative, its scale) and one more function
-   pointer called after set; nothing else changes. */
+/* One slave. The input table is one row per input: value reference, store slot, scale, offset. The derivative
+   table is one row per input with a derivative: its kind and its row in the input table. */
 typedef struct {
     int version;                 /* 2 or 3 */
     void *handle;
@@ -48,6 +56,24 @@ typedef struct {
     int64_t n_wired, n_read;     /* outputs read every step (a prefix) / on recorded steps */
     const unsigned int *out_vr;
     int64_t out_first;           /* store slot of the first read output */
+    /* order-1 input derivatives (an FMI 2 receiver) */
+    void *set_der;               /* fmi2SetRealInputDerivatives */
+    int64_t n_der;
+    const unsigned int *der_vr;
+    const int *der_order;        /* all 1 */
+    const int64_t *der_kind, *der_entry, *der_column;   /* kind, input-table row, slope-chunk column (signals) */
+    double *der_buf;
+    int64_t n_stepped;           /* 'stepped' inputs: their values are set again from the step's start */
+    const int64_t *stepped;      /* rows of the derivative table */
+    const unsigned int *stepped_vr;
+    double *stepped_buf;
+    /* output derivatives read for other slaves (a source) */
+    void *get_der;               /* fmi2GetRealOutputDerivatives / fmi3GetOutputDerivatives */
+    int64_t n_rate;
+    const unsigned int *rate_vr;
+    const int *rate_order;       /* all 1 */
+    const int64_t *rate_slot;    /* store slot of each output: its rate goes to rates[slot] */
+    double *rate_buf;
 } Slave;
 
 typedef struct {
@@ -66,6 +92,15 @@ typedef struct {
     int64_t n_sig, sig_first;    /* input signals: count and first store slot */
     const double *chunk;         /* signal values, rows = ticks from chunk_first */
     int64_t chunk_first;
+    /* input derivatives */
+    int derivatives;             /* 1: the first slave's set snapshots the store (cosim.interpolation begin) */
+    int first;                   /* no macro step has started yet */
+    int64_t n_store;
+    double *snapshot, *previous; /* the store at the start of this macro step and of the previous one */
+    double *rates;               /* the sources' output derivatives, by store slot */
+    const int8_t *constant;      /* per store slot: an input overridden by an event (slope 0) */
+    const double *slopes;        /* input signals' slopes, rows = ticks from chunk_first */
+    int64_t n_slopes;
     /* outcome of the last call */
     int64_t fail_slave, fail_call, fail_status, fail_column;
 } Plan;
@@ -84,6 +119,67 @@ static int set_inputs(Slave *s, const double *store) {
     return ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
 }
 
+static void begin(Plan *p) {
+    double *swap = p->previous;
+    p->previous = p->snapshot;
+    p->snapshot = swap;
+    for (int64_t j = 0; j < p->n_store; j++) p->snapshot[j] = p->store[j];
+    if (p->first) {
+        for (int64_t j = 0; j < p->n_store; j++) p->previous[j] = p->store[j];
+        p->first = 0;
+    }
+}
+
+/* The input derivatives of tick n, as DerivativeExchange's set_rates. */
+static int set_derivatives(Plan *p, Slave *s, int64_t n) {
+    const double *store = p->store, *snap = p->snapshot, *prev = p->previous;
+    double h = p->h;
+    for (int64_t i = 0; i < s->n_der; i++) {
+        int64_t e = s->der_entry[i];
+        intptr_t src = s->in_src[e];
+        double k = s->in_scale[e], r;
+        if (p->constant[src]) r = 0.0;
+        else if (s->der_kind[i] == SLOPE_SIGNAL) r = p->slopes[(n - p->chunk_first) * p->n_slopes + s->der_column[i]];
+        else if (s->der_kind[i] == SLOPE_STEPPED) { r = k * (store[src] - snap[src]); r = r / h; }
+        else if (s->der_kind[i] == SLOPE_OWN) r = k * p->rates[src];
+        else { r = k * (snap[src] - prev[src]); r = r / h; }
+        s->der_buf[i] = r;
+    }
+    if (s->n_stepped) {
+        for (int64_t m = 0; m < s->n_stepped; m++) {
+            int64_t e = s->der_entry[s->stepped[m]];
+            double v = snap[s->in_src[e]] * s->in_scale[e];
+            s->stepped_buf[m] = v + s->in_offset[e];
+        }
+        int status = ((fmi2_set_t)s->set)(s->handle, s->stepped_vr, (size_t)s->n_stepped, s->stepped_buf);
+        if (status > 1) return status;
+    }
+    return ((fmi2_set_der_t)s->set_der)(s->handle, s->der_vr, (size_t)s->n_der, s->der_order, s->der_buf);
+}
+
+static int get_rates(Plan *p, Slave *s) {
+    int status;
+    if (s->version == 2)
+        status = ((fmi2_get_der_t)s->get_der)(s->handle, s->rate_vr, (size_t)s->n_rate, s->rate_order, s->rate_buf);
+    else
+        status = ((fmi3_get_der_t)s->get_der)(s->handle, s->rate_vr, (size_t)s->n_rate, (const int32_t *)s->rate_order,
+                                               s->rate_buf, (size_t)s->n_rate);
+    for (int64_t i = 0; i < s->n_rate; i++) p->rates[s->rate_slot[i]] = s->rate_buf[i];
+    return status;
+}
+
+/* A slave's set (the macro step's start for the first), as the chained Python setters: every call, worst status. */
+static int set_slave(Plan *p, int64_t k, int64_t n) {
+    Slave *s = &p->slaves[k];
+    if (k == 0 && p->derivatives) begin(p);
+    int status = set_inputs(s, p->store);
+    if (s->n_der) {
+        int more = set_derivatives(p, s, n);
+        if (more > status) status = more;
+    }
+    return status;
+}
+
 static int do_step(Slave *s, double t, double h) {
     if (s->version == 2) return ((fmi2_step_t)s->step)(s->handle, t, h, 1);
     bool event = false, terminate = false, early = false;
@@ -100,6 +196,15 @@ static int get_outputs(Slave *s, double *store, int recording) {
     return ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)n, out, (size_t)n);
 }
 
+static int get_slave(Plan *p, Slave *s, int recording) {
+    int status = get_outputs(s, p->store, recording);
+    if (s->n_rate) {
+        int more = get_rates(p, s);
+        if (more > status) status = more;
+    }
+    return status;
+}
+
 static int failed(Plan *p, int64_t slave, int64_t call, int status) {
     p->fail_slave = slave;
     p->fail_call = call;
@@ -107,23 +212,22 @@ static int failed(Plan *p, int64_t slave, int64_t call, int status) {
     return FMI_FAILED;
 }
 
-static int step_all(Plan *p, double t, int recording) {
-    double *store = p->store;
+static int step_all(Plan *p, int64_t n, double t, int recording) {
     int status;
     if (p->jacobi) {
         for (int64_t k = 0; k < p->n_slaves; k++)
-            if ((status = set_inputs(&p->slaves[k], store)) > 1) return failed(p, k, CALL_SET, status);
+            if ((status = set_slave(p, k, n)) > 1) return failed(p, k, CALL_SET, status);
         for (int64_t k = 0; k < p->n_slaves; k++)
             if ((status = do_step(&p->slaves[k], t, p->h)) > 1) return failed(p, k, CALL_STEP, status);
         for (int64_t k = 0; k < p->n_slaves; k++)
-            if ((status = get_outputs(&p->slaves[k], store, recording)) > 1) return failed(p, k, CALL_GET, status);
+            if ((status = get_slave(p, &p->slaves[k], recording)) > 1) return failed(p, k, CALL_GET, status);
         return SEGMENT_DONE;
     }
     for (int64_t k = 0; k < p->n_slaves; k++) {
         Slave *s = &p->slaves[k];
-        if ((status = set_inputs(s, store)) > 1) return failed(p, k, CALL_SET, status);
+        if ((status = set_slave(p, k, n)) > 1) return failed(p, k, CALL_SET, status);
         if ((status = do_step(s, t, p->h)) > 1) return failed(p, k, CALL_STEP, status);
-        if ((status = get_outputs(s, store, recording)) > 1) return failed(p, k, CALL_GET, status);
+        if ((status = get_slave(p, s, recording)) > 1) return failed(p, k, CALL_GET, status);
     }
     return SEGMENT_DONE;
 }
@@ -161,7 +265,7 @@ EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
             if (outcome != SEGMENT_DONE) return outcome;
         }
         if (n == p->steps) return RUN_DONE;
-        int outcome = step_all(p, t, n + 1 == p->next_row);
+        int outcome = step_all(p, n, t, n + 1 == p->next_row);
         if (outcome != SEGMENT_DONE) return outcome;
     }
     *reached = end;
@@ -177,7 +281,9 @@ static double seconds(void) {
 /* The C floor: `count` steps from tick `first` of the same FMI calls in plan order, with the same data flow at
    its barest: the input signals of each tick are copied into the store from the chunk, each input is copied
    from its store slot (no unit conversion), and each slave sets, steps and gets (all read variables on the
-   steps that end on a recorded tick, as kernel_run does, else the connected ones); no recording, no checks.
+   steps that end on a recorded tick, as kernel_run does, else the connected ones); a receiver sets its
+   'stepped' values and input derivatives from its buffers as they are (no slopes computed) and a source reads
+   its output derivatives; no recording, no checks.
    Returns the seconds taken. */
 EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
     double begin = seconds();
@@ -196,12 +302,18 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
                 if (s->version == 2) ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
                 else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
             }
+            if (s->n_der) {
+                if (s->n_stepped)
+                    ((fmi2_set_t)s->set)(s->handle, s->stepped_vr, (size_t)s->n_stepped, s->stepped_buf);
+                ((fmi2_set_der_t)s->set_der)(s->handle, s->der_vr, (size_t)s->n_der, s->der_order, s->der_buf);
+            }
             do_step(s, t, p->h);
             if (n_get) {
                 double *out = p->store + s->out_first;
                 if (s->version == 2) ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out);
                 else ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out, (size_t)n_get);
             }
+            if (s->n_rate) get_rates(p, s);
         }
     }
     return seconds() - begin;

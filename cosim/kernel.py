@@ -7,6 +7,9 @@ step: it applies timed events, evaluates signal chunks and reports progress betw
 events, progress, run.abort_above and partial results on failure are those of the Python loop
 (cosim.master._loop), bit for bit.
 
+Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExchange's tables and state; the
+input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
+
 path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
 built by build(compiler) into BUILD_DIR (or the file named by $COSIM_KERNEL); without it the Python loop runs.
 """
@@ -29,6 +32,7 @@ LIBRARY_NAME = "libcosim_kernel.so"
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
 
 SEGMENT_DONE, RUN_DONE, FMI_FAILED, ABORTED = 0, 1, 2, 3
+SLOPE_KINDS = {"signal": 0, "stepped": 1, "own": 2, "last_two": 3}   # kernel.c SLOPE_*
 CALLS = ("set", "step", "get")
 
 
@@ -36,7 +40,12 @@ class _Slave(Structure):
     _fields_ = [("version", c_int), ("handle", c_void_p), ("set", c_void_p), ("step", c_void_p),
                 ("get", c_void_p), ("n_in", c_int64), ("in_vr", c_void_p), ("in_src", c_void_p),
                 ("in_scale", c_void_p), ("in_offset", c_void_p), ("convert", c_int), ("in_buf", c_void_p),
-                ("n_wired", c_int64), ("n_read", c_int64), ("out_vr", c_void_p), ("out_first", c_int64)]
+                ("n_wired", c_int64), ("n_read", c_int64), ("out_vr", c_void_p), ("out_first", c_int64),
+                ("set_der", c_void_p), ("n_der", c_int64), ("der_vr", c_void_p), ("der_order", c_void_p),
+                ("der_kind", c_void_p), ("der_entry", c_void_p), ("der_column", c_void_p), ("der_buf", c_void_p),
+                ("n_stepped", c_int64), ("stepped", c_void_p), ("stepped_vr", c_void_p), ("stepped_buf", c_void_p),
+                ("get_der", c_void_p), ("n_rate", c_int64), ("rate_vr", c_void_p), ("rate_order", c_void_p),
+                ("rate_slot", c_void_p), ("rate_buf", c_void_p)]
 
 
 class _Plan(Structure):
@@ -45,6 +54,9 @@ class _Plan(Structure):
                 ("rec_src", c_void_p), ("rec_scale", c_void_p), ("rec_offset", c_void_p), ("rows", c_void_p),
                 ("row", c_int64), ("next_row", c_int64), ("bound", c_double), ("n_sig", c_int64),
                 ("sig_first", c_int64), ("chunk", c_void_p), ("chunk_first", c_int64),
+                ("derivatives", c_int), ("first", c_int), ("n_store", c_int64), ("snapshot", c_void_p),
+                ("previous", c_void_p), ("rates", c_void_p), ("constant", c_void_p), ("slopes", c_void_p),
+                ("n_slopes", c_int64),
                 ("fail_slave", c_int64), ("fail_call", c_int64), ("fail_status", c_int64),
                 ("fail_column", c_int64)]
 
@@ -111,9 +123,6 @@ def path(plan):
         return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
     if plan.real_time:
         return "python", "run.real_time paces every step from Python"
-    if plan.derivative_links:
-        return "python", ("input derivatives (run.input_derivatives) are set from Python; "
-                          "run.input_derivatives: 0 runs the kernel")
     if plan.step_control:
         return "python", "run.step_control sizes and rolls back steps in Python (cosim.step_control)"
     if plan.iterate_loops:
@@ -124,6 +133,8 @@ def path(plan):
             return "python", f"'{c}.{v}' is exchanged as {kind}; the kernel exchanges Real/Float64 only"
     if library() is None:
         return "python", f"the kernel library is not built ({library_path()}; run `python build.py`)"
+    if plan.derivative_links:
+        return "kernel", "fixed-step loop with order-1 input derivatives in C"
     return "kernel", "fixed-step loop with held inputs in C"
 
 
@@ -155,6 +166,70 @@ class CompiledLoop:
         self.chunk = np.zeros((SIGNAL_CHUNK, max(len(layout.signals), 1)))
         p.chunk = self.chunk.ctypes.data
         self.p = p
+        self.slope_signals = []
+        if layout.derivatives is not None:
+            self._derivatives(layout.derivatives)
+        self.slopes = np.zeros((SIGNAL_CHUNK, max(len(self.slope_signals), 1)))
+        p.slopes, p.n_slopes = self.slopes.ctypes.data, len(self.slope_signals)
+
+    def _array(self, values, dtype):
+        a = np.ascontiguousarray(np.array(values, dtype=dtype).reshape(-1))
+        if a.size == 0:
+            a = np.zeros(1, dtype=dtype)
+        self.keep.append(a)
+        return a.ctypes.data
+
+    def _derivatives(self, exchange):
+        """Point the kernel at the DerivativeExchange's tables and state (cosim.interpolation)."""
+        p, layout = self.p, self.layout
+        if exchange.store is not layout.store:
+            raise ValueError("kernel: the derivative exchange does not share the layout's store")
+        for a in (exchange.snapshot, exchange.previous, exchange.rates):
+            self._check_array(a)
+        constant = np.zeros(len(layout.store), dtype=np.int8)
+        constant[list(exchange.constant)] = 1
+        p.derivatives, p.first, p.n_store = 1, int(exchange.first), len(layout.store)
+        p.snapshot, p.previous = exchange.snapshot.ctypes.data, exchange.previous.ctypes.data
+        p.rates, p.constant = exchange.rates.ctypes.data, self._array(constant, np.int8)
+        self.left = exchange.left
+        for k, name in enumerate(self.order):
+            s, inst = self.slaves[k], self.instances[name]
+            receiver = exchange.receivers.get(name)
+            if receiver is not None:   # an FMI 2 FMU; its entries index its one input table (see _slave)
+                columns = []
+                for kind, signal in zip(receiver.kinds, receiver.signals):
+                    columns.append(len(self.slope_signals) if kind == "signal" else -1)
+                    if kind == "signal":
+                        self.slope_signals.append(signal)
+                n = len(receiver.vr)
+                s.set_der = _address(inst.raw("fmi2SetRealInputDerivatives"))
+                s.n_der, s.der_vr = n, self._array(receiver.vr, np.uint32)
+                s.der_order = self._array([1] * n, np.intc)
+                s.der_kind = self._array([SLOPE_KINDS[k] for k in receiver.kinds], np.int64)
+                s.der_entry = self._array([j for _, j in receiver.entries], np.int64)
+                s.der_column = self._array(columns, np.int64)
+                s.der_buf = self._array(np.zeros(n), np.float64)
+                s.n_stepped = len(receiver.stepped)
+                s.stepped = self._array(receiver.stepped, np.int64)
+                s.stepped_vr = self._array([receiver.vr[i] for i in receiver.stepped], np.uint32)
+                s.stepped_buf = self._array(np.zeros(len(receiver.stepped)), np.float64)
+            source = exchange.sources.get(name)
+            if source is not None:
+                vr, slots = source
+                s.get_der = _address(inst.raw(exchange.get_names[name]))
+                s.n_rate, s.rate_vr = len(vr), self._array(vr, np.uint32)
+                s.rate_order = self._array([1] * len(vr), np.intc)
+                s.rate_slot = self._array(slots, np.int64)
+                s.rate_buf = self._array(np.zeros(len(vr)), np.float64)
+
+    def _fill_slopes(self, first):
+        """The input signals' slopes (s(t + h-) - s(t)) / h- for ticks first .., as DerivativeExchange computes
+        them per step (evaluated elementwise, so the same numbers)."""
+        plan = self.plan
+        count = min(SIGNAL_CHUNK, plan.steps + 1 - first)
+        t = plan.start + np.arange(first, first + count) * plan.step
+        for j, signal in enumerate(self.slope_signals):
+            self.slopes[:count, j] = (signal(t + self.left) - signal(t)) / self.left
 
     def _check_array(self, a):
         if not a.flags.c_contiguous or a.dtype.itemsize != 8:
@@ -197,6 +272,10 @@ class CompiledLoop:
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
         function = f"{inst.prefix}DoStep" if call == "step" else self.layout.names[(inst.name, call)]
+        if call != "step" and self.layout.derivatives is not None:
+            names = self.layout.derivatives.call_names(inst.name, self.layout.names[(inst.name, "set")],
+                                                       self.layout.names[(inst.name, "get")])
+            function = names[0] if call == "set" else names[1]
         return inst.name, function, int(p.fail_status)
 
     def __call__(self, progress=None):
@@ -216,6 +295,8 @@ class CompiledLoop:
                         return n, failure
                 if signals and n >= chunk_end:
                     fill_signals(layout, plan, n, self.chunk)
+                    if self.slope_signals:
+                        self._fill_slopes(n)
                     p.chunk_first, chunk_end = n, n + SIGNAL_CHUNK
                 end = steps + 1
                 if signals:

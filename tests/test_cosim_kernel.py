@@ -57,9 +57,9 @@ def assert_identical(a, b, tmp_path=None):
 
 
 def scenario_data(name, **run):
-    """A shipped scenario with held inputs (run.input_derivatives: 0, the plans the kernel runs) and `run` set."""
+    """A shipped scenario with `run` set (None values are left out: the scenario's default)."""
     data = cosim.scenario.parse_yaml((SCENARIOS / f"{name}.yaml").read_text())
-    data["run"].update(dict({"input_derivatives": 0}, **run))
+    data["run"].update({k: v for k, v in run.items() if v is not None})
     return data
 
 
@@ -69,12 +69,28 @@ def _fixed_step_cs(name):
     return not name.endswith("_me") and "step_control" not in run and "iterate_loops" not in run
 
 
+@pytest.mark.parametrize("derivatives", [None, 0])   # the default (order-1 input derivatives) and held inputs
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 @pytest.mark.parametrize("name", [n for n in SHIPPED if _fixed_step_cs(n)])
-def test_shipped_scenario_results_csv_is_bit_identical(fmu_dir, tmp_path, name, algorithm):
-    a, b = both(scenario_data(name, algorithm=algorithm))
+def test_shipped_scenario_results_csv_is_bit_identical(fmu_dir, tmp_path, name, algorithm, derivatives):
+    data = scenario_data(name, algorithm=algorithm, input_derivatives=derivatives)
+    a, b = both(data)
     assert a.steps > 0
     assert_identical(a, b, tmp_path)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("odd", [{"backend": "python"}, {"backend": "native", "fmi_version": 3}])
+def test_every_slope_kind_is_bit_identical(fmu_dir, algorithm, odd):
+    """input_derivatives 1 with the tire as a pythonfmu FMU (no output derivatives: the last two values) or an
+    FMI 3 FMU (fmi3GetOutputDerivatives) feeding FMI 2 receivers."""
+    data = scenario_data("torque_estimation", algorithm=algorithm, stop=1.0, abort_above=1e6, input_derivatives=1)
+    data["components"]["tire"].update(odd)
+    plan = cosim.validate(cosim.from_dict(data, base_dir=SCENARIOS))
+    assert kernel.path(plan) == ("kernel", "fixed-step loop with order-1 input derivatives in C")
+    a, b = both(data)
+    assert a.steps > 10
+    assert_identical(a, b)
 
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
@@ -91,7 +107,7 @@ def test_pythonfmu_and_fmi3_blocks_are_bit_identical(fmu_dir, algorithm, backend
 
 
 def test_events_and_progress_are_those_of_the_python_loop(fmu_dir):
-    data = scenario_data("torque_estimation", stop=2.0, output_interval=0.01)
+    data = scenario_data("torque_estimation", stop=2.0, output_interval=0.01)   # with input derivatives
     data["events"] = [{"time": 0.5, "set": "ecu.mode", "value": "off"},
                       {"time": 1.2345, "set": "tire.v", "value": 0.0},
                       {"time": 1.5, "set": "ecu.mode", "value": "extended_observer"}]
@@ -164,9 +180,8 @@ def test_non_real_exchange_falls_back_naming_the_variable():
 def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     def reason(name, **run):
         return kernel.path(cosim.validate(cosim.from_dict(scenario_data(name, **run), base_dir=SCENARIOS)))
-    assert reason("torque_estimation") == ("kernel", "fixed-step loop with held inputs in C")
-    default = cosim.validate(cosim.load_scenario(SCENARIOS / "torque_estimation.yaml"))   # input derivatives on
-    assert kernel.path(default)[0] == "python" and kernel.path(default)[1].startswith("input derivatives")
+    assert reason("torque_estimation") == ("kernel", "fixed-step loop with order-1 input derivatives in C")
+    assert reason("torque_estimation", input_derivatives=0) == ("kernel", "fixed-step loop with held inputs in C")
     assert reason("torque_estimation", kernel=False) == ("python", "run.kernel is false")
     assert reason("torque_estimation", real_time=1.0) == ("python", "run.real_time paces every step from Python")
     assert reason("torque_estimation_me") == \
@@ -184,7 +199,7 @@ def test_validate_names_the_stepping_loop(fmu_dir):
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with held inputs in C)"
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", cwd=ROOT)
-    assert r.stdout.splitlines()[-1].startswith("stepping loop: python (input derivatives")
+    assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with order-1 input derivatives in C)"
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=false", cwd=ROOT)
     assert r.stdout.splitlines()[-1] == "stepping loop: python (run.kernel is false)"
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=3", cwd=ROOT)
@@ -192,8 +207,7 @@ def test_validate_names_the_stepping_loop(fmu_dir):
 
 
 def test_bench_prints_kernel_python_and_c_floor(fmu_dir):
-    r = run_cli("bench", SCENARIOS / "closed_loop_observer.yaml", "--steps", "2000", "--set", "run.input_derivatives=0",
-                cwd=ROOT)
+    r = run_cli("bench", SCENARIOS / "closed_loop_observer.yaml", "--steps", "2000", cwd=ROOT)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert [line.split(":")[0] for line in lines] == ["kernel", "python", "C floor", "doStep", "ratios"]
