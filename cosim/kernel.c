@@ -119,7 +119,7 @@ static int set_inputs(Slave *s, const double *store) {
     return ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
 }
 
-static void begin(Plan *p) {
+static void begin_step(Plan *p) {
     double *swap = p->previous;
     p->previous = p->snapshot;
     p->snapshot = swap;
@@ -171,7 +171,7 @@ static int get_rates(Plan *p, Slave *s) {
 /* A slave's set (the macro step's start for the first), as the chained Python setters: every call, worst status. */
 static int set_slave(Plan *p, int64_t k, int64_t n) {
     Slave *s = &p->slaves[k];
-    if (k == 0 && p->derivatives) begin(p);
+    if (k == 0 && p->derivatives) begin_step(p);
     int status = set_inputs(s, p->store);
     if (s->n_der) {
         int more = set_derivatives(p, s, n);
@@ -281,9 +281,9 @@ static double seconds(void) {
 /* The C floor: `count` steps from tick `first` of the same FMI calls in plan order, with the same data flow at
    its barest: the input signals of each tick are copied into the store from the chunk, each input is copied
    from its store slot (no unit conversion), and each slave sets, steps and gets (all read variables on the
-   steps that end on a recorded tick, as kernel_run does, else the connected ones); a receiver sets its
-   'stepped' values and input derivatives from its buffers as they are (no slopes computed) and a source reads
-   its output derivatives; no recording, no checks.
+   steps that end on a recorded tick, as kernel_run does, else the connected ones); input derivatives are
+   computed and set as in kernel_run (so the FMUs see the same slopes) and sources read their output
+   derivatives; no recording, no checks.
    Returns the seconds taken. */
 EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
     double begin = seconds();
@@ -297,16 +297,13 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
         for (int64_t k = 0; k < p->n_slaves; k++) {
             Slave *s = &p->slaves[k];
             int64_t n_get = recording ? s->n_read : s->n_wired;
+            if (k == 0 && p->derivatives) begin_step(p);
             if (s->n_in) {
                 for (int64_t i = 0; i < s->n_in; i++) s->in_buf[i] = p->store[s->in_src[i]];
                 if (s->version == 2) ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
                 else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
             }
-            if (s->n_der) {
-                if (s->n_stepped)
-                    ((fmi2_set_t)s->set)(s->handle, s->stepped_vr, (size_t)s->n_stepped, s->stepped_buf);
-                ((fmi2_set_der_t)s->set_der)(s->handle, s->der_vr, (size_t)s->n_der, s->der_order, s->der_buf);
-            }
+            if (s->n_der) set_derivatives(p, s, n);
             do_step(s, t, p->h);
             if (n_get) {
                 double *out = p->store + s->out_first;

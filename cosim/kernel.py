@@ -222,14 +222,14 @@ class CompiledLoop:
                 s.rate_slot = self._array(slots, np.int64)
                 s.rate_buf = self._array(np.zeros(len(vr)), np.float64)
 
-    def _fill_slopes(self, first):
-        """The input signals' slopes (s(t + h-) - s(t)) / h- for ticks first .., as DerivativeExchange computes
-        them per step (evaluated elementwise, so the same numbers)."""
+    def _fill_slopes(self, first, table, steps):
+        """The input signals' slopes (s(t + h-) - s(t)) / h- for ticks first .. (at most `steps`) into table, as
+        DerivativeExchange computes them per step (evaluated elementwise, so the same numbers)."""
         plan = self.plan
-        count = min(SIGNAL_CHUNK, plan.steps + 1 - first)
+        count = min(table.shape[0], steps + 1 - first)
         t = plan.start + np.arange(first, first + count) * plan.step
         for j, signal in enumerate(self.slope_signals):
-            self.slopes[:count, j] = (signal(t + self.left) - signal(t)) / self.left
+            table[:count, j] = (signal(t + self.left) - signal(t)) / self.left
 
     def _check_array(self, a):
         if not a.flags.c_contiguous or a.dtype.itemsize != 8:
@@ -296,7 +296,7 @@ class CompiledLoop:
                 if signals and n >= chunk_end:
                     fill_signals(layout, plan, n, self.chunk)
                     if self.slope_signals:
-                        self._fill_slopes(n)
+                        self._fill_slopes(n, self.slopes, plan.steps)
                     p.chunk_first, chunk_end = n, n + SIGNAL_CHUNK
                 end = steps + 1
                 if signals:
@@ -323,20 +323,23 @@ class CompiledLoop:
 
     def floor(self, first, count):
         """Seconds per macro step of the C floor (kernel.c kernel_floor): `count` steps from tick `first` of the
-        same FMI calls in plan order, inputs copied from their store slots, signals from a precomputed table,
-        no unit conversion, recording or checks. The instances must be at tick `first`."""
+        same FMI calls in plan order, inputs copied from their store slots, signals (and their slopes) from
+        precomputed tables, input derivatives computed as in the kernel, no unit conversion, recording or
+        checks. The instances must be at tick `first`."""
         p = self.p
         table = np.zeros((count, max(len(self.layout.signals), 1)))
+        slopes = np.zeros((count, max(len(self.slope_signals), 1)))
         if self.layout.signals:
             plan = copy.copy(self.plan)
             plan.steps = max(plan.steps, first + count)
             fill_signals(self.layout, plan, first, table)
-        saved = p.chunk, p.chunk_first
-        p.chunk, p.chunk_first = table.ctypes.data, first
+            self._fill_slopes(first, slopes, plan.steps)
+        saved = p.chunk, p.slopes, p.chunk_first
+        p.chunk, p.slopes, p.chunk_first = table.ctypes.data, slopes.ctypes.data, first
         try:
             return library().kernel_floor(byref(p), first, count) / count
         finally:
-            p.chunk, p.chunk_first = saved
+            p.chunk, p.slopes, p.chunk_first = saved
 
 
 def compiled_loop(plan, instances, layout, recorder):
