@@ -69,7 +69,7 @@ def _fixed_step_cs(name):
     return not name.endswith("_me") and "step_control" not in run and "iterate_loops" not in run
 
 
-@pytest.mark.parametrize("derivatives", [None, 0])   # the default (order-1 input derivatives) and held inputs
+@pytest.mark.parametrize("derivatives", [None, 1])   # the default (held inputs) and order-1 input derivatives
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 @pytest.mark.parametrize("name", [n for n in SHIPPED if _fixed_step_cs(n)])
 def test_shipped_scenario_results_csv_is_bit_identical(fmu_dir, tmp_path, name, algorithm, derivatives):
@@ -106,8 +106,9 @@ def test_pythonfmu_and_fmi3_blocks_are_bit_identical(fmu_dir, algorithm, backend
     assert_identical(a, b)
 
 
-def test_events_and_progress_are_those_of_the_python_loop(fmu_dir):
-    data = scenario_data("torque_estimation", stop=2.0, output_interval=0.01)   # with input derivatives
+@pytest.mark.parametrize("derivatives", [None, 1])
+def test_events_and_progress_are_those_of_the_python_loop(fmu_dir, derivatives):
+    data = scenario_data("torque_estimation", stop=2.0, output_interval=0.01, input_derivatives=derivatives)
     data["events"] = [{"time": 0.5, "set": "ecu.mode", "value": "off"},
                       {"time": 1.2345, "set": "tire.v", "value": 0.0},
                       {"time": 1.5, "set": "ecu.mode", "value": "extended_observer"}]
@@ -138,7 +139,7 @@ def test_fmu_failure_keeps_the_same_partial_results(how, status):
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_abort_above_stops_at_the_same_row(fmu_dir, algorithm):
-    data = scenario_data("torque_estimation", algorithm="gauss_seidel", stop=3.0, abort_above=0.5)
+    data = scenario_data("torque_estimation", algorithm="gauss_seidel", stop=3.0, abort_above=0.5, input_derivatives=1)
     data["run"]["algorithm"] = algorithm
     a, b = both(data)
     assert a.status == "failed" and "magnitude above run.abort_above = 0.5" in a.error
@@ -180,8 +181,8 @@ def test_non_real_exchange_falls_back_naming_the_variable():
 def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     def reason(name, **run):
         return kernel.path(cosim.validate(cosim.from_dict(scenario_data(name, **run), base_dir=SCENARIOS)))
-    assert reason("torque_estimation") == ("kernel", "fixed-step loop with order-1 input derivatives in C")
-    assert reason("torque_estimation", input_derivatives=0) == ("kernel", "fixed-step loop with held inputs in C")
+    assert reason("torque_estimation") == ("kernel", "fixed-step loop with held inputs in C")
+    assert reason("torque_estimation", input_derivatives=1) == ("kernel", "fixed-step loop with order-1 input derivatives in C")
     assert reason("torque_estimation", kernel=False) == ("python", "run.kernel is false")
     assert reason("torque_estimation", real_time=1.0) == ("python", "run.real_time paces every step from Python")
     assert reason("torque_estimation_me") == \
@@ -195,10 +196,10 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
 
 
 def test_validate_names_the_stepping_loop(fmu_dir):
-    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.input_derivatives=0", cwd=ROOT)
+    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with held inputs in C)"
-    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", cwd=ROOT)
+    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.input_derivatives=1", cwd=ROOT)
     assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with order-1 input derivatives in C)"
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=false", cwd=ROOT)
     assert r.stdout.splitlines()[-1] == "stepping loop: python (run.kernel is false)"
