@@ -139,12 +139,6 @@ def outputs(p: ColumnParams, s, tau_v):
 
 def output_derivatives(p: ColumnParams, s, tau_v, tau_a, u, tau_v_rate=0.0):
     """d/dt of every column output (same keys as ``outputs``) at state s with the present inputs; the
-    feedthrough of tau_v into alpha_sw takes tau_v_rate, the driver torque's derivative."""
-    omega_v, omega_s, alpha_v, alpha_s = rhs(p, s, tau_v, tau_a, u)
-    twist_rate = omega_v - omega_s
-    return {
-        "theta_sw": omega_v, "omega_sw": alpha_v,
-        "alpha_sw": (tau_v_rate - p.k * twist_rate - p.Bv * alpha_v) / p.Jv,
-        "theta_s": omega_s, "omega_s": alpha_s, "torsion": twist_rate,
-        "tau_torsion": p.k * twist_rate, "delta": omega_s / p.N1, "delta_dot": alpha_s / p.N1,
-    }
+    feedthrough of tau_v into alpha_sw takes tau_v_rate, the driver torque's derivative. The outputs are
+    linear in (s, tau_v), so their derivatives are the outputs of (ds/dt, tau_v_rate)."""
+    return outputs(p, rhs(p, s, tau_v, tau_a, u), tau_v_rate)
