@@ -118,7 +118,7 @@ MAX_PANELS = 8
 
 
 def axis_label(name, unit):
-    """'tau_motor [N.m]'; a dimensionless '1' or a missing unit says so."""
+    """'torque [N.m]'; a dimensionless '1' or a missing unit says so."""
     if not unit:
         return f"{name} [unit not declared]"
     return f"{name} [-]" if unit == "1" else f"{name} [{unit}]"
