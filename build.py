@@ -15,7 +15,8 @@ Native backend (build/fmus/native/fmi2/<Block>.fmu and fmi3/<Block>.fmu): the bl
 (see docs/native.md).
 
 The co-simulation master's stepping kernel (cosim/kernel.c) is compiled with the same compiler into
-build/kernel/libcosim_kernel.so (see docs/cosim.md, "The compiled kernel").
+cosim/build/libcosim_kernel.so, beside the master's own code (see docs/cosim.md, "The compiled kernel"),
+with the native backend.
 """
 import argparse
 import hashlib
@@ -164,10 +165,13 @@ def main(argv=None):
         from fmus.native import build_native
         results = build_native.build_all(out / "native", args.only, integer_variants=True)
         problems += build_native.report(results, validate=not args.no_validate, base=out.parent)
-    from cosim import kernel
-    from fmus.native.build_native import compiler
-    t0 = time.perf_counter()
-    print(f"{kernel.build(compiler())}  ({time.perf_counter() - t0:.2f} s)  cosim stepping kernel")
+        from cosim import kernel
+        t0 = time.perf_counter()
+        try:
+            print(f"{kernel.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  cosim stepping kernel")
+        except RuntimeError as e:
+            problems += 1
+            print(f"error: {e}", file=sys.stderr)
     return 1 if problems else 0
 
 

@@ -144,22 +144,24 @@ class Instance:
         self.check(name, self.raw(name)(self.handle), t)
         self.mode = "step"   # step mode (CS), or event/continuous-time mode (ME): Terminate is allowed
 
-    def stepper(self, h):
+    def stepper(self, h, rollback=False):
         """A function t -> status doing one doStep from t (raw call) of size h, or of size h[0] read at each
-        call when h is a one-element list (variable steps, cosim.step_control)."""
+        call when h is a one-element list (variable steps, cosim.step_control). rollback: the master may set an
+        earlier FMU state afterwards (noSetFMUStatePriorToCurrentPoint is then false)."""
         handle = self.handle
+        final = 0 if rollback else 1
         if isinstance(h, list):
             size = h
             if self.version == 2:
                 do2 = self.raw("fmi2DoStep")
-                return lambda t: do2(handle, t, size[0], 1)
-            return self._stepper3(lambda: size[0])
+                return lambda t: do2(handle, t, size[0], final)
+            return self._stepper3(lambda: size[0], bool(final))
         if self.version == 2:
             do = self.raw("fmi2DoStep")
-            return lambda t: do(handle, t, h, 1)
-        return self._stepper3(lambda: h)
+            return lambda t: do(handle, t, h, final)
+        return self._stepper3(lambda: h, bool(final))
 
-    def _stepper3(self, size):
+    def _stepper3(self, size, final):
         handle = self.handle
         do = self.raw("fmi3DoStep")
         event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
@@ -167,7 +169,7 @@ class Instance:
         a, b, c, d = refs
 
         def step(t):
-            status = do(handle, t, size(), True, a, b, c, d)
+            status = do(handle, t, size(), final, a, b, c, d)
             if terminate.value and status <= 1:
                 return TERMINATED
             return status

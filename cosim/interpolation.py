@@ -2,9 +2,9 @@
 
 An input gets a derivative when its FMU can interpolate inputs (FMI 2 ``canInterpolateInputs``; FMI 3 has no
 input derivatives) and it is a Real. ``run.input_derivatives`` picks the order: 0 (the default) none, 1 every
-such input. The default holds the inputs: order 1 extrapolates every coupling, and where a loop's own dynamics
-are fast against the step it rings or diverges (the EPS observer loops above about 1.2 ms, and at the driver's
-release at 1 ms; docs/cosim.md), so it is asked for where it is known to help.
+such input. The default holds the inputs: order 1 extrapolates every coupling, and a loop whose own dynamics
+are fast against the step can ring after a jump or diverge (measured examples in docs/cosim.md), so it is asked
+for where it is known to help.
 
 Per macro step from t to t + h, for an input fed by source value y (scale k, offset o of the connection):
 - its source already stepped in this macro step (Gauss-Seidel, source earlier in the order): the input is set
@@ -12,7 +12,7 @@ Per macro step from t to t + h, for an input fed by source value y (scale k, off
 - else, source declares output derivatives: slope k y'(t) from GetRealOutputDerivatives / GetOutputDerivatives;
 - else: slope k (y(t) - y(t - h)) / h from the last two values (0 on the first step);
 - an input signal: its own slope (s(t + h-) - s(t)) / h, with s(t + h-) the left limit at the step's end (1e-9 h
-  before it), so that a jump at a communication point (the driver's release) starts the next step instead of
+  before it), so that a jump at a communication point starts the next step instead of
   being ramped over this one; an input overridden by an event: 0.
 
 ``plan.derivative_links`` is the plain list of those links; with it empty the master runs no per-step Python code

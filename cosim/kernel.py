@@ -11,10 +11,12 @@ Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExch
 input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
 
 path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
-built by build(compiler) into BUILD_DIR (or the file named by $COSIM_KERNEL); without it the Python loop runs.
+built by build(compiler) into BUILD_DIR, beside this module (or the file named by $COSIM_KERNEL); without it,
+or when it was compiled from another kernel.c (its source hash differs), the Python loop runs.
 """
 import copy
 import ctypes
+import hashlib
 import os
 import subprocess
 from ctypes import POINTER, Structure, byref, c_double, c_int, c_int64, c_void_p
@@ -27,7 +29,7 @@ from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
 from .observers import FINITE, LIMIT, Progress
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
-BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "kernel"
+BUILD_DIR = Path(__file__).resolve().parent / "build"
 LIBRARY_NAME = "libcosim_kernel.so"
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
 
@@ -71,7 +73,7 @@ def build(compiler, out_dir=BUILD_DIR):
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / LIBRARY_NAME
     tmp = out_dir / (LIBRARY_NAME + ".tmp")
-    cmd = [compiler] + CFLAGS + [str(SOURCE), "-o", str(tmp), "-lm"]
+    cmd = [compiler] + CFLAGS + [f'-DKERNEL_SOURCE_HASH="{source_hash()}"', str(SOURCE), "-o", str(tmp), "-lm"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"kernel: compilation failed:\n{' '.join(cmd)}\n{done.stderr}")
@@ -79,17 +81,28 @@ def build(compiler, out_dir=BUILD_DIR):
     return target
 
 
+def source_hash():
+    """SHA-1 of kernel.c: the library must have been compiled from this very source."""
+    return hashlib.sha1(SOURCE.read_bytes()).hexdigest()
+
+
 _LIB = None
 
 
 def library():
-    """The loaded kernel library, or None when it is not built."""
+    """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
     global _LIB
     if _LIB is None:
         path = library_path()
         if not path.exists():
             return None
         lib = ctypes.CDLL(str(path))
+        stamp = getattr(lib, "kernel_source_hash", None)
+        if stamp is None:
+            return None
+        stamp.restype = ctypes.c_char_p
+        if stamp().decode() != source_hash():
+            return None
         lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
         lib.kernel_run.restype = c_int
         lib.kernel_floor.argtypes = [POINTER(_Plan), c_int64, c_int64]
@@ -132,7 +145,8 @@ def path(plan):
         if ctype is not c_double:
             return "python", f"'{c}.{v}' is exchanged as {kind}; the kernel exchanges Real/Float64 only"
     if library() is None:
-        return "python", f"the kernel library is not built ({library_path()}; run `python build.py`)"
+        return "python", (f"the kernel library is not built, or was built from another kernel.c ({library_path()}; "
+                          f"build it with cosim.kernel.build(compiler), which this project's build step does)")
     if plan.derivative_links:
         return "kernel", "fixed-step loop with order-1 input derivatives in C"
     return "kernel", "fixed-step loop with held inputs in C"

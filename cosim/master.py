@@ -22,8 +22,6 @@ from .pacing import make_pacer
 from .results import Result
 from . import iteration, step_control
 
-# names kept for callers of the single-module master
-_failure_text = failure_text
 __all__ = ["simulate", "FmiFailure", "Instance"]
 
 
@@ -53,7 +51,8 @@ def simulate(plan, progress=None):
         if warning:
             warnings.append(warning)
         partition = _partition(plan, by_name, layout)
-        slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step)
+        rollback = bool(plan.iterate_loops)   # iterated coupling re-runs steps from a saved FMU state
+        slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step, rollback)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
@@ -114,10 +113,11 @@ def start(plan, instances):
     return layout, recorder, warning
 
 
-def _slave(inst, layout, h):
-    """An FMU instance as a slave of the algorithms: its exchange functions and its doStep of size h."""
+def _slave(inst, layout, h, rollback=False):
+    """An FMU instance as a slave of the algorithms: its exchange functions and its doStep of size h (h a
+    one-element list: variable steps); rollback: the algorithm may restore an earlier FMU state."""
     name = inst.name
-    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h), get=layout.getters[name],
+    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h, rollback), get=layout.getters[name],
                  record_get=layout.record_getters[name], set_name=layout.names[(name, "set")],
                  step_name=f"{inst.prefix}DoStep", get_name=layout.names[(name, "get")])
 

@@ -114,7 +114,6 @@ class Plan:
     me_order: list = field(default_factory=list)     # ME components in feedthrough order
     step_control: object = None  # cosim.step_control.StepControl, or None for fixed steps
     iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
-    input_derivatives: int = None  # run.input_derivatives as given (None: the default rule)
     derivative_links: list = field(default_factory=list)  # links whose input gets an order-1 derivative
 
     @property
@@ -174,7 +173,7 @@ def build_plan(scenario):
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
-                iterate_loops=iterate, input_derivatives=run.get("input_derivatives"),
+                iterate_loops=iterate,
                 derivative_links=_derivative_links(run, components, links, control or iterate))
 
 

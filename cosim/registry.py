@@ -3,8 +3,8 @@
 cosim knows no folder of any project. A project declares its blocks in its pyproject.toml:
 
     [tool.cosim.blocks]
-    contracts = "fmus/contracts"            # folder of <Block>.yaml port contracts
-    fmus = "build/fmus"                     # root of the built block FMUs
+    contracts = "blocks/contracts"          # folder of <Block>.yaml port contracts
+    fmus = "out/fmus"                       # root of the built block FMUs
     contracts_env = "MY_CONTRACTS_DIR"      # optional: environment variables that replace the two folders
     fmus_env = "MY_FMU_DIR"
     python_path = ["."]                     # put on sys.path while a design hook is imported
@@ -57,12 +57,18 @@ def use(registry):
 
 
 def _from_pyproject(path):
-    with open(path, "rb") as f:
-        table = tomllib.load(f).get("tool", {}).get("cosim", {}).get("blocks")
+    try:
+        with open(path, "rb") as f:
+            table = tomllib.load(f).get("tool", {}).get("cosim", {}).get("blocks")
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(str(path), f"invalid TOML: {e}") from None
     if table is None:
         return None
     root = path.parent
     where = f"{path} [tool.cosim.blocks]"
+    for name, spec in table.get("backends", {}).items():
+        if not isinstance(spec, dict) or not isinstance(spec.get("path"), str):
+            raise ScenarioError(f"{where} backends.{name}", "needs path = \"<pattern with {block} and {fmi_version}>\"")
 
     def folder(key):
         env = table.get(f"{key}_env")

@@ -58,9 +58,14 @@ def load_spec(path):
     return spec
 
 
-def call(dotted, **kwargs):
+def call(dotted, key="function", **kwargs):
+    """Call the function 'module:name' with kwargs; a bad name is a ScenarioError naming `key`."""
     module, _, name = dotted.partition(":")
-    return getattr(importlib.import_module(module), name)(**kwargs)
+    try:
+        function = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as e:
+        raise ScenarioError(key, f"cannot load '{dotted}' (expected module:function): {e}") from None
+    return function(**kwargs)
 
 
 def _substitute(values, step):

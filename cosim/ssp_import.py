@@ -119,6 +119,8 @@ def load_ssp(path, overrides=None):
     warnings = []
     _unread_children(root, "SystemStructure.ssd", warnings)
     system = root.find("ssd:System", NS)
+    if system is None:
+        raise ScenarioError("SystemStructure.ssd", "no ssd:System element: nothing to run")
     where_system = f"System '{system.get('name')}'"
     _unread_children(system, where_system, warnings)
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, Slave
+from .algorithms import ALGORITHMS
 from .errors import ScenarioError
 from .instance import FmiFailure
 from .manipulators import TimedEvents, fill_signals
@@ -125,11 +125,9 @@ class InputMismatch:
 
 
 def _slaves(plan, instances, layout, size):
-    """Slaves whose doStep has the size size[0] (in seconds), read at every call."""
-    return [Slave(name=n, set=layout.setters[n], step=instances[n].stepper(size), get=layout.getters[n],
-                  record_get=layout.record_getters[n], set_name=layout.names[(n, "set")],
-                  step_name=f"{instances[n].prefix}DoStep", get_name=layout.names[(n, "get")])
-            for n in plan.order]
+    """Slaves whose doStep has the size size[0] (in seconds), read at every call, and may be rolled back."""
+    from .master import _slave
+    return [_slave(instances[n], layout, size, rollback=True) for n in plan.order]
 
 
 def _next_size(ticks, error, lo, hi):

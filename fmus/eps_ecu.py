@@ -5,11 +5,10 @@ observer_known_inputs passes through as its torque estimates (declared as direct
 """
 import numpy as np
 
-from fmus.declarations import DECLARATIONS, ECU_DEFAULT as DEFAULT  # noqa: F401  (DEFAULT: the default design)
+from fmus.declarations import DECLARATIONS
 from fmus.runtime import BlockSlave
 from models import control, ecu
 from models.column import ColumnParams
-from models.ecu import design_parameters  # noqa: F401  (the scenario design hook, also under this name)
 from models.params import describe
 
 

@@ -10,7 +10,6 @@ with the step's inputs still applied (at t_0: after initialization with the inpu
 """
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 

@@ -213,3 +213,17 @@ def test_bench_prints_kernel_python_and_c_floor(fmu_dir):
     lines = r.stdout.splitlines()
     assert [line.split(":")[0] for line in lines] == ["kernel", "python", "C floor", "doStep", "ratios"]
     assert "timed in C" in lines[3] and "kernel / C floor" in lines[4]
+
+
+def test_a_library_built_from_another_kernel_c_is_not_loaded(fmu_dir, tmp_path, monkeypatch):
+    other = tmp_path / "kernel.c"
+    other.write_text(kernel.SOURCE.read_text() + "\n/* another version */\n")
+    monkeypatch.setattr(kernel, "SOURCE", other)
+    from fmus.native.build_native import compiler
+    built = kernel.build(compiler(), tmp_path)
+    monkeypatch.undo()
+    monkeypatch.setenv("COSIM_KERNEL", str(built))
+    monkeypatch.setattr(kernel, "_LIB", None)
+    assert kernel.library() is None
+    loop, text = kernel.path(cosim.validate(cosim.from_dict(scenario_data("torque_estimation"), base_dir=SCENARIOS)))
+    assert loop == "python" and "built from another kernel.c" in text

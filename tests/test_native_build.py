@@ -143,7 +143,7 @@ def test_build_is_reproducible(tmp_path):
 
 
 def test_header_is_generated_from_the_python_declarations():
-    from fmus.eps_ecu import DEFAULT
+    from fmus.declarations import ECU_DEFAULT as DEFAULT
     text = build_native.generate_header("EpsEcu", "{t}")
     assert f'"K[1]", EPS_REAL, EPS_PARAMETER, EPS_FIXED, EPS_RULE_ANY, 0, {float(DEFAULT.K[0])!r}' in text
     assert f'"Le[4,2]", EPS_REAL, EPS_PARAMETER, EPS_FIXED, EPS_RULE_ANY, 0, {float(DEFAULT.Le[3, 1])!r}' in text

@@ -25,7 +25,7 @@ inputs:
   - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
   - {to: tire.v, type: constant, value: 2.7777777777777777}
 design:
-  function: "fmus.eps_ecu:design_parameters"
+  function: "models.ecu:design_parameters"
   args: {q1: 3.0, q2: 12.0, r: 1.0, extended_poles: [-200.0, -220.0, -240.0, -260.0, -280.0]}
   apply_to: ecu
 run:
