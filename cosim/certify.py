@@ -68,9 +68,15 @@ def run_case(block, fmu_path, ports, name):
     from .scenario import from_dict
     folder = cases_dir(block)
     spec = contract(block, "block")
-    options = read_options(folder / f"{name}_ref.opt")
-    in_header, in_rows = read_csv(folder / f"{name}_in.csv")
-    ref_header, ref = read_csv(folder / f"{name}_ref.csv")
+    try:
+        options = read_options(folder / f"{name}_ref.opt")
+        in_header, in_rows = read_csv(folder / f"{name}_in.csv")
+        ref_header, ref = read_csv(folder / f"{name}_ref.csv")
+        missing = [k for k in ("StartTime", "StopTime", "StepSize", "RelTol", "AbsTol") if k not in options]
+    except (OSError, ValueError) as e:
+        return CaseResult(name, False, problem=f"unreadable case files in {folder}: {e}")
+    if missing:
+        return CaseResult(name, False, problem=f"{name}_ref.opt lacks {', '.join(missing)}")
     units = {p["name"]: p.get("unit", "") for p in spec["outputs"]}
     entry = {"fmu": str(Path(fmu_path).resolve()), "block": block, "ports": dict(ports)}
     parameters = {k.partition(".")[2]: v for k, v in options.items() if k.startswith("Parameter.")}
@@ -90,7 +96,7 @@ def run_case(block, fmu_path, ports, name):
             "run": {"start": options["StartTime"], "stop": options["StopTime"], "step": options["StepSize"],
                     "output_interval": options.get("OutputInterval", options["StepSize"]),
                     "outputs": [f"dut.{y}" for y in outputs],
-                    "input_derivatives": 0}}  # the references hold the inputs over each step (make_cases)
+                    "input_derivatives": 0}}  # held inputs, as the references were computed
     try:
         plan = build_plan(from_dict(data, base_dir=folder))
     except ScenarioError as e:

@@ -259,11 +259,18 @@ class Cluster:
 
     @property
     def client(self):
-        return self._started.result()
+        """The connected client; a scheduler that cannot be reached, or a LocalCluster that does not start, is a
+        ScenarioError naming --scheduler or --workers."""
+        try:
+            return self._started.result()
+        except Exception as e:
+            key = "--scheduler" if self.scheduler else "--workers"
+            raise ScenarioError(key, f"cannot start the dask cluster ({type(e).__name__}: {e})") from None
 
     def close(self):
         try:
-            self.client.close()
+            if self._started.exception() is None:   # waits for the start; a failed start has no client to close
+                self._started.result().close()
         finally:
             if self.local is not None:
                 self.local.close()
