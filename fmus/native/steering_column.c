@@ -83,25 +83,32 @@ static void step(const double *v, const double *dv, void *work, double *x, doubl
     for (int i = 0; i < 4; i++) x[i] = a[i] + b[i];
 }
 
-static double wheel_acceleration(const double *v, const double *x)
+static double wheel_acceleration(const double *v, double tau_v, const double *x)
 {
     const double twist = x[0] - x[1];
-    return (v[VR_tau_driver] - v[VR_k] * twist - v[VR_Bv] * x[2]) / v[VR_Jv];
+    return (tau_v - v[VR_k] * twist - v[VR_Bv] * x[2]) / v[VR_Jv];
+}
+
+/* Every output into out[VR_*] from the state x and the driver torque tau_v. The outputs are linear in (x, tau_v),
+   so the same map gives their derivatives from (dx/dt, dtau_v/dt). */
+static void column_outputs(const double *v, double tau_v, const double *x, double *out)
+{
+    const double twist = x[0] - x[1];
+    out[VR_theta_sw] = x[0];
+    out[VR_omega_sw] = x[2];
+    out[VR_alpha_sw] = wheel_acceleration(v, tau_v, x);
+    out[VR_theta_s] = x[1];
+    out[VR_omega_s] = x[3];
+    out[VR_torsion] = twist;
+    out[VR_tau_torsion] = v[VR_k] * twist;
+    out[VR_delta] = x[1] / v[VR_N1];
+    out[VR_delta_dot] = x[3] / v[VR_N1];
 }
 
 static void outputs(double *v, const void *work, const double *x)
 {
     (void)work;
-    const double twist = x[0] - x[1];
-    v[VR_theta_sw] = x[0];
-    v[VR_omega_sw] = x[2];
-    v[VR_alpha_sw] = wheel_acceleration(v, x);
-    v[VR_theta_s] = x[1];
-    v[VR_omega_s] = x[3];
-    v[VR_torsion] = twist;
-    v[VR_tau_torsion] = v[VR_k] * twist;
-    v[VR_delta] = x[1] / v[VR_N1];
-    v[VR_delta_dot] = x[3] / v[VR_N1];
+    column_outputs(v, v[VR_tau_driver], x, v);
 }
 
 static void derivatives(const double *v, const void *work, const double *x, double *dx)
@@ -111,7 +118,7 @@ static void derivatives(const double *v, const void *work, const double *x, doub
     const double N2 = v[VR_N2];
     dx[0] = x[2];
     dx[1] = x[3];
-    dx[2] = wheel_acceleration(v, x);
+    dx[2] = wheel_acceleration(v, v[VR_tau_driver], x);
     dx[3] = (v[VR_k] * twist - pow(N2, 2) * v[VR_Bm] * x[3] + v[VR_tau_load] / v[VR_N1] + N2 * v[VR_tau_motor])
             / total_inertia(v);
 }
@@ -120,16 +127,7 @@ static void output_derivatives(const double *v, const double *dv, const void *wo
 {
     double s[4];
     derivatives(v, work, x, s);  /* [omega_sw, omega_s, alpha_sw, alpha_s] */
-    const double twist_rate = s[0] - s[1];
-    dout[VR_theta_sw] = s[0];
-    dout[VR_omega_sw] = s[2];
-    dout[VR_alpha_sw] = (dv[VR_tau_driver] - v[VR_k] * twist_rate - v[VR_Bv] * s[2]) / v[VR_Jv];
-    dout[VR_theta_s] = s[1];
-    dout[VR_omega_s] = s[3];
-    dout[VR_torsion] = twist_rate;
-    dout[VR_tau_torsion] = v[VR_k] * twist_rate;
-    dout[VR_delta] = s[1] / v[VR_N1];
-    dout[VR_delta_dot] = s[3] / v[VR_N1];
+    column_outputs(v, dv[VR_tau_driver], s, dout);
 }
 
 const EpsModel eps_model = {
