@@ -1,12 +1,12 @@
-"""Order-1 input derivatives: which inputs get one (the plan) and the exchange that sets them (the master).
+"""Input derivatives: which inputs get them (the plan) and the exchange that sets them (the master).
 
-An input gets a derivative when its FMU can interpolate inputs (FMI 2 ``canInterpolateInputs``; FMI 3 has no
+An input gets derivatives when its FMU can interpolate inputs (FMI 2 ``canInterpolateInputs``; FMI 3 has no
 input derivatives) and it is a Real. ``run.input_derivatives`` picks the order: 0 (the default) none, 1 every
-such input. The default holds the inputs: order 1 extrapolates every coupling, and a loop whose own dynamics
-are fast against the step can ring after a jump or diverge (measured examples in docs/cosim.md), so it is asked
-for where it is known to help.
+such input its slope, 3 the cubic Hermite interpolant of its source over the step. The default holds the
+inputs: order 1 extrapolates every coupling, and a loop whose own dynamics are fast against the step can ring
+after a jump or diverge (measured examples in docs/cosim.md), so it is asked for where it is known to help.
 
-Per macro step from t to t + h, for an input fed by source value y (scale k, offset o of the connection):
+Order 1, per macro step from t to t + h, for an input fed by source value y (scale k, offset o of the connection):
 - its source already stepped in this macro step (Gauss-Seidel, source earlier in the order): the input is set
   to k y(t) + o with slope k (y(t + h) - y(t)) / h, so it runs exactly through both values;
 - else, source declares output derivatives: slope k y'(t) from GetRealOutputDerivatives / GetOutputDerivatives;
@@ -15,9 +15,22 @@ Per macro step from t to t + h, for an input fed by source value y (scale k, off
   before it), so that a jump at a communication point starts the next step instead of
   being ramped over this one; an input overridden by an event: 0.
 
+Order 3: the input follows k p + o, p the cubic with p(0) = y(t), dp/ds(0) = y'(t), p(h) = y(t + h) and
+dp/ds(h) = y'(t + h), the derivatives read with GetRealOutputDerivatives / GetOutputDerivatives after each
+step; the master sets the input's derivatives of order 1, 2 and 3 at t. A source without output derivatives,
+or a receiver that takes order 1 only (its component's ``input_derivative_order``, from the block contract or
+the scenario; default 1, all that FMI 2's canInterpolateInputs promises), gets the line through the two end
+values; a receiver that does not interpolate holds the end value. An input signal gets the cubic through s(t),
+s(t + h/3), s(t + 2h/3) and s(t + h-). The end values of a source that steps after its receiver are not known
+when the receiver steps: cosim.iteration guesses them,
+writes the guesses into the store (values) and ``rates`` (derivatives), and re-runs the step from the saved
+FMU states until they agree. Every order-3 link reads its end values there, whether its source has stepped or
+is being iterated.
+
 ``plan.derivative_links`` is the plain list of those links; with it empty the master runs no per-step Python code
 for derivatives. The exchange's tables (``receivers``, ``sources``) and state (snapshots, source rates) are what
-the compiled kernel (cosim.kernel) runs from; with_derivatives leaves the exchange in ``layout.derivatives``.
+the compiled kernel (cosim.kernel) runs from, for order 1; with_derivatives leaves the exchange in
+``layout.derivatives``.
 """
 from ctypes import c_double, c_int, c_int32, c_uint
 from dataclasses import dataclass, replace
@@ -28,7 +41,8 @@ from .errors import ScenarioError
 from .exchange import chain
 from .model_exchange import PARTITION
 
-ORDERS = (0, 1)
+ORDERS = (0, 1, 3)
+HERMITE = 3   # the order whose inputs follow the cubic between both ends of the step
 
 
 def interpolates(component):
@@ -46,11 +60,16 @@ def output_derivative_order(component):
     return int(getattr(cs, "maxOutputDerivativeOrder", 0) or 0)
 
 
+def input_order(component):
+    """The highest input derivative order the component's FMU takes here: 3 or 1."""
+    return 3 if (component.input_order or 1) >= 3 else 1
+
+
 def derivative_links(setting, components, links):
-    """The links whose input gets a derivative, for run.input_derivatives = setting (None: 0, the default).
+    """The links whose input gets derivatives, for run.input_derivatives = setting (None: 0, the default).
     A Model Exchange component's input never does (it is integrated, not stepped)."""
-    if setting is not None and setting not in ORDERS:
-        raise ScenarioError("run.input_derivatives", f"= {setting!r}: must be 0 or 1")
+    if setting is not None and (isinstance(setting, bool) or setting not in ORDERS):
+        raise ScenarioError("run.input_derivatives", f"= {setting!r}: must be 0, 1 or 3")
     if not setting:
         return []
     chosen = []
@@ -65,6 +84,27 @@ def derivative_links(setting, components, links):
 def source_has_derivative(components, link):
     src = components[link.source[0]]
     return output_derivative_order(src) >= 1 and src.info.variables[link.source[1]].type in ("Real", "Float64")
+
+
+def cubic(components, link):
+    """Whether an order-3 link gets the cubic (else the line through the end values)."""
+    return input_order(components[link.to[0]]) >= 3 and (link.signal is not None
+                                                         or source_has_derivative(components, link))
+
+
+def signal_weights(h, left):
+    """W such that W @ (s(0), s(h/3), s(2h/3), s(left)) are the 1st, 2nd and 3rd derivatives at 0 of the cubic
+    through those four points."""
+    nodes = np.array([0.0, h / 3.0, 2.0 * h / 3.0, left])
+    V = np.column_stack([nodes ** k / f for k, f in enumerate((1.0, 1.0, 2.0, 6.0))])
+    return np.linalg.inv(V)[1:]
+
+
+def hermite_derivatives(v0, d0, v1, d1, h):
+    """The 1st, 2nd and 3rd derivatives at 0 of the cubic with value v0 and slope d0 at 0, v1 and d1 at h."""
+    a = v1 - v0 - h * d0
+    b = d1 - d0
+    return d0, 6.0 * a / h ** 2 - 2.0 * b / h, -12.0 * a / h ** 3 + 6.0 * b / h ** 2
 
 
 def with_derivatives(plan, instances, layout, slaves):
@@ -97,7 +137,7 @@ class DerivativeExchange:
 
     ``wrap(slave)``: the slave whose set also sets its input derivatives and whose gets also read the output
     derivatives other slaves need; the first slave's set starts each macro step (``begin``), as every fixed
-    sequence starts with it."""
+    sequence starts with it, unless an algorithm that re-runs steps calls ``begin`` itself (``own_begin``)."""
 
     def __init__(self, plan, instances, layout):
         self.h = plan.step
@@ -108,6 +148,9 @@ class DerivativeExchange:
         self.previous = layout.store.copy()   # ... and of the previous one
         self.first = True
         self.rates = np.zeros_like(layout.store)  # output derivatives of the sources, by store slot
+        self.start_rates = self.rates.copy()      # ... at the start of this macro step (order 3)
+        self.order = plan.input_derivative_order
+        self.own_begin = False   # True: the algorithm calls begin() at each macro step's start
         position = {n: i for i, n in enumerate(plan.order)}
         self.constant = set(layout.constant.values())
         self.setters, self.getters = {}, {}
@@ -117,7 +160,8 @@ class DerivativeExchange:
         for name, inst in instances.items():
             mine = [l for l in plan.derivative_links if l.to[0] == name]
             if mine:
-                self.setters[name] = self._setter(inst, mine, layout, plan, position)
+                make = self._hermite_setter if self.order == HERMITE else self._setter
+                self.setters[name] = make(inst, mine, layout, plan, position)
             for l in mine:
                 if l.source and source_has_derivative(plan.components, l):
                     wanted.setdefault(l.source[0], []).append(l.source[1])
@@ -129,7 +173,7 @@ class DerivativeExchange:
 
     def wrap(self, slave):
         name = slave.name
-        sets = ([self.begin] if slave.name == self.first_name else []) + [slave.set] + \
+        sets = ([self._begin_in_set] if slave.name == self.first_name else []) + [slave.set] + \
             ([self.setters[name]] if name in self.setters else [])
         extra = [self.getters[name]] if name in self.getters else []
         set_name, get_name = self.call_names(name, slave.set_name, slave.get_name)
@@ -142,12 +186,18 @@ class DerivativeExchange:
                 get_name + (f"/{self.get_names[name]}" if name in self.getters else ""))
 
     def begin(self, t):
+        """Start a macro step: the values (and, order 3, the output derivatives) at its start are kept."""
         self.previous, self.snapshot = self.snapshot, self.previous
         np.copyto(self.snapshot, self.store)
+        if self.order == HERMITE:
+            np.copyto(self.start_rates, self.rates)
         if self.first:
             np.copyto(self.previous, self.store)
             self.first = False
         return 0
+
+    def _begin_in_set(self, t):
+        return 0 if self.own_begin else self.begin(t)
 
     def _setter(self, inst, mine, layout, plan, position):
         n = len(mine)
@@ -202,6 +252,57 @@ class DerivativeExchange:
                     return status
             return set_derivatives(handle, vr, n, order, rate_buf)
         return set_rates
+
+    def _hermite_setter(self, inst, mine, layout, plan, position):
+        """Order 3: every input's value at the step's start and its derivatives of order 1-3 (or 1, for a line)."""
+        entries = [layout.inputs[l.to] for l in mine]
+        cubics = [cubic(plan.components, l) for l in mine]
+        degree = [3 if c else 1 for c in cubics]
+        var_vr = [inst.info.variables[l.to[1]].valueReference for l in mine]
+        m = sum(degree)
+        vr = (c_uint * m)(*[v for v, d in zip(var_vr, degree) for _ in range(d)])
+        order = (c_int * m)(*[k for d in degree for k in range(1, d + 1)])
+        buf = (c_double * m)()
+        out = np.ctypeslib.as_array(buf)
+        valued = [i for i, l in enumerate(mine) if l.signal is None]   # a signal's value is set by the exchange
+        value_vr = (c_uint * len(valued))(*[var_vr[i] for i in valued])
+        value_buf = (c_double * len(valued))()
+        values = np.ctypeslib.as_array(value_buf)
+        first = np.cumsum([0] + degree[:-1])
+        self.receivers[inst.name] = Receiver(vr=var_vr, kinds=["cubic" if c else "line" for c in cubics],
+                                             entries=entries, signals=[l.signal for l in mine], stepped=valued)
+        set_derivatives, set_real = inst.raw("fmi2SetRealInputDerivatives"), inst.raw("fmi2SetReal")
+        handle, h, left = inst.handle, self.h, self.left
+        weights = signal_weights(h, left)
+        store, rates, constant = self.store, self.rates, self.constant
+        items = list(zip(first, cubics, entries, [l.signal for l in mine]))
+
+        def set_derivatives_3(t):
+            snap, snap_rates = self.snapshot, self.start_rates
+            for f, is_cubic, (inputs, j), signal in items:
+                src, k = inputs.src[j], inputs.scale[j]
+                if src in constant:
+                    out[f:f + (3 if is_cubic else 1)] = 0.0
+                elif signal is not None:
+                    samples = signal(np.array([t, t + h / 3.0, t + 2.0 * h / 3.0, t + left]))
+                    if is_cubic:
+                        out[f:f + 3] = weights @ samples
+                    else:
+                        out[f] = (samples[3] - samples[0]) / left
+                elif is_cubic:
+                    out[f:f + 3] = hermite_derivatives(snap[src], snap_rates[src], store[src], rates[src], h)
+                    out[f:f + 3] *= k
+                else:
+                    out[f] = k * (store[src] - snap[src]) / h
+            for n, i in enumerate(valued):
+                inputs, j = entries[i]
+                values[n] = snap[inputs.src[j]] * inputs.scale[j] + inputs.offset[j]
+            if valued:
+                status = set_real(handle, value_vr, len(valued), value_buf)
+                if status > 1:
+                    return status
+            return set_derivatives(handle, vr, m, order, buf)
+        return set_derivatives_3
 
     def _getter(self, inst, variables, layout):
         n = len(variables)

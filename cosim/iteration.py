@@ -7,6 +7,12 @@ member on (get/set FMU state) and the store, writes x into the slots, runs that 
 slots again. Newton's method solves F(x) = G(x) - x = 0, with a finite-difference Jacobian (one evaluation per
 unknown) kept from step to step while the residual at least halves per iteration, recomputed when it does not.
 A step converges when every |F_j| <= tolerance (1 + |x_j|); otherwise the run fails naming the loop variables.
+
+With run.input_derivatives: 3 every cycle of connections is such a loop: each receiver sees its sources' values
+at the step's end (an interpolating one through the cubic or line from the start, cosim.interpolation; another
+holds the end value), so its outputs at the end depend on its sources' ends. The unknowns are then those
+sources' end values and, where a cubic uses it, their end derivatives (the exchange's ``rates``); the first
+guess is the value extrapolated with its derivative, and the derivative held.
 """
 from dataclasses import dataclass, field
 
@@ -25,6 +31,7 @@ class IterateLoops:
     tolerance: float
     max_iterations: int
     sources: list = field(default_factory=list)   # (component, output) read before stepped: the unknowns
+    rate_sources: list = field(default_factory=list)  # ... whose end derivative is an unknown too (order 3)
     members: list = field(default_factory=list)   # components on the loops, in slave order
     names: list = field(default_factory=list)     # the loop connections, 'a.y -> b.u', for messages
 
@@ -55,12 +62,17 @@ def loop_links(links, feedthrough):
     return [l for l in links if l.source and _reaches(l.to, l.source, edges)]
 
 
-def settings(run, algorithm, components, links, order):
-    """IterateLoops from run.iterate_loops, or None without it; ScenarioError for what it cannot iterate."""
+def settings(run, algorithm, components, links, order, interpolated=None):
+    """IterateLoops from run.iterate_loops, or None without it; ScenarioError for what it cannot iterate.
+    interpolated: None, or with run.input_derivatives: 3 its derivative links; then every loop of connections
+    is iterated, with or without run.iterate_loops."""
+    from .interpolation import cubic
     spec = run.get("iterate_loops")
-    if spec is None:
+    if spec is None and interpolated is None:
         return None
-    key = "run.iterate_loops"
+    asked = spec is not None
+    spec = spec or {}
+    key = "run.iterate_loops" if asked else "run.input_derivatives"
     if algorithm != "gauss_seidel":
         raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
     if run.get("step_control") is not None:
@@ -70,8 +82,15 @@ def settings(run, algorithm, components, links, order):
         raise ScenarioError(f"{key}.tolerance", f"{tolerance} must be > 0")
     if max_iterations < 1:
         raise ScenarioError(f"{key}.max_iterations", f"{max_iterations} must be >= 1")
-    on_loop = loop_links(links, {n: c.feedthrough for n, c in components.items()})
+    feedthrough = {n: {y: list(u) for y, u in c.feedthrough.items()} for n, c in components.items()}
+    if interpolated is not None:   # every receiver sees its sources' end values: each input reaches each output
+        for l in links:
+            for y in {m.source[1] for m in links if m.source and m.source[0] == l.to[0]}:
+                feedthrough[l.to[0]].setdefault(y, []).append(l.to[1])
+    on_loop = loop_links(links, feedthrough)
     if not on_loop:
+        if not asked:
+            return None
         raise ScenarioError(key, "the scenario has no algebraic loop through direct feedthrough to iterate")
     position = {name: i for i, name in enumerate(order)}
     for l in on_loop:
@@ -89,10 +108,14 @@ def settings(run, algorithm, components, links, order):
             raise ScenarioError(f"components.{name}", f"{comp.info.path.name} does not declare "
                                                       f"canGetAndSetFMUstate: {key} re-runs it from its saved "
                                                       f"state at every iteration")
-    sources = list(dict.fromkeys(l.source for l in on_loop if position[l.source[0]] >= position[l.to[0]]))
+    back = [l for l in on_loop if position[l.source[0]] >= position[l.to[0]]]
+    sources = list(dict.fromkeys(l.source for l in back))
+    cubics = {id(l) for l in interpolated or () if cubic(components, l)}
+    rate_sources = list(dict.fromkeys(l.source for l in back if id(l) in cubics))
     names = [f"{l.source[0]}.{components[l.source[0]].display(l.source[1])} -> "
              f"{l.to[0]}.{components[l.to[0]].display(l.to[1])}" for l in on_loop]
-    return IterateLoops(tolerance, max_iterations, sources, members, names)
+    return IterateLoops(tolerance, max_iterations, sources=sources, rate_sources=rate_sources, members=members,
+                        names=names)
 
 
 class IteratedGaussSeidel:
@@ -105,14 +128,22 @@ class IteratedGaussSeidel:
         loop = GaussSeidel(slaves[first:]).step
         store = layout.store
         slots = np.array([layout.slot[s] for s in spec.sources], dtype=np.intp)
+        exchange = layout.derivatives   # order 3: the end derivatives are unknowns too, and begin() is ours
+        rates = exchange.rates if exchange is not None else np.zeros(0)
+        rate_slots = np.array([layout.slot[s] for s in spec.rate_sources], dtype=np.intp)
+        if exchange is not None:
+            exchange.own_begin = True
+        h, n_values = plan.step, len(slots)
         snapshot = Snapshot([instances[s.name] for s in slaves[first:]], store)
         self.close = snapshot.free
         tol, most = spec.tolerance, spec.max_iterations
-        n = len(slots)
+        n = len(slots) + len(rate_slots)
         delta = np.sqrt(np.finfo(float).eps)
         jacobian = [None]
         stats = self.stats = {"method": "newton, finite-difference Jacobian", "tolerance": tol,
-                              "unknowns": [f"{c}.{v}" for c, v in spec.sources], "steps": 0, "iterations": 0,
+                              "unknowns": [f"{c}.{v}" for c, v in spec.sources] +
+                                          [f"d/dt {c}.{v}" for c, v in spec.rate_sources],
+                              "steps": 0, "iterations": 0,
                               "most_iterations_in_a_step": 0, "jacobians": 0, "evaluations": 0,
                               "worst_residual": 0.0}
 
@@ -123,23 +154,27 @@ class IteratedGaussSeidel:
             """F(x) = G(x) - x from the saved state."""
             if restore:
                 snapshot.restore(t)
-            store[slots] = x
+            store[slots] = x[:n_values]
+            rates[rate_slots] = x[n_values:]
             failure = loop(t, recording)
             stats["evaluations"] += 1
             if failure:
                 raise Failed(failure)
-            return store[slots] - x
+            return np.concatenate([store[slots], rates[rate_slots]]) - x
 
         def size(r, x):
             return float(np.max(np.abs(r) / (1.0 + np.abs(x))))
 
         def step(t, recording):
+            if exchange is not None:
+                exchange.begin(t)
             if before is not None:
                 failure = before(t, recording)
                 if failure:
                     return failure
             snapshot.save(t)
-            x = store[slots].copy()
+            x = np.concatenate([store[slots] + (h * rates[slots] if exchange is not None else 0.0),
+                                rates[rate_slots]])
             try:
                 r = evaluate(t, x, recording, restore=False)
                 iterations = 0

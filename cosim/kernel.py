@@ -138,6 +138,8 @@ def path(plan):
         return "python", "run.real_time paces every step from Python"
     if plan.step_control:
         return "python", "run.step_control sizes and rolls back steps in Python (cosim.step_control)"
+    if plan.input_derivative_order == 3:
+        return "python", "run.input_derivatives: 3 interpolates and iterates each step in Python (cosim.interpolation)"
     if plan.iterate_loops:
         return "python", "run.iterate_loops iterates each step's loop in Python (cosim.iteration)"
     for c, v in _exchanged(plan):

@@ -40,6 +40,7 @@ class Component:
     boundary: dict = field(default_factory=dict)     # FMU variable -> (scale, offset) to the contract unit
     assumed: dict = field(default_factory=dict)      # FMU variable without a unit -> contract unit assumed
     forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
+    input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
 
     def variable(self, port):
         """FMU variable name for a port or variable name."""
@@ -114,7 +115,8 @@ class Plan:
     me_order: list = field(default_factory=list)     # ME components in feedthrough order
     step_control: object = None  # cosim.step_control.StepControl, or None for fixed steps
     iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
-    derivative_links: list = field(default_factory=list)  # links whose input gets an order-1 derivative
+    derivative_links: list = field(default_factory=list)  # links whose input gets derivatives
+    input_derivative_order: int = 0   # run.input_derivatives: 0, 1 or 3 (cosim.interpolation)
 
     @property
     def stop(self):
@@ -166,26 +168,32 @@ def build_plan(scenario):
     _check_record_size(steps, every, len(outputs))
     from . import iteration, step_control   # here: they import the observers, which import this module
     control = step_control.settings(run, step, every, components)
-    iterate = iteration.settings(run, algorithm, components, links, order)
+    derivative_order = run.get("input_derivatives") or 0
+    derivative = _derivative_links(run, components, links, control, algorithm)
+    iterate = iteration.settings(run, algorithm, components, links, order,
+                                 derivative if derivative_order == interpolation.HERMITE else None)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
-                iterate_loops=iterate,
-                derivative_links=_derivative_links(run, components, links, control or iterate))
+                iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order)
 
 
-def _derivative_links(run, components, links, own_loop):
-    """The links whose input gets an order-1 derivative (cosim.interpolation); none under step control or
-    iterated coupling, whose loops re-run steps and hold their inputs."""
+def _derivative_links(run, components, links, step_controlled, algorithm):
+    """The links whose input gets derivatives (cosim.interpolation). Order 1 does not combine with step control
+    or iterated coupling, whose steps hold the inputs; order 3 iterates Gauss-Seidel steps."""
     setting = run.get("input_derivatives")
-    if own_loop:
-        if setting == 1:
-            raise ScenarioError("run.input_derivatives", "= 1 does not combine with run.step_control or "
-                                                         "run.iterate_loops (their steps hold the inputs); use 0")
-        return []
+    key = "run.input_derivatives"
+    if setting == 1 and (step_controlled or "iterate_loops" in run):
+        raise ScenarioError(key, "= 1 does not combine with run.step_control or run.iterate_loops (their steps "
+                                 "hold the inputs); use 0, or 3 (iterated cubic interpolation)")
+    if setting == interpolation.HERMITE:
+        if step_controlled:
+            raise ScenarioError(key, "= 3 does not combine with run.step_control: it iterates fixed steps")
+        if algorithm != "gauss_seidel":
+            raise ScenarioError(key, f"= 3 iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
     return interpolation.derivative_links(setting, components, links)
 
 
@@ -233,7 +241,21 @@ def _component(name, spec, base_dir, notes):
             raise ScenarioError(f"{key}.ports.{port}", f"no variable '{var}' in {path.name}"
                                 + close_names(var, info.variables))
     _coupling(comp, spec.get("feedthrough"), key, notes)
+    comp.input_order = _input_order(spec, comp.contract, key)
     return comp
+
+
+def _input_order(spec, contract_, key):
+    """The highest input derivative order the component takes: the scenario's, else its contract's, else None."""
+    if "input_derivative_order" in spec:
+        value, where = spec["input_derivative_order"], f"{key}.input_derivative_order"
+    elif contract_ and "input_derivative_order" in contract_:
+        value, where = contract_["input_derivative_order"], f"contract {contract_.get('block')}: input_derivative_order"
+    else:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 3:
+        raise ScenarioError(where, f"= {value!r}: must be 1, 2 or 3")
+    return value
 
 
 def _coupling(comp, stated, key, notes):

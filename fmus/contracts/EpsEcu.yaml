@@ -5,6 +5,7 @@
 block: EpsEcu
 description: LQR oscillation damping driven by measured states, a known-input observer or the extended torque observer.
 step: 0.001    # communication step the reference cases (cases/<block>/) certify, s
+input_derivative_order: 3   # an FMU of this block that interpolates inputs takes their derivatives up to order 3
 inputs:
   - {name: omega_s_meas, unit: rad/s, required: true, source: SteeringColumn.omega_s, description: "Measured motor-shaft speed d(theta_s)/dt"}
   - {name: tau_torsion_meas, unit: N.m, required: true, source: SteeringColumn.tau_torsion, description: "Measured torsion-bar torque k (theta_v - theta_s)"}

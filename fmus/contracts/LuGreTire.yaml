@@ -5,6 +5,7 @@
 block: LuGreTire
 description: Lumped LuGre self-aligning torque plus speed-weighted sticking torque, paper eqs. (9)-(23).
 step: 0.001    # communication step the reference cases (cases/<block>/) certify, s
+input_derivative_order: 3   # an FMU of this block that interpolates inputs takes their derivatives up to order 3
 inputs:
   - {name: delta, unit: rad, required: true, source: SteeringColumn.delta, description: "Road-wheel steering angle"}
   - {name: delta_dot, unit: rad/s, required: true, source: SteeringColumn.delta_dot, description: "Road-wheel steering speed (phi_dot)"}

@@ -5,6 +5,7 @@
 block: SteeringColumn
 description: Two-inertia EPS steering column with a torsion bar (Jv, JT, k), paper eqs. (1)-(2).
 step: 0.001    # communication step the reference cases (cases/<block>/) certify, s
+input_derivative_order: 3   # an FMU of this block that interpolates inputs takes their derivatives up to order 3
 inputs:
   - {name: tau_driver, unit: N.m, required: true, description: "Driver torque tau_v at the steering wheel"}
   - {name: tau_load, unit: N.m, required: false, source: LuGreTire.tau_load, description: "Tire/road torque tau_a about the steering axis at the road wheels; enters the column as tau_a/N1"}
