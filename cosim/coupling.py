@@ -5,8 +5,8 @@ name `source`, the block port that drives it in the system the contracts describ
 that a forbidden feedthrough would close. Everything here works on contract dicts and FmuInfo objects, so
 cosim.plan (scenarios) and cosim.blocks (check-block, certify) share one set of rules.
 """
-from collections import deque
 
+from . import graph
 from .errors import ScenarioError, close_names
 from .fmu import type_family
 from .units import UnitMismatch, conversion
@@ -105,25 +105,6 @@ def boundary(info, contract, port_map=None):
     return conversions, missing
 
 
-def find_loop(edges, start, goal):
-    """Shortest node path start -> ... -> goal along `edges` ({node: [next nodes]}), or None."""
-    previous = {start: None}
-    queue = deque([start])
-    while queue:
-        node = queue.popleft()
-        if node == goal:
-            path = []
-            while node is not None:
-                path.append(node)
-                node = previous[node]
-            return path[::-1]
-        for nxt in edges.get(node, ()):
-            if nxt not in previous:
-                previous[nxt] = node
-                queue.append(nxt)
-    return None
-
-
 def signal_edges(connections, blocks):
     """{node: [nodes]} of signal flow: each connection, and every input to every output inside a block.
 
@@ -147,5 +128,5 @@ def reference_loop(contracts, block, output, input_):
     blocks = {name: ([p["name"] for p in c.get("inputs", [])], [p["name"] for p in c.get("outputs", [])])
               for name, c in contracts.items()}
     edges = signal_edges(connections, blocks)
-    path = find_loop(edges, f"{block}.{output}", f"{block}.{input_}")
+    path = graph.path(edges, f"{block}.{output}", f"{block}.{input_}")
     return [f"{block}.{input_}"] + path if path else None

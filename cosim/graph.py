@@ -6,9 +6,10 @@ Inputs are plain data:
   feedthrough  {component: {output: set of inputs it depends on directly}}
 """
 import heapq
+from collections import deque
 
 
-def _variable_edges(connections, feedthrough):
+def variable_edges(connections, feedthrough):
     """Edges of the variable graph: output -> input (connections) and input -> output (direct feedthrough)."""
     edges = {}
     sources = {(a, y) for a, y, _, _ in connections}
@@ -22,11 +23,30 @@ def _variable_edges(connections, feedthrough):
     return edges
 
 
+def path(edges, start, goal):
+    """Shortest node path start -> ... -> goal along `edges` ({node: [next nodes]}), or None."""
+    previous = {start: None}
+    queue = deque([start])
+    while queue:
+        node = queue.popleft()
+        if node == goal:
+            path = []
+            while node is not None:
+                path.append(node)
+                node = previous[node]
+            return path[::-1]
+        for nxt in edges.get(node, ()):
+            if nxt not in previous:
+                previous[nxt] = node
+                queue.append(nxt)
+    return None
+
+
 def algebraic_loop(connections, feedthrough):
     """The first direct-feedthrough loop as a list of variable names starting at an output
     (['a.y', 'b.u', 'b.y', 'a.u'] means a.y feeds b.u, b.u feeds b.y, b.y feeds a.u, a.u feeds a.y),
     or None if there is none."""
-    edges = _variable_edges(connections, feedthrough)
+    edges = variable_edges(connections, feedthrough)
     state = {}  # node -> 1 on the stack, 2 done
     stack = []
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import graph
 from .algorithms import GaussSeidel
 from .errors import ScenarioError
 from .instance import FmiFailure
@@ -36,30 +37,11 @@ class IterateLoops:
     names: list = field(default_factory=list)     # the loop connections, 'a.y -> b.u', for messages
 
 
-def _reaches(start, goal, edges):
-    seen, stack = {start}, [start]
-    while stack:
-        node = stack.pop()
-        if node == goal:
-            return True
-        for nxt in edges.get(node, ()):
-            if nxt not in seen:
-                seen.add(nxt)
-                stack.append(nxt)
-    return False
-
-
 def loop_links(links, feedthrough):
     """The connection links that lie on a direct-feedthrough loop."""
-    edges = {}
-    for l in links:
-        if l.source:
-            edges.setdefault(l.source, []).append(l.to)
-    for comp, outputs in feedthrough.items():
-        for y, inputs in outputs.items():
-            for u in inputs:
-                edges.setdefault((comp, u), []).append((comp, y))
-    return [l for l in links if l.source and _reaches(l.to, l.source, edges)]
+    connections = [(*l.source, *l.to) for l in links if l.source]
+    edges = graph.variable_edges(connections, feedthrough)
+    return [l for l in links if l.source and graph.path(edges, ".".join(l.to), ".".join(l.source)) is not None]
 
 
 def settings(run, algorithm, components, links, order, interpolated=None):

@@ -526,7 +526,7 @@ def _scenario_loop(comp, output, input_, links, components):
     blocks = {c.name: (c.info.inputs, c.info.outputs) for c in components.values() if c.name != comp.name}
     blocks = {name: ([components[name].display(u) for u in us], [components[name].display(y) for y in ys])
               for name, (us, ys) in blocks.items()}
-    path = coupling.find_loop(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}",
+    path = graph.path(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}",
                               f"{comp.name}.{input_}")
     return [f"{comp.name}.{input_}"] + path if path else None
 
