@@ -6,7 +6,7 @@ The spec (default ``cosim/scenarios/report.yaml``) names everything the report k
 only runs scenarios, calls the reference callables the spec names and measures recorded signals.
 Spec keys: ``title``, ``intro``, ``runs`` {name: {scenario, set}}, ``references`` [{run, function,
 args, compare {recorded: reference signal}, convergence {signal, steps, algorithms, input_derivatives (orders,
-default [0, 1]), set}}], ``figures``,
+default [0, 1, 3]; 3 with gauss_seidel only), set}}], ``figures``,
 ``claims`` [{paper, measure, expect, format, note}].
 """
 import importlib
@@ -121,7 +121,9 @@ class Report:
                 continue
             steps = conv["steps"]
             for algorithm in conv.get("algorithms", ["gauss_seidel"]):
-                for order in conv.get("input_derivatives", [0, 1]):
+                for order in conv.get("input_derivatives", [0, 1, 3]):
+                    if order == 3 and algorithm != "gauss_seidel":
+                        continue   # order 3 iterates Gauss-Seidel steps only
                     for h in steps:
                         over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm,
                                 "run.input_derivatives": order}
@@ -321,8 +323,10 @@ class Report:
             lines.append(f"| {run} | {rec} | {1000 * h:g} | {_percent(rel)} | {_percent(mx)} |")
         if self.convergence:
             lines += ["", "## Convergence as the step halves", "",
-                      "Input derivatives 0: inputs held over each step; 1: order-1 input derivatives "
-                      "(docs/cosim.md). Errors on the run's communication points; measured order: "
+                      "Input derivatives 0: inputs held over each step; 1: order-1 input derivatives; "
+                      "3: each input the cubic through its source's values and derivatives at both ends of "
+                      "the step, the loops iterated (docs/cosim.md). Errors on the run's communication "
+                      "points; measured order: "
                       "log(e(previous step) / e(step)) / log(previous step / step).", "",
                       "| run | signal | algorithm | input derivatives | step [ms] | RMS error | max error | "
                       "measured order | note |", "|---|---|---|---|---|---|---|---|---|"]

@@ -4,8 +4,8 @@ intro: |
   Every number below is measured on records of the co-simulation (cosim master; FMUs of the column,
   the LuGre tire and the ECU, native backend by default, the pythonfmu ones give the same records to
   1e-9) at a 1 ms communication step with inputs held over each step (the default; the convergence table
-  also shows order-1 input derivatives), except the analytic curves (wide pale lines in Fig. 3) and the
-  reference errors.
+  also shows order-1 input derivatives and order 3, the iterated cubic coupling), except the analytic
+  curves (wide pale lines in Fig. 3) and the reference errors.
   The paper's figures are simulations with undisclosed inputs; the driver profile, the slip-angle law,
   v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions, listed in `docs/model.md`.
   The verdict says whether the measurement bears out the paper's claim; it is never tuned. Rows marked
