@@ -316,7 +316,8 @@ class Report:
                  "| paper | measured through the co-simulation | verdict | note |", "|---|---|---|---|"]
         for c in self.claims:
             lines.append(f"| {c['paper']} | {c['measured']} | {c['verdict']} | {c['note']} |")
-        lines += ["", "## Accuracy against the monolithic reference (`models.reference`)", "",
+        functions = sorted({r["function"].partition(":")[0] for r in self.spec.get("references", [])})
+        lines += ["", "## Accuracy against the reference" + (f" (`{'`, `'.join(functions)}`)" if functions else ""), "",
                   "Errors are relative: RMS error / RMS of the reference, max error / max of the reference.", "",
                   "| run | signal | step [ms] | RMS error | max error |", "|---|---|---|---|---|"]
         for run, rec, h, rel, mx in self.accuracy:
