@@ -39,15 +39,17 @@ class Progress:
         sys.stderr.flush()
 
 
-def _load(args):
+def _load(args, more=()):
+    """The scenario file (YAML or .ssp) of args with its --set overrides and then `more`."""
     from .scenario import load_scenario
+    overrides = (getattr(args, "set", None) or []) + list(more)
     if str(args.scenario).endswith(".ssp"):
         from .ssp_import import load_ssp
-        scenario = load_ssp(args.scenario, getattr(args, "set", None) or None)
+        scenario = load_ssp(args.scenario, overrides or None)
         for w in scenario.ssp_warnings:
             print(f"warning: {w}", file=sys.stderr)
         return scenario
-    return load_scenario(args.scenario, getattr(args, "set", None) or None)
+    return load_scenario(args.scenario, overrides or None)
 
 
 # run -------------------------------------------------------------------------------------------------------------
@@ -160,12 +162,11 @@ def _add_bench(p):
 
 def _bench(args):
     from .benchmark import bench, format_bench
-    from .scenario import load_scenario
     try:
         base = bench(_load(args), args.steps)
         print(format_bench(base))
         if args.vs:
-            other = bench(load_scenario(args.scenario, (args.set or []) + args.vs), args.steps)
+            other = bench(_load(args, args.vs), args.steps)
             print(f"with {' '.join(args.vs)}:")
             print(format_bench(other))
             print(f"speed-up of the first over the second: {other['master_us'] / base['master_us']:.1f}x "

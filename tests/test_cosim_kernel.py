@@ -215,6 +215,16 @@ def test_bench_prints_kernel_python_and_c_floor(fmu_dir):
     assert "timed in C" in lines[3] and "kernel / C floor" in lines[4]
 
 
+def test_bench_vs_applies_its_overrides_to_an_ssp_too(fmu_dir, tmp_path):
+    ssp = tmp_path / "lqr.ssp"
+    assert run_cli("export-ssp", SCENARIOS / "closed_loop_lqr.yaml", "--out", ssp, cwd=ROOT).returncode == 0
+    r = run_cli("bench", ssp, "--steps", "300", "--vs", "run.kernel=false", cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    first, second = r.stdout.split("with run.kernel=false:")
+    assert first.startswith("kernel:  ") and "not used" not in first.splitlines()[0]
+    assert second.splitlines()[1] == "kernel:  not used (run.kernel is false)"
+
+
 def test_a_library_built_from_another_kernel_c_is_not_loaded(fmu_dir, tmp_path, monkeypatch):
     other = tmp_path / "kernel.c"
     other.write_text(kernel.SOURCE.read_text() + "\n/* another version */\n")
