@@ -9,6 +9,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .params import param, validate
+from .polynomial import POLY_DEGREE
 
 
 @dataclass(frozen=True)
@@ -98,18 +99,49 @@ def foh_discretize(A, B0, B1, h):
     return E[:n, :n].copy(), E[:n, n:n + m].copy(), E[:n, n + m + q:].copy()
 
 
+def poly_discretize(A, B, h, degree):
+    """Exact step (Phi, [Gamma_0, ..., Gamma_degree]) of x' = A x + B w(t) for the polynomial input
+    w(t) = sum_k c_k t^k / k!, t in [0, h]: x(h) = Phi x(0) + sum_k Gamma_k c_k (c_k: the k-th derivative of w
+    at t = 0). The matrix exponential of x augmented with a chain of degree + 1 integrators per input."""
+    n, m = B.shape
+    N = n + (degree + 1) * m
+    M = np.zeros((N, N))
+    M[:n, :n] = A
+    M[:n, n:n + m] = B
+    for k in range(degree):
+        M[n + k * m:n + (k + 1) * m, n + (k + 1) * m:n + (k + 2) * m] = np.eye(m)
+    E = expm(M * h)
+    return E[:n, :n].copy(), [E[:n, n + k * m:n + (k + 1) * m].copy() for k in range(degree + 1)]
+
+
 class ColumnStepper:
-    """Exact (matrix-exponential) column step for inputs held or linear over the step; caches per h."""
+    """Exact (matrix-exponential) column step for inputs held, linear or polynomial over the step; caches per h."""
 
     def __init__(self, p: ColumnParams):
         self.p = p
         self.Ac, self.Bc = absolute_matrices(p)
-        self._h = self._h_ramp = None
+        self._h = self._h_ramp = self._h_poly = None
 
-    def step(self, s, tau_v, tau_a, u, h, slopes=None):
-        """s after h with the inputs [tau_v, tau_a, u] held, or, when slopes (d/dt of each input) is given and
-        not all zero, each input w_i + slopes_i t for t in [0, h] (exact first-order-hold step)."""
+    def step(self, s, tau_v, tau_a, u, h, slopes=None, derivatives=None):
+        """s after h with the inputs w = [tau_v, tau_a, u] held at their values at the step's start, or:
+
+        - slopes (d/dt of each input), not all zero: each input w_i + slopes_i t for t in [0, h] (exact
+          first-order-hold step);
+        - derivatives: the inputs' derivatives by order, [d1, d2] or [d1, d2, d3] (each of length 3): each input
+          the polynomial w_i + sum_k d_k,i t^k / k!, stepped exactly (``poly_discretize`` of degree
+          ``POLY_DEGREE``); derivatives = [d1] is slopes = d1."""
         w = np.array([tau_v, tau_a, u])
+        if derivatives is not None and len(derivatives) > 1:
+            if h != self._h_poly:
+                self._poly = poly_discretize(self.Ac, self.Bc, h, POLY_DEGREE)
+                self._h_poly = h
+            Phi, Gammas = self._poly
+            s1 = Phi @ s + Gammas[0] @ w
+            for Gamma, d in zip(Gammas[1:], derivatives):
+                s1 = s1 + Gamma @ np.asarray(d, float)
+            return s1
+        if derivatives is not None:
+            slopes = derivatives[0]
         if slopes is None or not np.any(slopes):
             if h != self._h:
                 self._Phi, self._Gamma = zoh_discretize(self.Ac, self.Bc, h)

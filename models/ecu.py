@@ -3,7 +3,9 @@
 Per communication step the command u of the last communication point is held, the known torques are
 held, the sensors (omega_s, tau_torsion) ramp linearly from their previous to their present values, and
 every observer takes the exact step of that (first-order hold); then the sensors are sampled and u is
-recomputed. The FMU adapters (pythonfmu and C) and ``models.reference`` all follow ``MODES``.
+recomputed. With inputs polynomial over the step (input derivatives of order 2 or 3, ``step_poly``) the command
+law runs continuously instead: u(t) = -K x_hat(t) at every instant of the step. The FMU adapters (pythonfmu and
+C) and ``models.reference`` all follow ``MODES``.
 
 Observers (continuous-time gains):
 - known-input (3 states, y = omega_s, the driver and load torques known),
@@ -19,6 +21,7 @@ import numpy as np
 
 from . import column, control
 from .column import ColumnParams
+from .polynomial import POLY_DEGREE, taylor_at
 
 
 @dataclass(frozen=True)
@@ -51,10 +54,14 @@ MODE_DESCRIPTIONS = {
 }
 
 # Layout of the internal state vector (the C FMU uses the same offsets); "tick": samples taken so far;
-# "x_meas_rate": slope of the measured state over the last step with input derivatives (else 0).
+# "x_meas_rate", "known_rate": d/dt of the measured state and of the known torques at the end of the last step
+# (their input derivatives' polynomials there; 0 after a held step).
 LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2),
-          "tick": (21, 1), "x_meas_rate": (22, 3)}
-N_INTERNAL = 25
+          "tick": (21, 1), "x_meas_rate": (22, 3), "known_rate": (25, 2)}
+N_INTERNAL = 27
+N_OBSERVER = 15  # x3, xe, xd: z[0:15]
+# the inputs of the polynomial step, in this order: known torques, sensors, measured state
+POLY_INPUTS = ("tau_driver_known", "tau_load_known", "omega_s", "tau_torsion", "omega_sw", "omega_s", "torsion")
 _MASK = (1 << 64) - 1
 
 
@@ -113,7 +120,7 @@ class EcuStepper:
         self.K = np.asarray(design.K, float).ravel()
         self.k_ff = float(design.k_ff)
         self.systems = observer_systems(p, design)
-        self._h = self._h_ramp = None
+        self._h = self._h_ramp = self._poly_key = None
 
     @staticmethod
     def part(z, name):
@@ -154,11 +161,17 @@ class EcuStepper:
         self.sample(mode, z, self.noisy(sensors, 0), measured, known_torques)
         return z
 
-    def step(self, mode, z, sensors, measured, known_torques, h, rates=None):
-        """z after one step of length h; sensors and measured are the values at its end.
+    def step(self, mode, z, sensors, measured, known_torques, h, rates=None, derivatives=None):
+        """z after one step of length h; sensors and measured are the values at its end (held inputs), or at its
+        start (with rates or derivatives).
 
         rates: None, or the input derivatives (sensor rates, measured-state rates, known-torque rates) of a step
-        whose inputs are linear over it; see ``step_linear``."""
+        whose inputs are linear over it; see ``step_linear``. derivatives: the input derivatives by order, a list
+        of such triples for orders 1, 2 (, 3): one is rates, more is ``step_poly``."""
+        if derivatives is not None and len(derivatives) > 1:
+            return self.step_poly(mode, z, sensors, measured, known_torques, h, derivatives)
+        if derivatives is not None:
+            rates = derivatives[0]
         if rates is not None:
             return self.step_linear(mode, z, sensors, measured, known_torques, h, *rates)
         if h != self._h:
@@ -179,6 +192,8 @@ class EcuStepper:
             v, s = inputs[name]
             x = self.part(z, key)
             x[:] = Phi @ x + G0 @ v + G1 @ s
+        self.part(z, "x_meas_rate")[:] = 0.0
+        self.part(z, "known_rate")[:] = 0.0
         self.sample(mode, z, sensors, measured, known_torques)
         return z
 
@@ -215,12 +230,78 @@ class EcuStepper:
             x = self.part(z, key)
             x[:] = Phi @ x + G0 @ np.array(v) + G1 @ np.array(s)
         self.part(z, "x_meas_rate")[:] = measured_rates
+        self.part(z, "known_rate")[:] = known_rates
         self.sample(mode, z, sensors, np.add(measured, h * np.asarray(measured_rates, float)), known_end)
         return z
 
-    def output_rates(self, mode, z, known_torques, known_rates=(0.0, 0.0)):
+    def closed_loop(self, mode):
+        """(A, B): the three observers X = z[0:15] under the mode's command law u = cx X + cw w applied at every
+        instant, X' = A X + B w, w the inputs in ``POLY_INPUTS`` order."""
+        n_in = len(POLY_INPUTS)
+        F = np.zeros((N_OBSERVER, N_OBSERVER))
+        Bu = np.zeros(N_OBSERVER)
+        Bw = np.zeros((N_OBSERVER, n_in))
+        columns = {"known_inputs": [0, 1, 2], "extended": [2, 3], "decoupled": [2, 3]}  # v[1:] in w
+        for name, key in OBSERVER_STATE.items():
+            first, n = LAYOUT[key]
+            Fo, Bin, _ = self.systems[name]
+            F[first:first + n, first:first + n] = Fo
+            Bu[first:first + n] = Bin[:, 0]
+            Bw[first:first + n, columns[name]] = Bin[:, 1:]
+        cx, cw = np.zeros(N_OBSERVER), np.zeros(n_in)
+        if mode.command:
+            if mode.estimate == "measured":
+                cw[4:7] = -self.K
+            else:
+                first = ESTIMATE_OFFSET[mode.estimate]
+                cx[first:first + 3] = -self.K
+            if mode.feedforward:
+                if mode.torques == "known":
+                    cw[0] -= self.k_ff
+                else:
+                    cx[TORQUE_OFFSET[mode.torques][0]] -= self.k_ff
+        return F + np.outer(Bu, cx), Bw + np.outer(Bu, cw)
+
+    def step_poly(self, mode, z, sensors, measured, known_torques, h, derivatives):
+        """z after a step whose inputs are polynomials: sensors, measured and known_torques are their values at
+        the step's start, derivatives[k - 1] = (sensor, measured, known-torque derivatives of order k).
+
+        The command law runs continuously: u(t) = -K x_hat(t) (- k_ff tau_v_hat(t); 0 in off; -K x_meas(t) in
+        state_feedback) at every instant, and all three observers integrate with that u(t) and the input
+        polynomials. With u eliminated this is one linear system of the 15 observer states driven by the 7
+        inputs (``closed_loop``), stepped exactly (``column.poly_discretize``, cached per mode and h). At the
+        end the inputs are sampled as in ``step``: y_prev, x_meas and u = command(end). Sensor noise (a sampled-
+        sensor model) cannot be given to a continuous command: an error."""
+        for name, sigma in zip(("noise_omega_s", "noise_tau_torsion"), self.noise_rms):
+            if sigma > 0:
+                raise ValueError(f"{name} = {sigma:g}: sensor noise models sampled sensors and needs held or "
+                                 f"order-1 inputs, not input derivatives of order {len(derivatives)}")
+        if (mode.name, h) != self._poly_key:
+            A, B = self.closed_loop(mode)
+            self._poly = column.poly_discretize(A, B, h, POLY_DEGREE)
+            self._poly_key = (mode.name, h)
+        Phi, Gammas = self._poly
+        w = np.concatenate([np.asarray(known_torques, float), np.asarray(sensors, float), np.asarray(measured, float)])
+        d = [np.concatenate([np.asarray(k, float), np.asarray(s, float), np.asarray(m, float)])
+             for s, m, k in derivatives]
+        z = z.copy()
+        X = Phi @ z[:N_OBSERVER] + Gammas[0] @ w
+        for Gamma, dk in zip(Gammas[1:], d):
+            X = X + Gamma @ dk
+        z[:N_OBSERVER] = X
+        w_end, rate_end = taylor_at(w, d, h)
+        z[LAYOUT["tick"][0]] += 1.0
+        self.part(z, "x_meas_rate")[:] = rate_end[4:7]
+        self.part(z, "known_rate")[:] = rate_end[0:2]
+        self.sample(mode, z, w_end[2:4], w_end[4:7], tuple(w_end[0:2]))
+        return z
+
+    def output_rates(self, mode, z, known_torques, known_rates=None):
         """d/dt of every output (keys of ``outputs``): the observers' derivatives at the last sample, the
-        measured state's slope over the last step, the known torques' rates."""
+        measured state's rate at the end of the last step, the known torques' rates (known_rates, or, when
+        None, their rates at the end of the last step as kept in z)."""
+        if known_rates is None:
+            known_rates = self.part(z, "known_rate")
         u = z[LAYOUT["u"][0]]
         sensors = self.part(z, "y_prev")
 

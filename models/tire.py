@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .params import param, validate
+from .polynomial import taylor_at
 
 KMH = 1.0 / 3.6
 RATE_DT = 1e-7  # s, half-width of the central difference of the output derivatives
@@ -196,11 +197,22 @@ class TireModel:
         zb, zh, zz = z
         return np.array([a1 - b1 * zb, a2 - b2 * zh + c * zb, a3 - b3 * zz])
 
-    def step(self, z, delta, delta_dot, v, h, rates=None):
+    def step(self, z, delta, delta_dot, v, h, rates=None, derivatives=None):
         """Exact update over h with inputs frozen; returns the new state.
 
         rates: d/dt of (delta, delta_dot, v) for inputs linear over the step (input derivatives): the step is
-        then the same exponential formula with the inputs frozen at the step's midpoint, second order in h."""
+        then the same exponential formula with the inputs frozen at the step's midpoint, second order in h.
+        derivatives: the inputs' derivatives by order, [d1, d2] or [d1, d2, d3] (each for (delta, delta_dot, v)),
+        for inputs polynomial over the step (``models.polynomial``): frozen at the polynomial's midpoint value,
+        local error O(h^3) as for the ramp; derivatives = [d1] is rates = d1."""
+        if derivatives is not None and len(derivatives) > 1:
+            if any(np.any(d) for d in derivatives):
+                mid, _ = taylor_at(np.array([delta, delta_dot, v], float), [np.asarray(d, float) for d in derivatives],
+                                   0.5 * h)
+                return self.step(z, *(float(x) for x in mid), h)
+            rates = None
+        elif derivatives is not None:
+            rates = derivatives[0]
         if rates is not None and any(rates):
             half = 0.5 * h
             return self.step(z, delta + half * rates[0], delta_dot + half * rates[1], v + half * rates[2], h)

@@ -114,8 +114,8 @@ def test_output_derivatives_match_models(version):
 def test_bad_derivative_calls_are_refused():
     f = column_fmu()
     with pytest.raises(Exception):
-        f.fmu.setRealInputDerivatives([f.vr("tau_driver")], [2], [1.0])
-    assert any("derivative order 2: only order 1" in m for m in f.messages)
+        f.fmu.setRealInputDerivatives([f.vr("tau_driver")], [4], [1.0])
+    assert any("tau_driver: derivative order 4: orders 1 to 3 are accepted" in m for m in f.messages)
     g = column_fmu()
     with pytest.raises(Exception):
         g.fmu.setRealInputDerivatives([g.vr("omega_sw")], [1], [1.0])

@@ -106,7 +106,7 @@ NATIVE = {
         states=[("theta_sw", "omega_sw", 1.0), ("theta_s", "omega_s", 1.0),
                 ("omega_sw", "alpha_sw", 1.0), ("omega_s", "alpha_s", 1.0)],
         extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")],
-        derivatives=True),
+        n_x=5, derivatives=True),  # x[4]: tau_driver's rate at the end of the last step
     "LuGreTire": NativeBlock(
         source="lugre_tire.c", params=TireParams, linalg=False, n_x=6, derivatives=True,
         states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],

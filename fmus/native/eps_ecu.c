@@ -23,6 +23,7 @@
  */
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "EpsEcu_vars.h"
@@ -35,10 +36,17 @@ typedef struct {
     double PhiR[49], G0R[49], G1R[49];  /* ... and that of every input ramping (input derivatives) */
 } Observer;
 
+#define ECU_N_OBS 15     /* x3, xe, xd: x[0 .. 14] */
+#define ECU_N_POLY_IN 7  /* models/ecu.py POLY_INPUTS: the known torques, the sensors, the measured state */
+#define ECU_DEGREE 3     /* models/polynomial.py POLY_DEGREE */
+
 typedef struct {
     Observer known, ext, dec;
     double h;            /* step size of the cached discretizations; 0 = none */
     double h_ramp;       /* the same for the ramps of every input */
+    double h_poly;       /* the same for the polynomial step of mode poly_mode */
+    int poly_mode;
+    double PhiP[ECU_N_OBS * ECU_N_OBS], GammaP[(ECU_DEGREE + 1) * ECU_N_OBS * ECU_N_POLY_IN];
 } EcuWork;
 
 /* F = Ax - Lx C, Bin = [Bx | Lx] for the outputs omega_s (state 1) and k * torsion (state 2) */
@@ -212,15 +220,15 @@ static void ramp_step(const Observer *o, double *x, const double *in, const doub
 }
 
 /* models/ecu.py EcuStepper.step_linear */
-static void step_linear(const double *v, const double *dv, EcuWork *w, double *x, double h)
+static int step_linear(const double *v, const double *dv, EcuWork *w, double *x, double h)
 {
     Observer *obs[3] = {&w->known, &w->ext, &w->dec};
     const double known_rate[2] = {dv[VR_tau_driver_known], dv[VR_tau_load_known]};
     double r[6], end[EPS_N_VARS], y[2];
     if (h != w->h_ramp) {
         for (int i = 0; i < 3; i++)
-            eps_foh(obs[i]->n, obs[i]->m, obs[i]->m, obs[i]->F, obs[i]->Bin, obs[i]->Bin, h, obs[i]->PhiR,
-                    obs[i]->G0R, obs[i]->G1R);
+            if (eps_foh(obs[i]->n, obs[i]->m, obs[i]->m, obs[i]->F, obs[i]->Bin, obs[i]->Bin, h, obs[i]->PhiR,
+                        obs[i]->G0R, obs[i]->G1R) != 0) return 1;
         w->h_ramp = h;
     }
     output_rates(v, w, x, known_rate, r);
@@ -238,33 +246,133 @@ static void step_linear(const double *v, const double *dv, EcuWork *w, double *x
     x[ECU_X_MEAS_RATE + 0] = dv[VR_omega_sw_meas];
     x[ECU_X_MEAS_RATE + 1] = dv[VR_omega_s_meas];
     x[ECU_X_MEAS_RATE + 2] = dv[VR_torsion_meas];
+    x[ECU_KNOWN_RATE + 0] = known_rate[0];
+    x[ECU_KNOWN_RATE + 1] = known_rate[1];
     sample(end, x, y);
+    return 0;
 }
 
-static void step(const double *v, const double *dv, void *work, double *x, double h)
+/* the FMU inputs in models/ecu.py POLY_INPUTS order */
+static const unsigned POLY_VRS[ECU_N_POLY_IN] = {VR_tau_driver_known, VR_tau_load_known, VR_omega_s_meas,
+                                                 VR_tau_torsion_meas, VR_omega_sw_meas, VR_omega_s_meas,
+                                                 VR_torsion_meas};
+
+static void add_observer(const Observer *o, int first, const int *w_cols, double *F, double *Bu, double *Bw)
+{
+    for (int i = 0; i < o->n; i++) {
+        for (int j = 0; j < o->n; j++) F[(first + i) * ECU_N_OBS + first + j] = o->F[i * o->n + j];
+        Bu[first + i] = o->Bin[i * o->m];
+        for (int j = 1; j < o->m; j++) Bw[(first + i) * ECU_N_POLY_IN + w_cols[j - 1]] = o->Bin[i * o->m + j];
+    }
+}
+
+/* models/ecu.py EcuStepper.closed_loop: X' = A X + B w with the mode's command u = cx X + cw w at every instant */
+static void closed_loop(const double *v, const EcuWork *w, int mode, double *A, double *B)
+{
+    static const int KNOWN_COLS[3] = {0, 1, 2}, TWO_COLS[2] = {2, 3};
+    double Bu[ECU_N_OBS] = {0.0}, cx[ECU_N_OBS] = {0.0}, cw[ECU_N_POLY_IN] = {0.0};
+    const double K[3] = {v[VR_K_1], v[VR_K_2], v[VR_K_3]};
+    memset(A, 0, sizeof(double) * ECU_N_OBS * ECU_N_OBS);
+    memset(B, 0, sizeof(double) * ECU_N_OBS * ECU_N_POLY_IN);
+    add_observer(&w->known, ECU_X3, KNOWN_COLS, A, Bu, B);
+    add_observer(&w->ext, ECU_XE, TWO_COLS, A, Bu, B);
+    add_observer(&w->dec, ECU_XD, TWO_COLS, A, Bu, B);
+    if (ECU_COMMAND_ON[mode]) {
+        const int at = ECU_ESTIMATE_AT[mode], d = ECU_DRIVER_TORQUE_AT[mode];
+        for (int i = 0; i < 3; i++) {
+            if (at == ECU_X_MEAS) cw[4 + i] = -K[i];
+            else cx[at + i] = -K[i];
+        }
+        if (ECU_FEEDFORWARD[mode]) {
+            if (d < 0) cw[0] -= v[VR_k_ff];
+            else cx[d] -= v[VR_k_ff];
+        }
+    }
+    for (int i = 0; i < ECU_N_OBS; i++) {
+        for (int j = 0; j < ECU_N_OBS; j++) A[i * ECU_N_OBS + j] += Bu[i] * cx[j];
+        for (int j = 0; j < ECU_N_POLY_IN; j++) B[i * ECU_N_POLY_IN + j] += Bu[i] * cw[j];
+    }
+}
+
+/* models/ecu.py EcuStepper.step_poly: the command law u(t) runs continuously; the exact step of the 15 observer
+ * states driven by the 7 input polynomials, then the inputs sampled at the end */
+static int step_poly(const double *v, const double *dv, int order, EcuWork *w, double *x, double h, char *msg,
+                     size_t len)
+{
+    const int mode = (int)v[VR_mode];
+    double in[ECU_N_POLY_IN], X[ECU_N_OBS], b[ECU_N_OBS], end[EPS_N_VARS], y[2];
+    if (v[VR_noise_omega_s] > 0.0 || v[VR_noise_tau_torsion] > 0.0) {
+        const int first = v[VR_noise_omega_s] > 0.0;
+        return snprintf(msg, len, "%s = %g: sensor noise models sampled sensors and needs held or order-1 inputs, "
+                        "not input derivatives of order %d", first ? "noise_omega_s" : "noise_tau_torsion",
+                        first ? v[VR_noise_omega_s] : v[VR_noise_tau_torsion], order), 1;
+    }
+    if (h != w->h_poly || mode != w->poly_mode) {
+        double A[ECU_N_OBS * ECU_N_OBS], B[ECU_N_OBS * ECU_N_POLY_IN];
+        closed_loop(v, w, mode, A, B);
+        if (eps_poly(ECU_N_OBS, ECU_N_POLY_IN, ECU_DEGREE, A, B, h, w->PhiP, w->GammaP) != 0)
+            return snprintf(msg, len, "out of memory for the polynomial step"), 1;
+        w->h_poly = h;
+        w->poly_mode = mode;
+    }
+    eps_matvec(ECU_N_OBS, ECU_N_OBS, w->PhiP, x, X);
+    for (int k = 0; k <= ECU_DEGREE; k++) {
+        for (int j = 0; j < ECU_N_POLY_IN; j++)
+            in[j] = k == 0 ? v[POLY_VRS[j]] : k <= order ? dv[(k - 1) * EPS_N_VARS + POLY_VRS[j]] : 0.0;
+        eps_matvec(ECU_N_OBS, ECU_N_POLY_IN, w->GammaP + k * ECU_N_OBS * ECU_N_POLY_IN, in, b);
+        for (int i = 0; i < ECU_N_OBS; i++) X[i] += b[i];
+    }
+    memcpy(x, X, sizeof X);
+    /* the inputs at the end of the step and their rates there (Horner, as the glue) */
+    memcpy(end, v, sizeof end);
+    for (int j = 0; j < ECU_N_POLY_IN; j++) {
+        const unsigned vr = POLY_VRS[j];
+        double sum = 0.0, rate = 0.0;
+        for (int k = order; k >= 1; k--) {
+            sum = dv[(k - 1) * EPS_N_VARS + vr] + h / (k + 1) * sum;
+            rate = dv[(k - 1) * EPS_N_VARS + vr] + h / k * rate;
+        }
+        end[vr] = v[vr] + h * sum;
+        if (j < 2) x[ECU_KNOWN_RATE + j] = rate;
+        if (j >= 4) x[ECU_X_MEAS_RATE + j - 4] = rate;
+    }
+    x[ECU_TICK] += 1.0;
+    y[0] = end[VR_omega_s_meas];
+    y[1] = end[VR_tau_torsion_meas];
+    sample(end, x, y);
+    return 0;
+}
+
+static int step(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
+                size_t len)
 {
     EcuWork *w = (EcuWork *)work;
-    if (dv) {
-        step_linear(v, dv, w, x, h);
-        return;
+    if (order >= 2) return step_poly(v, dv, order, w, x, h, msg, len);
+    if (order == 1) {
+        if (step_linear(v, dv, w, x, h) != 0) return snprintf(msg, len, "out of memory for the first-order hold"), 1;
+        return 0;
     }
     Observer *obs[3] = {&w->known, &w->ext, &w->dec};
     double y[2];
+    if (h != w->h) {
+        for (int i = 0; i < 3; i++)
+            if (eps_foh(obs[i]->n, obs[i]->m, obs[i]->m == 4 ? 1 : 2, obs[i]->F, obs[i]->Bin, obs[i]->B1, h,
+                        obs[i]->Phi, obs[i]->G0, obs[i]->G1) != 0)
+                return snprintf(msg, len, "out of memory for the first-order hold"), 1;
+        w->h = h;
+    }
     read_sensors(v, x[ECU_TICK] + 1.0, y);
     x[ECU_TICK] += 1.0;
     const double slope[2] = {(y[0] - x[ECU_Y_PREV]) / h, (y[1] - x[ECU_Y_PREV + 1]) / h};
     const double in3[4] = {x[ECU_U], v[VR_tau_driver_known], v[VR_tau_load_known], x[ECU_Y_PREV]};
     const double in2[3] = {x[ECU_U], x[ECU_Y_PREV], x[ECU_Y_PREV + 1]};
-    if (h != w->h) {
-        for (int i = 0; i < 3; i++)
-            eps_foh(obs[i]->n, obs[i]->m, obs[i]->m == 4 ? 1 : 2, obs[i]->F, obs[i]->Bin, obs[i]->B1, h,
-                    obs[i]->Phi, obs[i]->G0, obs[i]->G1);
-        w->h = h;
-    }
     observer_step(&w->known, x + ECU_X3, in3, slope);
     observer_step(&w->ext, x + ECU_XE, in2, slope);
     observer_step(&w->dec, x + ECU_XD, in2, slope);
+    for (int i = 0; i < 3; i++) x[ECU_X_MEAS_RATE + i] = 0.0;
+    x[ECU_KNOWN_RATE + 0] = x[ECU_KNOWN_RATE + 1] = 0.0;
     sample(v, x, y);
+    return 0;
 }
 
 static void outputs(double *v, const void *work, const double *x)
@@ -306,9 +414,9 @@ static void track_inputs(const double *v, const void *work, double *x)
     sample(v, x, y);
 }
 
-static void output_derivatives(const double *v, const double *dv, const void *work, const double *x, double *dout)
+static void output_derivatives(const double *v, const void *work, const double *x, double *dout)
 {
-    const double known_rate[2] = {dv[VR_tau_driver_known], dv[VR_tau_load_known]};
+    const double known_rate[2] = {x[ECU_KNOWN_RATE], x[ECU_KNOWN_RATE + 1]};
     double r[6];
     output_rates(v, (const EcuWork *)work, x, known_rate, r);
     dout[VR_tau_motor] = r[0];

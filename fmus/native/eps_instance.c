@@ -181,7 +181,7 @@ EpsInstance *eps_instantiate(int fmi_version, EpsInterface iface, const char *na
     if (c) {
         c->name = malloc(strlen(name) + 1);
         c->v = calloc(eps_model.n_vars, sizeof(double));
-        c->dv = calloc(eps_model.n_vars, sizeof(double));
+        c->dv = calloc((size_t)EPS_MAX_ORDER * eps_model.n_vars, sizeof(double));
         c->work = calloc(1, eps_model.work_size ? eps_model.work_size : 1);
     }
     if (!c || !c->name || !c->v || !c->dv || !c->work) {
@@ -241,8 +241,8 @@ void eps_free_instance(void *p)
 
 static void clear_input_derivatives(EpsInstance *c)
 {
-    if (c->has_dv) memset(c->dv, 0, c->m->n_vars * sizeof(double));
-    c->has_dv = 0;
+    if (c->dv_order) memset(c->dv, 0, (size_t)EPS_MAX_ORDER * c->m->n_vars * sizeof(double));
+    c->dv_order = 0;
 }
 
 void eps_reset(EpsInstance *c)
@@ -377,9 +377,16 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     if (c->has_stop && t + h > c->stop_time && !same_time(t + h, c->stop_time, h))
         return eps_fail(c, "%s: the step from %.15g by %.15g ends past the stop time %.15g of the experiment",
                         fn, t, h, c->stop_time);
-    c->m->step(c->v, c->has_dv ? c->dv : NULL, c->work, c->x, h);
-    if (c->has_dv) {  /* each input ends the step at its extrapolated value; the derivatives are used up */
-        for (unsigned i = 0; i < c->m->n_vars; i++) c->v[i] += h * c->dv[i];
+    char why[400];
+    if (c->m->step(c->v, c->dv_order ? c->dv : NULL, c->dv_order, c->work, c->x, h, why, sizeof why) != 0)
+        return eps_fail(c, "%s: %s", fn, why);
+    if (c->dv_order) {  /* each input ends the step at its polynomial's value; the derivatives are used up */
+        const unsigned n = c->m->n_vars;
+        for (unsigned i = 0; i < n; i++) {
+            double sum = 0.0;  /* Horner: v + h (d1 + h/2 (d2 + h/3 d3)) */
+            for (int k = c->dv_order; k >= 1; k--) sum = c->dv[(k - 1) * n + i] + h / (k + 1) * sum;
+            c->v[i] += h * sum;
+        }
         clear_input_derivatives(c);
     }
     c->time = t + h;
@@ -387,8 +394,8 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     return finite_state(c, fn) ? EPS_OK : EPS_ERROR;
 }
 
-/* Checks shared by the input- and output-derivative calls: the block provides them, order 1 only, and every
- * value reference names a Real of the given causality. */
+/* Checks shared by the input- and output-derivative calls: the block provides them, orders 1 to EPS_MAX_ORDER
+ * (inputs) or 1 (outputs), and every value reference names a Real of the given causality. */
 static int check_derivative_call(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
                                  const void *values, int causality)
 {
@@ -404,7 +411,10 @@ static int check_derivative_call(EpsInstance *c, const char *fn, const unsigned 
         if (var->type != EPS_REAL || var->causality != causality)
             return eps_fail(c, "%s: %s (value reference %u) is not a Real %s", fn, var->name, vr[i],
                             causality == EPS_INPUT ? "input" : "output"), 0;
-        if (order[i] != 1)
+        if (causality == EPS_INPUT && (order[i] < 1 || order[i] > EPS_MAX_ORDER))
+            return eps_fail(c, "%s: %s: derivative order %d: orders 1 to %d are accepted", fn, var->name, order[i],
+                            EPS_MAX_ORDER), 0;
+        if (causality == EPS_OUTPUT && order[i] != 1)
             return eps_fail(c, "%s: %s: derivative order %d: only order 1 is provided", fn, var->name, order[i]), 0;
     }
     return 1;
@@ -416,9 +426,14 @@ EpsStatus eps_set_input_derivatives(EpsInstance *c, const char *fn, const unsign
     if (!check_derivative_call(c, fn, vr, n, order, values, EPS_INPUT)) return EPS_ERROR;
     for (size_t i = 0; i < n; i++)
         if (!isfinite(values[i]))
-            return eps_fail(c, "%s: d/dt %s = %g: must be finite", fn, c->m->vars[vr[i]].name, values[i]);
-    for (size_t i = 0; i < n; i++) c->dv[vr[i]] = values[i];
-    c->has_dv = 1;
+            return order[i] == 1
+                   ? eps_fail(c, "%s: d/dt %s = %g: must be finite", fn, c->m->vars[vr[i]].name, values[i])
+                   : eps_fail(c, "%s: d^%d/dt^%d %s = %g: must be finite", fn, order[i], order[i],
+                              c->m->vars[vr[i]].name, values[i]);
+    for (size_t i = 0; i < n; i++) {
+        c->dv[(size_t)(order[i] - 1) * c->m->n_vars + vr[i]] = values[i];
+        if (order[i] > c->dv_order) c->dv_order = order[i];
+    }
     return EPS_OK;
 }
 
@@ -428,7 +443,7 @@ EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsig
     if (!check_derivative_call(c, fn, vr, n, order, out, EPS_OUTPUT)) return EPS_ERROR;
     double *all = calloc(c->m->n_vars, sizeof(double));
     if (!all) return eps_fail(c, "%s: out of memory", fn);
-    c->m->output_derivatives(c->v, c->dv, c->work, c->x, all);
+    c->m->output_derivatives(c->v, c->work, c->x, all);
     for (size_t i = 0; i < n; i++) out[i] = all[vr[i]];
     free(all);
     return EPS_OK;

@@ -52,8 +52,8 @@ struct EpsInstance {
     int has_stop;             /* a stop time was defined in the experiment setup */
     double stop_time;
     double *v;                /* every variable by value reference */
-    double *dv;               /* input derivatives for the next step only, by value reference */
-    int has_dv;               /* some dv was set since the last step */
+    double *dv;               /* input derivatives for the next step only: EPS_MAX_ORDER blocks by value reference */
+    int dv_order;             /* the highest derivative order set since the last step; 0 = none */
     double x[EPS_MAX_X];      /* internal state: continuous states first */
     void *work;               /* block constants and caches */
     int ready;                /* parameters validated and set up */
@@ -81,7 +81,7 @@ EpsStatus eps_set_debug_logging(EpsInstance *c, const char *fn, int on, size_t n
 EpsStatus eps_setup_experiment(EpsInstance *c, const char *fn, double start, int stop_defined, double stop);
 EpsStatus eps_exit_init(EpsInstance *c, const char *fn);
 EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h);
-/* order-1 input derivatives (held for the next step only) and output derivatives */
+/* input derivatives of orders 1 to EPS_MAX_ORDER (for the next step only) and order-1 output derivatives */
 EpsStatus eps_set_input_derivatives(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,
                                     const double *values);
 EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsigned *vr, size_t n, const int *order,

@@ -5,6 +5,7 @@
  * has a backward error below the unit roundoff, so exp(A) = r13(A/2^s)^(2^s).
  */
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "eps_linalg.h"
@@ -71,10 +72,12 @@ static void solve(int n, double *P, double *Q)
     }
 }
 
-void eps_expm(int n, const double *A, double *E)
+int eps_expm(int n, const double *A, double *E)
 {
-    double X[NMAX * NMAX] = {0}, X2[NMAX * NMAX] = {0}, X4[NMAX * NMAX] = {0}, X6[NMAX * NMAX] = {0};
-    double T[NMAX * NMAX] = {0}, U[NMAX * NMAX] = {0}, V[NMAX * NMAX] = {0};
+    double *work = calloc(7 * (size_t)n * (size_t)n, sizeof(double));
+    if (!work) return -1;
+    double *X = work, *X2 = X + n * n, *X4 = X2 + n * n, *X6 = X4 + n * n, *T = X6 + n * n, *U = T + n * n,
+           *V = U + n * n;
     const int nn = n * n;
     const double *b = PADE13;
 
@@ -113,9 +116,11 @@ void eps_expm(int n, const double *A, double *E)
         matmul(n, E, E, T);
         memcpy(E, T, sizeof(double) * nn);
     }
+    free(work);
+    return 0;
 }
 
-void eps_zoh(int n, int m, const double *A, const double *B, double h, double *Phi, double *Gamma)
+int eps_zoh(int n, int m, const double *A, const double *B, double h, double *Phi, double *Gamma)
 {
     double M[NMAX * NMAX] = {0}, E[NMAX * NMAX] = {0};
     const int N = n + m;
@@ -124,14 +129,15 @@ void eps_zoh(int n, int m, const double *A, const double *B, double h, double *P
         for (int j = 0; j < n; j++) M[i * N + j] = A[i * n + j] * h;
         for (int j = 0; j < m; j++) M[i * N + n + j] = B[i * m + j] * h;
     }
-    eps_expm(N, M, E);
+    if (eps_expm(N, M, E) != 0) return -1;
     for (int i = 0; i < n; i++) {
         for (int j = 0; j < n; j++) Phi[i * n + j] = E[i * N + j];
         for (int j = 0; j < m; j++) Gamma[i * m + j] = E[i * N + n + j];
     }
+    return 0;
 }
 
-void eps_foh(int n, int m, int q, const double *A, const double *B0, const double *B1, double h, double *Phi,
+int eps_foh(int n, int m, int q, const double *A, const double *B0, const double *B1, double h, double *Phi,
              double *Gamma0, double *Gamma1)
 {
     /* augmented state [x, v, r, s] with r' = s: x' = A x + B0 v + B1 r, r(0) = 0 */
@@ -143,12 +149,37 @@ void eps_foh(int n, int m, int q, const double *A, const double *B0, const doubl
         for (int j = 0; j < q; j++) M[i * N + n + m + j] = B1[i * q + j] * h;
     }
     for (int j = 0; j < q; j++) M[(n + m + j) * N + n + m + q + j] = h;
-    eps_expm(N, M, E);
+    if (eps_expm(N, M, E) != 0) return -1;
     for (int i = 0; i < n; i++) {
         for (int j = 0; j < n; j++) Phi[i * n + j] = E[i * N + j];
         for (int j = 0; j < m; j++) Gamma0[i * m + j] = E[i * N + n + j];
         for (int j = 0; j < q; j++) Gamma1[i * q + j] = E[i * N + n + m + q + j];
     }
+    return 0;
+}
+
+int eps_poly(int n, int m, int degree, const double *A, const double *B, double h, double *Phi, double *Gamma)
+{
+    /* augmented state [x, w_0, ..., w_degree] with w_k' = w_{k+1}, w_degree' = 0: x' = A x + B w_0 */
+    const int N = n + (degree + 1) * m;
+    double *M = calloc(2 * (size_t)N * (size_t)N, sizeof(double));
+    if (!M) return -1;
+    double *E = M + N * N;
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) M[i * N + j] = A[i * n + j] * h;
+        for (int j = 0; j < m; j++) M[i * N + n + j] = B[i * m + j] * h;
+    }
+    for (int i = n; i < N - m; i++) M[i * N + i + m] = h;
+    const int rc = eps_expm(N, M, E);
+    if (rc == 0) {
+        for (int i = 0; i < n; i++) {
+            for (int j = 0; j < n; j++) Phi[i * n + j] = E[i * N + j];
+            for (int k = 0; k <= degree; k++)
+                for (int j = 0; j < m; j++) Gamma[(k * n + i) * m + j] = E[i * N + n + k * m + j];
+        }
+    }
+    free(M);
+    return rc;
 }
 
 void eps_matvec(int rows, int cols, const double *M, const double *x, double *y)

@@ -20,6 +20,7 @@ enum { EPS_FIXED = 0, EPS_TUNABLE = 1, EPS_DISCRETE = 2, EPS_CONTINUOUS = 3 };
 enum { EPS_RULE_ANY = 0, EPS_RULE_POSITIVE = 1, EPS_RULE_NONNEGATIVE = 2 };
 
 #define EPS_MAX_X 32  /* internal state vector: continuous states first, then held values */
+#define EPS_MAX_ORDER 3  /* highest input derivative order (fmi2SetRealInputDerivatives) */
 
 typedef struct {
     const char *name;
@@ -53,9 +54,13 @@ typedef struct {
     /* Initial continuous state from the parameters. */
     void (*initial_state)(const double *v, const void *work, double *x);
     /* Co-Simulation: advance x over a communication step h > 0 (inputs as the block defines: held, or
-     * interpolated from values it keeps in x). dv: d/dt of every input by value reference for this step
-     * (fmi2SetRealInputDerivatives), each input then linear over the step; NULL when none was set. */
-    void (*step)(const double *v, const double *dv, void *work, double *x, double h);
+     * interpolated from values it keeps in x). order: the highest input derivative order set for this step
+     * (fmi2SetRealInputDerivatives), 0 if none; dv: NULL if order = 0, else EPS_MAX_ORDER blocks of n_vars
+     * values, dv[(k - 1) * n_vars + vr] the k-th derivative of input vr (0 where not set): over the step input
+     * vr is the polynomial v[vr] + sum_k dv_k t^k / k!. Returns 0, or nonzero after writing into msg why the
+     * step cannot be taken (x unchanged). */
+    int (*step)(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
+                size_t len);
     /* Every output (and non-state local) into v from x and the current inputs in v. */
     void (*outputs)(double *v, const void *work, const double *x);
     /* Model Exchange: dx/dt at x with the current inputs (NULL if n_states = 0). */
@@ -64,11 +69,10 @@ typedef struct {
      * continuous states (the ECU's command and sampled sensors) follow the inputs at every instant. Called
      * before outputs and derivatives of a Model Exchange instance; NULL if there is nothing held. */
     void (*track_inputs)(const double *v, const void *work, double *x);
-    /* Co-Simulation: d/dt of every output into dout (by value reference) from x, the inputs in v and their
-     * derivatives dv (zero after a step). NULL: no input or output derivatives (canInterpolateInputs false,
-     * maxOutputDerivativeOrder 0). */
-    void (*output_derivatives)(const double *v, const double *dv, const void *work, const double *x,
-                               double *dout);
+    /* Co-Simulation: d/dt of every output into dout (by value reference) at the end of the last step, from x
+     * (which keeps what the block needs of its inputs' rates at that instant) and the inputs in v. NULL: no
+     * input or output derivatives (canInterpolateInputs false, maxOutputDerivativeOrder 0). */
+    void (*output_derivatives)(const double *v, const void *work, const double *x, double *dout);
 } EpsModel;
 
 extern const EpsModel eps_model;

@@ -203,38 +203,44 @@ static void frozen_step(const double *v, void *work, double *x, double h)
     x[2] = zz0 * exp(-k.b3 * h) + k.a3 * h * phi1(k.b3 * h);
 }
 
-/* inputs delta, delta_dot, v and the slots x[3..5] that keep their rates of the last step */
+/* inputs delta, delta_dot, v and the slots x[3..5] that keep their rates at the end of the last step */
 static const unsigned RATE_VRS[3] = {VR_delta, VR_delta_dot, VR_v};
 #define RATE_DT 1e-7  /* models/tire.py RATE_DT */
 
-/* models/tire.py TireModel.step: with input derivatives the inputs frozen at the step's midpoint */
-static void step(const double *v, const double *dv, void *work, double *x, double h)
+/* models/tire.py TireModel.step: with input derivatives the inputs frozen at their polynomials' midpoint values */
+static int step(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
+                size_t len)
 {
     double mid[EPS_N_VARS];
-    int ramp = 0;
-    for (int i = 0; i < 3; i++) {
-        x[3 + i] = dv ? dv[RATE_VRS[i]] : 0.0;
-        ramp |= x[3 + i] != 0.0;
-    }
-    if (!ramp) {
-        frozen_step(v, work, x, h);
-        return;
-    }
+    int moving = 0;
+    (void)msg;
+    (void)len;
     memcpy(mid, v, sizeof mid);
-    for (int i = 0; i < 3; i++) mid[RATE_VRS[i]] = v[RATE_VRS[i]] + 0.5 * h * x[3 + i];
-    frozen_step(mid, work, x, h);
+    for (int i = 0; i < 3; i++) {
+        const unsigned vr = RATE_VRS[i];
+        double value = 0.0, rate = 0.0;  /* Horner: the polynomial at h/2 less v, its rate at h */
+        for (int k = order; k >= 1; k--) {
+            const double d = dv[(k - 1) * EPS_N_VARS + vr];
+            value = d + 0.5 * h / (k + 1) * value;
+            rate = d + h / k * rate;
+            moving |= d != 0.0;
+        }
+        mid[vr] = v[vr] + 0.5 * h * value;
+        x[3 + i] = rate;
+    }
+    frozen_step(moving ? mid : v, work, x, h);
+    return 0;
 }
 
 static void outputs(double *v, const void *work, const double *x);
 static void rhs(const Coefficients *k, const double *x, double *dx);
 
-/* models/tire.py TireModel.output_rates with the input rates of the last step */
-static void output_derivatives(const double *v, const double *dv, const void *work, const double *x, double *dout)
+/* models/tire.py TireModel.output_rates with the input rates at the end of the last step */
+static void output_derivatives(const double *v, const void *work, const double *x, double *dout)
 {
     static const unsigned OUT[4] = {VR_tau_load, VR_M_sa, VR_M_st, VR_beta};
     double plus[EPS_N_VARS], minus[EPS_N_VARS], xp[3], xm[3], dz[3];
     const Coefficients k = coefficients(v, (const TireWork *)work);
-    (void)dv;
     rhs(&k, x, dz);
     memcpy(plus, v, sizeof plus);
     memcpy(minus, v, sizeof minus);

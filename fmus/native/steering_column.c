@@ -6,13 +6,18 @@
  * State s = [theta_v, theta_s, omega_v, omega_s]; inputs [tau_v, tau_a, u] = [tau_driver, tau_load, tau_motor].
  * Co-Simulation: exact zero-order-hold step s+ = Phi s + Gamma w, Phi and Gamma from the matrix exponential
  * of the augmented 7x7 matrix, cached per step size; with input derivatives dw the exact first-order-hold step
- * s+ = Phi s + Gamma0 w + Gamma1 dw (10x10 matrix, cached too). Model Exchange: s' = Ac s + Bc w.
+ * s+ = Phi s + Gamma0 w + Gamma1 dw (10x10 matrix, cached too); with derivatives of order 2 or 3 the exact step of
+ * the cubic inputs (16x16 matrix: s and a chain of four integrators per input). x[4] keeps tau_driver's rate at
+ * the end of the last step (alpha_sw's output derivative). Model Exchange: s' = Ac s + Bc w.
  */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "SteeringColumn_vars.h"
 #include "eps_linalg.h"
+
+#define COLUMN_DEGREE 3  /* models/column.py POLY_DEGREE */
 
 typedef struct {
     double Ac[16], Bc[12];   /* s' = Ac s + Bc w */
@@ -20,6 +25,8 @@ typedef struct {
     double Phi[16], Gamma[12];
     double h_ramp;           /* step size of the cached first-order-hold discretization; 0 = none */
     double PhiR[16], Gamma0[12], Gamma1[12];
+    double h_poly;           /* step size of the cached polynomial-input discretization; 0 = none */
+    double PhiP[16], GammaP[(COLUMN_DEGREE + 1) * 12];
 } ColumnWork;
 
 static double total_inertia(const double *v)
@@ -54,33 +61,73 @@ static void initial_state(const double *v, const void *work, double *x)
     x[1] = v[VR_theta_s_0];
     x[2] = v[VR_omega_sw_0];
     x[3] = v[VR_omega_s_0];
+    x[4] = 0.0;
 }
 
-static void step(const double *v, const double *dv, void *work, double *x, double h)
+/* The rate at t = h of input vr's polynomial v + sum_k dv_k t^k / k! (Horner; order 0: 0). */
+static double end_rate(const double *dv, int order, unsigned vr, double h)
+{
+    double rate = 0.0;
+    for (int k = order; k >= 1; k--) rate = dv[(k - 1) * EPS_N_VARS + vr] + h / k * rate;
+    return rate;
+}
+
+static int advance(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
+                   size_t len)
 {
     ColumnWork *w = (ColumnWork *)work;
+    static const unsigned IN[3] = {VR_tau_driver, VR_tau_load, VR_tau_motor};
     const double in[3] = {v[VR_tau_driver], v[VR_tau_load], v[VR_tau_motor]};
     double a[4], b[4];
-    if (dv && (dv[VR_tau_driver] != 0.0 || dv[VR_tau_load] != 0.0 || dv[VR_tau_motor] != 0.0)) {
+    if (order >= 2) {  /* models/column.py ColumnStepper.step with derivatives: the exact polynomial step */
+        double c[3];
+        if (h != w->h_poly) {
+            if (eps_poly(4, 3, COLUMN_DEGREE, w->Ac, w->Bc, h, w->PhiP, w->GammaP) != 0)
+                return snprintf(msg, len, "out of memory for the polynomial step"), 1;
+            w->h_poly = h;
+        }
+        eps_matvec(4, 4, w->PhiP, x, a);
+        eps_matvec(4, 3, w->GammaP, in, b);
+        for (int i = 0; i < 4; i++) a[i] += b[i];
+        for (int k = 1; k <= COLUMN_DEGREE; k++) {
+            for (int j = 0; j < 3; j++) c[j] = k <= EPS_MAX_ORDER ? dv[(k - 1) * EPS_N_VARS + IN[j]] : 0.0;
+            eps_matvec(4, 3, w->GammaP + k * 12, c, b);
+            for (int i = 0; i < 4; i++) a[i] += b[i];
+        }
+        for (int i = 0; i < 4; i++) x[i] = a[i];
+        return 0;
+    }
+    if (order == 1 && (dv[VR_tau_driver] != 0.0 || dv[VR_tau_load] != 0.0 || dv[VR_tau_motor] != 0.0)) {
         const double rate[3] = {dv[VR_tau_driver], dv[VR_tau_load], dv[VR_tau_motor]};
         double r[4];
         if (h != w->h_ramp) {
-            eps_foh(4, 3, 3, w->Ac, w->Bc, w->Bc, h, w->PhiR, w->Gamma0, w->Gamma1);
+            if (eps_foh(4, 3, 3, w->Ac, w->Bc, w->Bc, h, w->PhiR, w->Gamma0, w->Gamma1) != 0)
+                return snprintf(msg, len, "out of memory for the first-order-hold step"), 1;
             w->h_ramp = h;
         }
         eps_matvec(4, 4, w->PhiR, x, a);
         eps_matvec(4, 3, w->Gamma0, in, b);
         eps_matvec(4, 3, w->Gamma1, rate, r);
         for (int i = 0; i < 4; i++) x[i] = a[i] + b[i] + r[i];
-        return;
+        return 0;
     }
     if (h != w->h) {
-        eps_zoh(4, 3, w->Ac, w->Bc, h, w->Phi, w->Gamma);
+        if (eps_zoh(4, 3, w->Ac, w->Bc, h, w->Phi, w->Gamma) != 0)
+            return snprintf(msg, len, "out of memory for the zero-order-hold step"), 1;
         w->h = h;
     }
     eps_matvec(4, 4, w->Phi, x, a);
     eps_matvec(4, 3, w->Gamma, in, b);
     for (int i = 0; i < 4; i++) x[i] = a[i] + b[i];
+    return 0;
+}
+
+static int step(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
+                size_t len)
+{
+    if (advance(v, dv, order, work, x, h, msg, len) != 0) return 1;
+    x[4] = end_rate(dv, order, VR_tau_driver, h);
+    return 0;
 }
 
 static double wheel_acceleration(const double *v, double tau_v, const double *x)
@@ -123,11 +170,12 @@ static void derivatives(const double *v, const void *work, const double *x, doub
             / total_inertia(v);
 }
 
-static void output_derivatives(const double *v, const double *dv, const void *work, const double *x, double *dout)
+/* models/column.py output_derivatives at the end of the last step: x[4] is tau_driver's rate there */
+static void output_derivatives(const double *v, const void *work, const double *x, double *dout)
 {
     double s[4];
     derivatives(v, work, x, s);  /* [omega_sw, omega_s, alpha_sw, alpha_s] */
-    column_outputs(v, dv[VR_tau_driver], s, dout);
+    column_outputs(v, x[4], s, dout);
 }
 
 const EpsModel eps_model = {
