@@ -263,12 +263,10 @@ class DerivativeExchange:
         vr = (c_uint * m)(*[v for v, d in zip(var_vr, degree) for _ in range(d)])
         order = (c_int * m)(*[k for d in degree for k in range(1, d + 1)])
         buf = (c_double * m)()
-        out = np.ctypeslib.as_array(buf)
         valued = [i for i, l in enumerate(mine) if l.signal is None]   # a signal's value is set by the exchange
         value_vr = (c_uint * len(valued))(*[var_vr[i] for i in valued])
         value_buf = (c_double * len(valued))()
-        values = np.ctypeslib.as_array(value_buf)
-        first = np.cumsum([0] + degree[:-1])
+        first = [int(f) for f in np.cumsum([0] + degree[:-1])]
         self.receivers[inst.name] = Receiver(vr=var_vr, kinds=["cubic" if c else "line" for c in cubics],
                                              entries=entries, signals=[l.signal for l in mine], stepped=valued)
         set_derivatives, set_real = inst.raw("fmi2SetRealInputDerivatives"), inst.raw("fmi2SetReal")
@@ -277,26 +275,37 @@ class DerivativeExchange:
         store, rates, constant = self.store, self.rates, self.constant
         items = list(zip(first, cubics, entries, [l.signal for l in mine]))
 
+        cached = [None, {}]   # the signals' derivatives, computed once per macro step (t)
+
+        def signal_derivatives(t, f, is_cubic, signal):
+            if cached[0] != t:
+                cached[0], cached[1] = t, {}
+            if f not in cached[1]:
+                samples = signal(np.array([t, t + h / 3.0, t + 2.0 * h / 3.0, t + left]))
+                cached[1][f] = tuple(weights @ samples) if is_cubic else ((samples[3] - samples[0]) / left,)
+            return cached[1][f]
+
         def set_derivatives_3(t):
             snap, snap_rates = self.snapshot, self.start_rates
             for f, is_cubic, (inputs, j), signal in items:
-                src, k = inputs.src[j], inputs.scale[j]
+                src = int(inputs.src[j])
                 if src in constant:
-                    out[f:f + (3 if is_cubic else 1)] = 0.0
+                    for i in range(f, f + (3 if is_cubic else 1)):
+                        buf[i] = 0.0
                 elif signal is not None:
-                    samples = signal(np.array([t, t + h / 3.0, t + 2.0 * h / 3.0, t + left]))
-                    if is_cubic:
-                        out[f:f + 3] = weights @ samples
-                    else:
-                        out[f] = (samples[3] - samples[0]) / left
-                elif is_cubic:
-                    out[f:f + 3] = hermite_derivatives(snap[src], snap_rates[src], store[src], rates[src], h)
-                    out[f:f + 3] *= k
+                    for i, d in enumerate(signal_derivatives(t, f, is_cubic, signal), f):
+                        buf[i] = d
                 else:
-                    out[f] = k * (store[src] - snap[src]) / h
+                    k = float(inputs.scale[j])
+                    v0, v1 = snap.item(src), store.item(src)
+                    if is_cubic:
+                        d1, d2, d3 = hermite_derivatives(v0, snap_rates.item(src), v1, rates.item(src), h)
+                        buf[f], buf[f + 1], buf[f + 2] = k * d1, k * d2, k * d3
+                    else:
+                        buf[f] = k * (v1 - v0) / h
             for n, i in enumerate(valued):
                 inputs, j = entries[i]
-                values[n] = snap[inputs.src[j]] * inputs.scale[j] + inputs.offset[j]
+                value_buf[n] = snap.item(int(inputs.src[j])) * float(inputs.scale[j]) + float(inputs.offset[j])
             if valued:
                 status = set_real(handle, value_vr, len(valued), value_buf)
                 if status > 1:

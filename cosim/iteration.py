@@ -6,7 +6,8 @@ those sources' store slots are the unknowns x. One evaluation G(x) restores the 
 member on (get/set FMU state) and the store, writes x into the slots, runs that part of the sweep and reads the
 slots again. Newton's method solves F(x) = G(x) - x = 0, with a finite-difference Jacobian (one evaluation per
 unknown) kept from step to step while the residual at least halves per iteration, recomputed when it does not.
-A step converges when every |F_j| <= tolerance (1 + |x_j|); otherwise the run fails naming the loop variables.
+A step converges when every |F_j| <= tolerance (1 + |x_j|) (an end derivative's F_j counts as h F_j against its
+value's 1 + |x|: what it moves the input over the step); otherwise the run fails naming the loop variables.
 
 With run.input_derivatives: 3 every cycle of connections is such a loop: each receiver sees its sources' values
 at the step's end (an interpolating one through the cubic or line from the start, cosim.interpolation; another
@@ -144,8 +145,15 @@ class IteratedGaussSeidel:
                 raise Failed(failure)
             return np.concatenate([store[slots], rates[rate_slots]]) - x
 
+        value_of_rate = np.array([spec.sources.index(src) for src in spec.rate_sources], dtype=np.intp)
+
+        def relative(r, x):
+            """|r| against 1 + |value|; an end derivative's by what it moves its input over the step, h |r|."""
+            values = x[:n_values]
+            return np.abs(r) / np.concatenate([1.0 + np.abs(values), (1.0 + np.abs(values[value_of_rate])) / h])
+
         def size(r, x):
-            return float(np.max(np.abs(r) / (1.0 + np.abs(x))))
+            return float(np.max(relative(r, x)))
 
         def step(t, recording):
             if exchange is not None:
@@ -162,7 +170,7 @@ class IteratedGaussSeidel:
                 iterations = 0
                 while size(r, x) > tol:
                     if iterations == most:
-                        worst = int(np.argmax(np.abs(r) / (1.0 + np.abs(x))))
+                        worst = int(np.argmax(relative(r, x)))
                         raise FmiFailure(None, FUNCTION, 3, t, (
                             f"the loop {'; '.join(spec.names)} did not converge in {most} iterations: "
                             f"residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "

@@ -6,7 +6,7 @@ The spec (default ``cosim/scenarios/report.yaml``) names everything the report k
 only runs scenarios, calls the reference callables the spec names and measures recorded signals.
 Spec keys: ``title``, ``intro``, ``runs`` {name: {scenario, set}}, ``references`` [{run, function,
 args, compare {recorded: reference signal}, convergence {signal, steps, algorithms, input_derivatives (orders,
-default [0, 1, 3]; 3 with gauss_seidel only), set}}], ``figures``,
+default [0, 1]; 3 with gauss_seidel only), steps_by_order {order: steps}, set}}], ``figures``,
 ``claims`` [{paper, measure, expect, format, note}].
 """
 import importlib
@@ -55,6 +55,13 @@ def load_spec(path):
     for key, run in named:
         if run not in runs:
             raise ScenarioError(key, f"unknown run {run!r}: declared runs are {', '.join(sorted(runs))}")
+    for i, r in enumerate(spec.get("references", [])):
+        conv = r.get("convergence") or {}
+        orders = conv.get("input_derivatives", [0, 1])
+        for order in conv.get("steps_by_order", {}):
+            if order not in orders:
+                raise ScenarioError(f"references[{i}].convergence.steps_by_order.{order}",
+                                    f"not one of the study's input_derivatives orders {orders}")
     return spec
 
 
@@ -121,10 +128,10 @@ class Report:
                 continue
             steps = conv["steps"]
             for algorithm in conv.get("algorithms", ["gauss_seidel"]):
-                for order in conv.get("input_derivatives", [0, 1, 3]):
+                for order in conv.get("input_derivatives", [0, 1]):
                     if order == 3 and algorithm != "gauss_seidel":
                         continue   # order 3 iterates Gauss-Seidel steps only
-                    for h in steps:
+                    for h in conv.get("steps_by_order", {}).get(order, steps):
                         over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm,
                                 "run.input_derivatives": order}
                         over.update(_substitute(conv.get("set"), h))

@@ -4,8 +4,8 @@ intro: |
   Every number below is measured on records of the co-simulation (cosim master; FMUs of the column,
   the LuGre tire and the ECU, native backend by default, the pythonfmu ones give the same records to
   1e-9) at a 1 ms communication step with inputs held over each step (the default; the convergence table
-  also shows order-1 input derivatives and order 3, the iterated cubic coupling), except the analytic
-  curves (wide pale lines in Fig. 3) and the reference errors.
+  also shows order-1 input derivatives, and for torque estimation order 3, the iterated cubic coupling),
+  except the analytic curves (wide pale lines in Fig. 3) and the reference errors.
   The paper's figures are simulations with undisclosed inputs; the driver profile, the slip-angle law,
   v_k, the observer poles and the vehicle speed of Fig. 7 are assumptions, listed in `docs/model.md`.
   The verdict says whether the measurement bears out the paper's claim; it is never tuned. Rows marked
@@ -110,6 +110,8 @@ references:
     convergence:
       signal: column.omega_sw
       steps: [0.002, 0.001, 0.0005, 0.00025]
+      input_derivatives: [0, 1, 3]
+      steps_by_order: {3: [0.004, 0.002, 0.001, 0.0005]}   # order 3 steps in Python; its 0.25 ms error nears the reference's
   - run: torque_decoupled
     function: "models.reference:simulate"
     args: {t_end: 20.0, controller: decoupled_observer, tire: true, speed: 2.7777777777777777}

@@ -807,14 +807,26 @@ static int parse_state(const EpsInstance *c, const unsigned char *buf, size_t si
     return ok;
 }
 
+/* Whether the parameters in the serialized values v (8 bytes each, possibly unaligned) differ from the
+   instance's: then the model's derived data must be set up again. */
+static int parameters_differ(const EpsInstance *c, const unsigned char *v)
+{
+    for (unsigned i = 0; i < c->m->n_vars; i++)
+        if (c->m->vars[i].causality == EPS_PARAMETER && memcmp(&c->v[i], v + 8 * (size_t)i, 8) != 0) return 1;
+    return 0;
+}
+
 static void apply_state(EpsInstance *c, const ParsedState *s)
 {
+    /* The same parameters keep the model's derived data (discretizations cached per step size): a master that
+       restores a state at every iteration of a step would otherwise recompute them at every doStep. */
+    const int again = !c->ready || !s->ready || parameters_differ(c, s->v);
     memcpy(c->v, s->v, 8 * (size_t)c->m->n_vars);
     memcpy(c->x, s->x, 8 * (size_t)c->m->n_x);
     c->time = s->time;
     c->state = s->state;
     c->ready = s->ready;
-    if (c->ready) c->m->setup(c->v, c->work);
+    if (c->ready && again) c->m->setup(c->v, c->work);
     clear_input_derivatives(c);  /* they belong to the next step of the state they were set in */
     c->dirty = 1;
 }
