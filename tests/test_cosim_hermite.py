@@ -91,7 +91,9 @@ def test_a_bad_input_derivative_order_names_the_component(value):
 
 
 def errors(name, steps, cap=None, stop=T):
-    ref = reference.simulate(t_end=stop, dt_out=0.002, **REFERENCE[name])
+    """omega_sw's RMS error / RMS with order 3 at each step, against a reference solved to rtol 1e-12 (the order-3
+    errors of the linear loops fall below the default reference's 1e-9 from 1 ms down)."""
+    ref = reference.simulate(t_end=stop, dt_out=0.002, rtol=1e-12, atol=1e-14, **REFERENCE[name])
     out, stats = [], []
     for h in steps:
         data = scenario(name, stop=stop, step=h, output_interval=h, input_derivatives=3)
@@ -112,3 +114,19 @@ def test_lqr_with_lines_between_the_end_values_is_second_order():
     assert np.all(slopes(e) >= 1.9), (e, slopes(e))
     assert e[1] < 1e-5
     assert all(s["most_iterations_in_a_step"] == 1 and s["jacobians"] == 1 for s in stats)
+
+
+@pytest.mark.parametrize("name, order", [("closed_loop_lqr", 3.5), ("closed_loop_observer", 3.5),
+                                         ("torque_estimation", 1.8)])
+def test_the_closed_loops_converge_with_order_3_from_4ms(name, order):
+    """Measured (omega_sw RMS error / RMS, first 2 s) at 4 / 2 / 1 / 0.5 ms: LQR 2.1e-5, 2.2e-8, 1.3e-9,
+    8.6e-11; observer 2.2e-5, 4.2e-6, 3.3e-8, 9.8e-10; torque estimation 3.6e-5, 3.4e-6, 5.5e-7, 1.4e-7. The
+    column and the ECU take the cubic exactly and the coupling is then fourth order; the tire freezes its inputs
+    at the step's midpoint (local error h^3), so torque estimation is second order. Order 1 diverges at 2 ms in
+    both observer loops (test_cosim_input_derivatives)."""
+    e, stats = errors(name, (0.004, 0.002, 0.001, 0.0005))
+    assert np.all(slopes(e[1:]) >= order), (e, slopes(e))
+    assert e[0] < 1e-4 and e[2] <= 1e-6            # 4 ms runs; at 1 ms far below the 0.01 % of issue 11
+    for s in stats:
+        assert s["worst_residual"] <= s["tolerance"] and s["most_iterations_in_a_step"] <= 5
+        assert s["iterations"] <= 2.1 * s["steps"]   # one or two Newton iterations per step
