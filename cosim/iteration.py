@@ -60,7 +60,7 @@ def settings(run, algorithm, components, links, order, interpolated=None):
         raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
     if run.get("step_control") is not None:
         raise ScenarioError(key, "cannot be combined with run.step_control (yet): use one of them")
-    tolerance, max_iterations = float(spec.get("tolerance", 1e-10)), int(spec.get("max_iterations", 20))
+    tolerance, max_iterations = float(spec.get("tolerance", 1e-9)), int(spec.get("max_iterations", 20))
     if not tolerance > 0:
         raise ScenarioError(f"{key}.tolerance", f"{tolerance} must be > 0")
     if max_iterations < 1:
