@@ -17,7 +17,9 @@ Order 1, per macro step from t to t + h, for an input fed by source value y (sca
 
 Order 3: the input follows k p + o, p the cubic with p(0) = y(t), dp/ds(0) = y'(t), p(h) = y(t + h) and
 dp/ds(h) = y'(t + h), the derivatives read with GetRealOutputDerivatives / GetOutputDerivatives after each
-step; the master sets the input's derivatives of order 1, 2 and 3 at t. A source without output derivatives,
+step; the master sets the input's derivatives of order 1, 2 and 3 at t. Where an input signal jumps or kinks
+(its breaks) or an event sets a value, the slopes read after the last step are left limits: at a step that
+starts there each source's output derivatives are read again once its new inputs are set (right limits). A source without output derivatives,
 or a receiver that takes order 1 only (its component's ``input_derivative_order``, from the block contract or
 the scenario; default 1, all that FMI 2's canInterpolateInputs promises), gets the line through the two end
 values; a receiver that does not interpolate holds the end value. An input signal gets the cubic through s(t),
@@ -151,6 +153,12 @@ class DerivativeExchange:
         self.start_rates = self.rates.copy()      # ... at the start of this macro step (order 3)
         self.order = plan.input_derivative_order
         self.own_begin = False   # True: the algorithm calls begin() at each macro step's start
+        # order 3: the times where an input signal jumps or kinks or an event sets a value. The slopes read
+        # after the last step are left limits there: each source's are read again once its new inputs are set.
+        self.breaks = np.array(sorted({b for l in plan.links if l.signal is not None for b in l.breaks}
+                                      | {plan.start + e.tick * plan.step for e in plan.events}), dtype=float)
+        self.at_break = False
+        self.rereaders = {}   # name -> t -> status: read the source's output derivatives into start_rates
         position = {n: i for i, n in enumerate(plan.order)}
         self.constant = set(layout.constant.values())
         self.setters, self.getters = {}, {}
@@ -168,13 +176,17 @@ class DerivativeExchange:
         self.get_names = {}
         for name, variables in wanted.items():
             self.getters[name] = self._getter(instances[name], sorted(set(variables)), layout)
+            if self.order == HERMITE and len(self.breaks):
+                self.rereaders[name] = self._getter(instances[name], sorted(set(variables)), layout,
+                                                    into=self.start_rates)
             self.get_names[name] = ("fmi3GetOutputDerivatives" if instances[name].version == 3
                                     else "fmi2GetRealOutputDerivatives")
 
     def wrap(self, slave):
         name = slave.name
         sets = ([self._begin_in_set] if slave.name == self.first_name else []) + [slave.set] + \
-            ([self.setters[name]] if name in self.setters else [])
+            ([self.setters[name]] if name in self.setters else []) + \
+            ([self._at_break(self.rereaders[name])] if name in self.rereaders else [])
         extra = [self.getters[name]] if name in self.getters else []
         set_name, get_name = self.call_names(name, slave.set_name, slave.get_name)
         return replace(slave, set=chain(sets), get=chain([slave.get] + extra),
@@ -191,6 +203,7 @@ class DerivativeExchange:
         np.copyto(self.snapshot, self.store)
         if self.order == HERMITE:
             np.copyto(self.start_rates, self.rates)
+            self.at_break = bool(len(self.breaks)) and bool(np.any(np.abs(self.breaks - t) <= 1e-9 * self.h))
         if self.first:
             np.copyto(self.previous, self.store)
             self.first = False
@@ -198,6 +211,11 @@ class DerivativeExchange:
 
     def _begin_in_set(self, t):
         return 0 if self.own_begin else self.begin(t)
+
+    def _at_break(self, reread):
+        def maybe(t):
+            return reread(t) if self.at_break else 0
+        return maybe
 
     def _setter(self, inst, mine, layout, plan, position):
         n = len(mine)
@@ -313,7 +331,8 @@ class DerivativeExchange:
             return set_derivatives(handle, vr, m, order, buf)
         return set_derivatives_3
 
-    def _getter(self, inst, variables, layout):
+    def _getter(self, inst, variables, layout, into=None):
+        """t -> status: read the output derivatives of `variables` into self.rates (or `into`), by store slot."""
         n = len(variables)
         vr = (c_uint * n)(*[inst.info.variables[v].valueReference for v in variables])
         fmi3 = inst.version == 3
@@ -322,8 +341,9 @@ class DerivativeExchange:
         out = np.ctypeslib.as_array(buf)
         slots = np.array([layout.slot[(inst.name, v)] for v in variables], dtype=np.intp)
         fn = inst.raw("fmi3GetOutputDerivatives" if fmi3 else "fmi2GetRealOutputDerivatives")
-        handle, rates = inst.handle, self.rates
-        self.sources[inst.name] = (list(vr), list(slots))
+        handle, rates = inst.handle, (self.rates if into is None else into)
+        if into is None:
+            self.sources[inst.name] = (list(vr), list(slots))
 
         def get_rates(t):
             status = fn(handle, vr, n, order, buf, n) if fmi3 else fn(handle, vr, n, order, buf)
