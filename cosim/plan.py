@@ -16,6 +16,7 @@ from . import registry as registries
 from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
+from .memo import DesignMemo
 from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
 from .signals import make_signal, signal_breaks
@@ -352,32 +353,12 @@ def _design(spec, components, base_dir):
             raise ScenarioError(f"{key}.apply_to", f"unknown component '{d['apply_to']}'"
                                 + close_names(d["apply_to"], components))
         comp = components[d["apply_to"]]
-        module_name, func_name = d["function"].split(":")
-        project = registries.registry(base_dir)
-        paths = [str(p) for p in (project.python_path if project else [])] + [str(base_dir)]
-        added = [p for p in dict.fromkeys(paths) if p not in sys.path]
-        sys.path[:0] = added
-        try:
-            try:
-                module = importlib.import_module(module_name)
-            except Exception as e:
-                raise ScenarioError(f"{key}.function", f"cannot import '{module_name}': {e}") from None
-            function = getattr(module, func_name, None)
-            if not callable(function):
-                raise ScenarioError(f"{key}.function", f"'{module_name}' has no callable '{func_name}'")
-            try:
-                values = function(**d.get("args", {}))
-            except ScenarioError:
-                raise
-            except (Exception, SystemExit) as e:  # a hook calling sys.exit() must not end the run silently
-                raise ScenarioError(f"{key}.function", f"{d['function']} raised {type(e).__name__}: {e}") from None
-        finally:
-            for p in added:
-                sys.path.remove(p)
+        values, memo = _hook_values(d, key, base_dir)
         if not isinstance(values, Mapping):
             raise ScenarioError(f"{key}.function", f"{d['function']} returned {type(values).__name__}, "
                                                    f"expected a dict {{parameter: value}}")
-        for name, value in values.items():
+        checked = {}
+        for name, value in values.items():   # the same checks for a result from the memo
             where = f"{key}.function (returned '{name}')"
             if not isinstance(name, str):
                 raise ScenarioError(where, f"parameter names must be strings, got {type(name).__name__}")
@@ -390,7 +371,40 @@ def _design(spec, components, base_dir):
                 raise ScenarioError(where, f"{value} is not a finite number")
             var = _variable(comp, name, where)
             result[(comp.name, var)] = (where, value)
+            checked[name] = value
+        if memo is not None:
+            memo.store(checked)
     return result
+
+
+def _hook_values(d, key, base_dir):
+    """(the hook's result, the DesignMemo to store it in, or None when it came from the memo)."""
+    module_name, func_name = d["function"].split(":")
+    project = registries.registry(base_dir)
+    paths = [str(p) for p in (project.python_path if project else [])] + [str(base_dir)]
+    added = [p for p in dict.fromkeys(paths) if p not in sys.path]
+    sys.path[:0] = added
+    try:
+        memo = DesignMemo(d["function"], d.get("args", {}))   # the source is found where the import would look
+        values = memo.load()
+        if values is not None:
+            return values, None
+        try:
+            module = importlib.import_module(module_name)
+        except Exception as e:
+            raise ScenarioError(f"{key}.function", f"cannot import '{module_name}': {e}") from None
+        function = getattr(module, func_name, None)
+        if not callable(function):
+            raise ScenarioError(f"{key}.function", f"'{module_name}' has no callable '{func_name}'")
+        try:
+            return function(**d.get("args", {})), memo
+        except ScenarioError:
+            raise
+        except (Exception, SystemExit) as e:  # a hook calling sys.exit() must not end the run silently
+            raise ScenarioError(f"{key}.function", f"{d['function']} raised {type(e).__name__}: {e}") from None
+    finally:
+        for p in added:
+            sys.path.remove(p)
 
 
 # --- connections, signals, events -----------------------------------------------------------------------------

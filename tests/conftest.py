@@ -1,5 +1,9 @@
-"""Session set-up: make sure the FMUs in build/fmus are built from the current sources."""
+"""Session set-up: make sure the FMUs in build/fmus are built from the current sources; the design-hook memo
+of the whole session (and of the processes tests start) goes to a temporary folder, never the user's cache."""
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -10,6 +14,8 @@ sys.path.insert(0, str(ROOT))
 import build  # noqa: E402
 
 FMU_DIR = ROOT / "build" / "fmus"
+CACHE_DIR = tempfile.mkdtemp(prefix="cosim-test-cache-")
+os.environ["COSIM_CACHE_DIR"] = CACHE_DIR
 
 
 def _stale():
@@ -50,9 +56,9 @@ def pytest_unconfigure(config):
     """Leave without tearing down the loaded FMU binaries: pythonfmu 0.7's library destructors can corrupt
     the heap at interpreter exit ("corrupted double-linked list"), which would turn a finished run into a
     crash. The summary is printed and every file is closed by now."""
-    import os
     from cosim.loaded import remove_extracted
     remove_extracted()   # os._exit skips atexit
+    shutil.rmtree(CACHE_DIR, ignore_errors=True)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(_EXIT.get("status", 0))
