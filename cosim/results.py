@@ -124,12 +124,17 @@ def axis_label(name, unit):
     return f"{name} [-]" if unit == "1" else f"{name} [{unit}]"
 
 
+# the plot layout, in inches: fixed, so no layout pass (tight_layout drew every figure twice)
+PANEL_HEIGHT, WIDTH = 1.6, 8.0
+LEFT, RIGHT, TOP, BOTTOM, GAP = 0.95, 0.2, 0.5, 0.55, 0.3
+
+
 def plot(result, directory, units=None):
     """One PNG per component (several if it has many variables): <component>.png; returns the paths.
     units: {column: unit} from the model descriptions (default: result.units if set)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg   # here: matplotlib takes ~0.3 s to import
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     directory = Path(directory)
     units = units if units is not None else getattr(result, "units", None) or {}
@@ -142,21 +147,27 @@ def plot(result, directory, units=None):
     for comp, indices in groups.items():
         for part in range(0, len(indices), MAX_PANELS):
             chunk = indices[part:part + MAX_PANELS]
-            fig, axes = plt.subplots(len(chunk), 1, sharex=True, figsize=(8, 1.6 * len(chunk) + 0.8), squeeze=False)
-            for ax, j in zip(axes[:, 0], chunk):
+            height = PANEL_HEIGHT * len(chunk) + 0.8
+            fig = Figure(figsize=(WIDTH, height))
+            FigureCanvasAgg(fig)
+            axes_height = (height - TOP - BOTTOM - GAP * (len(chunk) - 1)) / len(chunk)
+            fig.subplots_adjust(left=LEFT / WIDTH, right=1 - RIGHT / WIDTH, top=1 - TOP / height,
+                                bottom=BOTTOM / height, hspace=GAP / axes_height)
+            axes = fig.subplots(len(chunk), 1, sharex=True, squeeze=False)[:, 0]
+            for ax, j in zip(axes, chunk):
                 ax.plot(t, result.data[::stride, j], lw=1.0)
                 name = result.columns[j]
                 ax.set_ylabel(axis_label(name.split(".", 1)[1], units.get(name)), fontsize=8)
-                ax.grid(True, lw=0.3)
+                ax.yaxis.set_major_locator(MaxNLocator(4, steps=[1, 2, 2.5, 5, 10]))  # fewer ticks: each
+                ax.grid(True, lw=0.3)                                                 # costs ~1 ms to draw
                 ax.tick_params(labelsize=7)
-            axes[-1, 0].set_xlabel("time [s]")
+            axes[-1].xaxis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
+            axes[-1].set_xlabel("time [s]")
             title = comp if result.status == "ok" else f"{comp} ({result.status})"
-            fig.suptitle(title, fontsize=10)
-            fig.tight_layout()
+            fig.suptitle(title, fontsize=10, y=1 - 0.12 / height)
             suffix = "" if part == 0 else f"_{part // MAX_PANELS + 1}"
             path = directory / f"{safe_file_stem(comp)}{suffix}.png"
             fig.savefig(path, dpi=90)
-            plt.close(fig)
             paths.append(path)
     return paths
 

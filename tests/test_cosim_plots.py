@@ -1,6 +1,13 @@
-"""Run plots take their axis units from the model descriptions."""
+"""Run plots take their axis units from the model descriptions; one PNG per component (or per 8 panels)."""
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import cosim
 from cosim.results import axis_label
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_recorded_units_come_from_the_model_description(tmp_path):
@@ -17,3 +24,21 @@ def test_axis_label():
     assert axis_label("omega_sw", "rad/s") == "omega_sw [rad/s]"
     assert axis_label("mode", "1") == "mode [-]"
     assert axis_label("y", None) == "y [unit not declared]"
+
+
+def test_plot_files_and_sizes_without_pyplot(tmp_path):
+    # run in a fresh interpreter: pyplot (global figure state) must not be imported by the plots
+    code = textwrap.dedent(f"""
+        import sys
+        import numpy as np
+        from PIL import Image
+        from cosim.results import MAX_PANELS, Result, plot
+        t = np.linspace(0.0, 1.0, 9001)
+        columns = [f"a.v{{i}}" for i in range(MAX_PANELS + 1)] + ["b.w"]
+        result = Result(columns, t, np.column_stack([np.sin(t * k) for k in range(len(columns))]))
+        paths = plot(result, {str(tmp_path)!r}, units={{"b.w": "rad/s"}})
+        print([p.name for p in paths], [Image.open(p).size for p in paths], "matplotlib.pyplot" in sys.modules)
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    # 90 dpi, 8 in wide, 1.6 in per panel + 0.8 in: 8 panels, then 1, then 1
+    assert out.strip() == "['a.png', 'a_2.png', 'b.png'] [(720, 1224), (720, 216), (720, 216)] False"
