@@ -14,6 +14,7 @@ from .units import UnitMismatch, conversion
 
 
 _PARSED = {}  # (path, mtime, size) -> contract dict: YAML parsing dominated a scenario's checks
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml's parser when PyYAML has it: 7x faster
 
 
 def load_contracts(base_dir=None, key="block"):
@@ -25,7 +26,7 @@ def load_contracts(base_dir=None, key="block"):
         stamp = (str(path), stat.st_mtime_ns, stat.st_size)
         if stamp not in _PARSED:
             with open(path) as f:
-                data = yaml.safe_load(f) or {}
+                data = yaml.load(f, Loader=SAFE_LOADER) or {}
             data.setdefault("inputs", [])
             data.setdefault("outputs", [])
             _PARSED[stamp] = data

@@ -8,7 +8,6 @@ import math
 import re
 from pathlib import Path
 
-import jsonschema
 import yaml
 
 from .errors import ScenarioError, key_path
@@ -222,6 +221,7 @@ def schema():
 def _validator():
     global _VALIDATOR
     if _VALIDATOR is None:
+        import jsonschema   # here: commands that check no scenario need not import it (40 ms)
         _VALIDATOR = jsonschema.Draft202012Validator(schema())
     return _VALIDATOR
 

@@ -6,7 +6,6 @@ paper state x = [omega_v, omega_s, theta_v - theta_s]. Inputs w_all = [tau_v, ta
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from .params import param, validate
 
@@ -76,6 +75,7 @@ def paper_state(s):
 
 def zoh_discretize(A, B, h):
     """Exact discretization (Phi, Gamma) of x' = A x + B w with w held over [0, h]."""
+    from scipy.linalg import expm   # here, not at the top: scipy.linalg takes ~0.2 s to import
     n, m = A.shape[0], B.shape[1]
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
@@ -88,6 +88,7 @@ def foh_discretize(A, B0, B1, h):
     """Exact step (Phi, Gamma0, Gamma1) of x' = A x + B0 v + B1 (v1 + s tau) over tau in [0, h]:
     x(h) = Phi x(0) + Gamma0 v + Gamma1 s, for v held and a ramp of slope s on the B1 inputs
     (v must contain v1: B0 includes B1's columns at the start value)."""
+    from scipy.linalg import expm
     n, m, q = A.shape[0], B0.shape[1], B1.shape[1]
     M = np.zeros((n + m + 2 * q, n + m + 2 * q))
     M[:n, :n] = A

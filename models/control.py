@@ -3,7 +3,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 from .column import ColumnParams, state_space
 
@@ -26,6 +25,7 @@ def lqr_weights(q1, q2):
 
 def lqr(A, B, Q, R):
     """Continuous-time LQR gain K (u = -K x) from scipy's CARE solver."""
+    from scipy.linalg import solve_continuous_are   # here, not at the top: scipy.linalg takes ~0.2 s to import
     R = np.atleast_2d(R)
     P = solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ P)

@@ -1,11 +1,15 @@
-"""Run plots take their axis units from the model descriptions; one PNG per component (or per 8 panels)."""
+"""Run plots take their axis units from the model descriptions; one PNG per component (or per 8 panels);
+results.csv keeps the bytes numpy.savetxt wrote."""
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 import cosim
-from cosim.results import axis_label
+from cosim.results import CSV_CHUNK, Result, axis_label, write_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,3 +46,18 @@ def test_plot_files_and_sizes_without_pyplot(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     # 90 dpi, 8 in wide, 1.6 in per panel + 0.8 in: 8 panels, then 1, then 1
     assert out.strip() == "['a.png', 'a_2.png', 'b.png'] [(720, 1224), (720, 216), (720, 216)] False"
+
+
+@pytest.mark.parametrize("rows, cols", [(0, 3), (1, 1), (CSV_CHUNK + 1, 2), (2 * CSV_CHUNK + 5, 4)])
+def test_results_csv_has_the_bytes_numpy_savetxt_writes(tmp_path, rows, cols):
+    rng = np.random.default_rng(rows)
+    data = rng.normal(size=(rows, cols)) * 10.0 ** rng.integers(-20, 20, size=(rows, cols))
+    if rows > 3:
+        data[1:4, 0] = [np.nan, -np.inf, -0.0]
+    t = np.arange(rows) * 1e-3
+    columns = [f"c.v{i}" for i in range(cols)]
+    write_csv(Result(columns, t, data), tmp_path / "new.csv")
+    table = np.column_stack([t, data]) if rows else np.zeros((0, cols + 1))
+    np.savetxt(tmp_path / "old.csv", table, delimiter=",", header=",".join(["time"] + columns), comments="",
+               fmt="%.12g")
+    assert (tmp_path / "new.csv").read_bytes() == (tmp_path / "old.csv").read_bytes()
