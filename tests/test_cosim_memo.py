@@ -1,7 +1,9 @@
-"""The design-hook memo: hit, miss, invalidation on a source change, corrupt entries, validation, turned off."""
+"""The design-hook memo: hit, miss, invalidation on a source change, corrupt entries, validation, turned off;
+a shipped scenario gives the same results from the memo without importing the hook's package."""
 import importlib
 import json
 import os
+import subprocess
 import sys
 import textwrap
 from pathlib import Path
@@ -179,3 +181,21 @@ def test_cache_folder(monkeypatch, tmp_path):
 
 def test_the_suite_never_uses_the_user_cache():
     assert Path(os.environ["COSIM_CACHE_DIR"]).name.startswith("cosim-test-cache-")
+
+
+def test_a_shipped_scenario_from_the_memo_gives_the_same_results_without_scipy(tmp_path):
+    # two fresh processes on one cache folder: the first designs the ECU (scipy), the second reads the memo
+    code = textwrap.dedent("""
+        import sys
+        import cosim
+        result = cosim.run("cosim/scenarios/torque_estimation.yaml", overrides={"run.stop": 0.5})
+        cosim.write_results(result, sys.argv[1], plots=False)
+        print(sorted({m.split(".")[0] for m in sys.modules} & {"scipy", "models"}))
+    """)
+    env = dict(os.environ, COSIM_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop("COSIM_NO_CACHE", None)
+    root = Path(__file__).resolve().parents[1]
+    seen = [subprocess.run([sys.executable, "-c", code, str(tmp_path / out)], cwd=root, env=env, check=True,
+                           capture_output=True, text=True).stdout.strip() for out in ("miss", "hit")]
+    assert seen == ["['models', 'scipy']", "[]"]
+    assert (tmp_path / "hit" / "results.csv").read_bytes() == (tmp_path / "miss" / "results.csv").read_bytes()
