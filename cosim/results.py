@@ -81,7 +81,7 @@ def write_csv(result, path):
     wrote, formatted a chunk of rows per % call instead of one call per row (about 20 % less time)."""
     table = np.column_stack([result.time, result.data]) if len(result.time) else np.zeros((0, len(result.columns) + 1))
     row = ",".join(["%.12g"] * table.shape[1]) + "\n"
-    with open(path, "w", encoding="latin-1") as f:
+    with open(path, "w", encoding="utf-8") as f:
         f.write(",".join(["time"] + result.columns) + "\n")
         for start in range(0, len(table), CSV_CHUNK):
             chunk = table[start:start + CSV_CHUNK]
@@ -133,7 +133,7 @@ def axis_label(name, unit):
     return f"{name} [-]" if unit == "1" else f"{name} [{unit}]"
 
 
-# the plot layout, in inches: fixed, so no layout pass (tight_layout drew every figure twice)
+# the plot layout, in inches: fixed, so no layout pass (tight_layout measured every label of a figure first)
 PANEL_HEIGHT, WIDTH = 1.6, 8.0
 LEFT, RIGHT, TOP, BOTTOM, GAP = 0.95, 0.2, 0.5, 0.55, 0.3
 

@@ -55,7 +55,7 @@ def test_results_csv_has_the_bytes_numpy_savetxt_writes(tmp_path, rows, cols):
     if rows > 3:
         data[1:4, 0] = [np.nan, -np.inf, -0.0]
     t = np.arange(rows) * 1e-3
-    columns = [f"c.v{i}" for i in range(cols)]
+    columns = [f"c.v{i}" for i in range(cols - 1)] + ["c.\u03b8_sw"]   # FMU variable names may be any Unicode
     write_csv(Result(columns, t, data), tmp_path / "new.csv")
     table = np.column_stack([t, data]) if rows else np.zeros((0, cols + 1))
     np.savetxt(tmp_path / "old.csv", table, delimiter=",", header=",".join(["time"] + columns), comments="",
