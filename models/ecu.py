@@ -262,6 +262,27 @@ class EcuStepper:
                     cx[TORQUE_OFFSET[mode.torques][0]] -= self.k_ff
         return F + np.outer(Bu, cx), Bw + np.outer(Bu, cw)
 
+    @staticmethod
+    def poly_blocks(mode):
+        """{observer key: indices into z[0:15]}: each observer with the observers its command reads (its
+        estimate's and, with feedforward, its torque estimate's). The closed loop is block triangular (an observer
+        the command does not read feeds nothing back), so each such subsystem is exact on its own; stepping
+        them apart keeps the decoupled observer's badly scaled exponential out of the others' steps."""
+        read = set()
+        if mode.command and mode.estimate != "measured":
+            read.add(OBSERVER_STATE[mode.estimate])
+        if mode.command and mode.feedforward and mode.torques != "known":
+            read.add(OBSERVER_STATE[mode.torques])
+        blocks = {}
+        for key in ("x3", "xe", "xd"):
+            idx = []
+            for other in ("x3", "xe", "xd"):
+                if other == key or other in read:
+                    first, n = LAYOUT[other]
+                    idx += range(first, first + n)
+            blocks[key] = np.array(idx)
+        return blocks
+
     def step_poly(self, mode, z, sensors, measured, known_torques, h, derivatives):
         """z after a step whose inputs are polynomials: sensors, measured and known_torques are their values at
         the step's start, derivatives[k - 1] = (sensor, measured, known-torque derivatives of order k).
@@ -269,7 +290,8 @@ class EcuStepper:
         The command law runs continuously: u(t) = -K x_hat(t) (- k_ff tau_v_hat(t); 0 in off; -K x_meas(t) in
         state_feedback) at every instant, and all three observers integrate with that u(t) and the input
         polynomials. With u eliminated this is one linear system of the 15 observer states driven by the 7
-        inputs (``closed_loop``), stepped exactly (``column.poly_discretize``, cached per mode and h). At the
+        inputs (``closed_loop``), stepped exactly (``column.poly_discretize``, cached per mode and h) in the blocks
+        of ``poly_blocks``. At the
         end the inputs are sampled as in ``step``: y_prev, x_meas and u = command(end). Sensor noise (a sampled-
         sensor model) cannot be given to a continuous command: an error."""
         for name, sigma in zip(("noise_omega_s", "noise_tau_torsion"), self.noise_rms):
@@ -278,17 +300,21 @@ class EcuStepper:
                                  f"order-1 inputs, not input derivatives of order {len(derivatives)}")
         if (mode.name, h) != self._poly_key:
             A, B = self.closed_loop(mode)
-            self._poly = column.poly_discretize(A, B, h, POLY_DEGREE)
+            self._poly = {key: (idx, column.poly_discretize(A[np.ix_(idx, idx)], B[idx], h, POLY_DEGREE))
+                          for key, idx in self.poly_blocks(mode).items()}
             self._poly_key = (mode.name, h)
-        Phi, Gammas = self._poly
         w = np.concatenate([np.asarray(known_torques, float), np.asarray(sensors, float), np.asarray(measured, float)])
         d = [np.concatenate([np.asarray(k, float), np.asarray(s, float), np.asarray(m, float)])
              for s, m, k in derivatives]
         z = z.copy()
-        X = Phi @ z[:N_OBSERVER] + Gammas[0] @ w
-        for Gamma, dk in zip(Gammas[1:], d):
-            X = X + Gamma @ dk
-        z[:N_OBSERVER] = X
+        X = z[:N_OBSERVER].copy()
+        for key, (idx, (Phi, Gammas)) in self._poly.items():
+            x = Phi @ X[idx] + Gammas[0] @ w
+            for Gamma, dk in zip(Gammas[1:], d):
+                x = x + Gamma @ dk
+            first, n = LAYOUT[key]
+            own = (idx >= first) & (idx < first + n)
+            z[first:first + n] = x[own]
         w_end, rate_end = taylor_at(w, d, h)
         z[LAYOUT["tick"][0]] += 1.0
         self.part(z, "x_meas_rate")[:] = rate_end[4:7]

@@ -40,13 +40,20 @@ typedef struct {
 #define ECU_N_POLY_IN 7  /* models/ecu.py POLY_INPUTS: the known torques, the sensors, the measured state */
 #define ECU_DEGREE 3     /* models/polynomial.py POLY_DEGREE */
 
+/* models/ecu.py EcuStepper.poly_blocks: one observer and the observers the command reads, stepped together */
+typedef struct {
+    int n, idx[ECU_N_OBS];   /* the block's states in x */
+    int first, count;        /* the observer it updates */
+    double Phi[ECU_N_OBS * ECU_N_OBS], Gamma[(ECU_DEGREE + 1) * ECU_N_OBS * ECU_N_POLY_IN];
+} PolyBlock;
+
 typedef struct {
     Observer known, ext, dec;
     double h;            /* step size of the cached discretizations; 0 = none */
     double h_ramp;       /* the same for the ramps of every input */
     double h_poly;       /* the same for the polynomial step of mode poly_mode */
     int poly_mode;
-    double PhiP[ECU_N_OBS * ECU_N_OBS], GammaP[(ECU_DEGREE + 1) * ECU_N_OBS * ECU_N_POLY_IN];
+    PolyBlock poly[3];   /* x3, xe, xd, each with the observers the command reads */
 } EcuWork;
 
 /* F = Ax - Lx C, Bin = [Bx | Lx] for the outputs omega_s (state 1) and k * torsion (state 2) */
@@ -308,19 +315,47 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
                         first ? v[VR_noise_omega_s] : v[VR_noise_tau_torsion], order), 1;
     }
     if (h != w->h_poly || mode != w->poly_mode) {
-        double A[ECU_N_OBS * ECU_N_OBS], B[ECU_N_OBS * ECU_N_POLY_IN];
+        static const int FIRST[3] = {ECU_X3, ECU_XE, ECU_XD}, COUNT[3] = {ECU_N_X3, ECU_N_XE, ECU_N_XD};
+        double A[ECU_N_OBS * ECU_N_OBS], B[ECU_N_OBS * ECU_N_POLY_IN], Ab[ECU_N_OBS * ECU_N_OBS],
+               Bb[ECU_N_OBS * ECU_N_POLY_IN];
+        int read[3];
         closed_loop(v, w, mode, A, B);
-        if (eps_poly(ECU_N_OBS, ECU_N_POLY_IN, ECU_DEGREE, A, B, h, w->PhiP, w->GammaP) != 0)
-            return snprintf(msg, len, "out of memory for the polynomial step"), 1;
+        for (int o = 0; o < 3; o++) {
+            read[o] = ECU_COMMAND_ON[mode] && ((ECU_ESTIMATE_AT[mode] == FIRST[o])
+                      || (ECU_FEEDFORWARD[mode] && ECU_DRIVER_TORQUE_AT[mode] >= FIRST[o]
+                          && ECU_DRIVER_TORQUE_AT[mode] < FIRST[o] + COUNT[o]));
+        }
+        for (int o = 0; o < 3; o++) {
+            PolyBlock *pb = &w->poly[o];
+            pb->n = 0;
+            pb->first = FIRST[o];
+            pb->count = COUNT[o];
+            for (int q = 0; q < 3; q++)
+                if (q == o || read[q])
+                    for (int i = 0; i < COUNT[q]; i++) pb->idx[pb->n++] = FIRST[q] + i;
+            for (int i = 0; i < pb->n; i++) {
+                for (int j = 0; j < pb->n; j++) Ab[i * pb->n + j] = A[pb->idx[i] * ECU_N_OBS + pb->idx[j]];
+                for (int j = 0; j < ECU_N_POLY_IN; j++) Bb[i * ECU_N_POLY_IN + j] = B[pb->idx[i] * ECU_N_POLY_IN + j];
+            }
+            if (eps_poly(pb->n, ECU_N_POLY_IN, ECU_DEGREE, Ab, Bb, h, pb->Phi, pb->Gamma) != 0)
+                return snprintf(msg, len, "out of memory for the polynomial step"), 1;
+        }
         w->h_poly = h;
         w->poly_mode = mode;
     }
-    eps_matvec(ECU_N_OBS, ECU_N_OBS, w->PhiP, x, X);
-    for (int k = 0; k <= ECU_DEGREE; k++) {
-        for (int j = 0; j < ECU_N_POLY_IN; j++)
-            in[j] = k == 0 ? v[POLY_VRS[j]] : k <= order ? dv[(k - 1) * EPS_N_VARS + POLY_VRS[j]] : 0.0;
-        eps_matvec(ECU_N_OBS, ECU_N_POLY_IN, w->GammaP + k * ECU_N_OBS * ECU_N_POLY_IN, in, b);
-        for (int i = 0; i < ECU_N_OBS; i++) X[i] += b[i];
+    for (int o = 0; o < 3; o++) {
+        const PolyBlock *pb = &w->poly[o];
+        double xb[ECU_N_OBS], a[ECU_N_OBS];
+        for (int i = 0; i < pb->n; i++) xb[i] = x[pb->idx[i]];
+        eps_matvec(pb->n, pb->n, pb->Phi, xb, a);
+        for (int k = 0; k <= ECU_DEGREE; k++) {
+            for (int j = 0; j < ECU_N_POLY_IN; j++)
+                in[j] = k == 0 ? v[POLY_VRS[j]] : k <= order ? dv[(k - 1) * EPS_N_VARS + POLY_VRS[j]] : 0.0;
+            eps_matvec(pb->n, ECU_N_POLY_IN, pb->Gamma + k * pb->n * ECU_N_POLY_IN, in, b);
+            for (int i = 0; i < pb->n; i++) a[i] += b[i];
+        }
+        for (int i = 0; i < pb->n; i++)
+            if (pb->idx[i] >= pb->first && pb->idx[i] < pb->first + pb->count) X[pb->idx[i]] = a[i];
     }
     memcpy(x, X, sizeof X);
     /* the inputs at the end of the step and their rates there (Horner, as the glue) */
