@@ -207,8 +207,9 @@ class EcuStepper:
 
         The ramp of u extrapolates the ECU's inner loop x_hat -> u -> x_hat explicitly (eigenvalues of F - B K
         near -660 +- 3100j 1/s for the known-input design): the observer loops are stable at order 1 up to about
-        1.2 ms, not at 2 ms (docs/cosim.md). Closing that loop inside the step instead (u = -K x_hat at every
-        instant) leaves a growing mode at 100-160 rad/s at every step from 1 ms up: rejected."""
+        1.2 ms, not at 2 ms (docs/cosim.md). Closing that loop inside the step (u = -K x_hat at every instant)
+        with these linear sensor inputs leaves a growing mode at 100-160 rad/s from 1 ms up; with the sensors
+        cubic over the step (the master's iterated Hermite interpolation) it is exact: ``step_poly``."""
         if h != self._h_ramp:
             self._ramps = {name: column.foh_discretize(F, Bin, Bin, h) for name, (F, Bin, _) in self.systems.items()}
             self._h_ramp = h

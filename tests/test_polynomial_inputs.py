@@ -180,9 +180,14 @@ def test_ecu_output_derivatives_at_the_end_are_the_trajectory_s(mode):
 
 # ---- the coupled step map ------------------------------------------------------------------------------------
 
-def hermite(v0, d0, v1, d1, h):
-    """Derivatives of orders 1..3 at the start of the cubic through (v0, d0) and (v1, d1) over h."""
+def hermite(v0, d0, v1, d1, h, degree=3):
+    """Derivatives of orders 1..3 at the start of the interpolant over h: degree 3 the cubic through (v0, d0) and
+    (v1, d1), degree 2 the quadratic through (v0, d0) and v1, degree 1 the line through v0 and v1."""
     a, b = v1 - v0 - h * d0, d1 - d0
+    if degree == 1:
+        return [(v1 - v0) / h, 0.0 * a, 0.0 * a]
+    if degree == 2:
+        return [d0, 2 * a / h ** 2, 0.0 * a]
     return [d0, 6 * a / h ** 2 - 2 * b / h, -12 * a / h ** 3 + 6 * b / h ** 2]
 
 
@@ -194,10 +199,11 @@ def coupled(mode_name, design):
     return mode, ecu.EcuStepper(P, design), column.ColumnStepper(P)
 
 
-def hermite_step_map_radius(mode_name, design, h):
+def hermite_step_map_radius(mode_name, design, h, degree=3):
     """Spectral radius of one macro step of column + ECU (tau_load, tau_driver = 0) with every coupling the cubic
-    Hermite interpolant of its source at both ends, the step iterated to its fixed point (the map is linear:
-    one solve); eigenvalues 1 (angle integrator, sample counter) left out."""
+    Hermite interpolant of its source at both ends (or the interpolant of ``hermite``'s degree), the step
+    iterated to its fixed point (the map is linear: one solve); eigenvalues 1 (angle integrator, sample counter)
+    left out. The ECU's command runs continuously (its polynomial step) whatever the degree."""
     mode, stepper, col = coupled(mode_name, design)
     none = (0.0, 0.0)
 
@@ -209,11 +215,11 @@ def hermite_step_map_radius(mode_name, design, h):
 
         def run(end):
             u1, ud1 = end
-            du = hermite(u0, ud0, u1, ud1, h)
+            du = hermite(u0, ud0, u1, ud1, h, degree)
             s1 = col.step(s, 0.0, 0.0, u0, h, derivatives=[np.array([0.0, 0.0, dk]) for dk in du])
             y1 = np.array([column.outputs(P, s1, 0.0)[n] for n in SENSED])
             yd1 = np.array([column.output_derivatives(P, s1, 0.0, 0.0, u1)[n] for n in SENSED])
-            dy = hermite(y0, yd0, y1, yd1, h)
+            dy = hermite(y0, yd0, y1, yd1, h, degree)
             z1 = stepper.step(mode, z, y0[:2], y0[2:], none, h, derivatives=[(dk[:2], dk[2:], none) for dk in dy])
             return np.concatenate([s1, z1]), np.array([z1[ecu.LAYOUT["u"][0]],
                                                        stepper.output_rates(mode, z1, none)["tau_motor"]])
@@ -253,6 +259,13 @@ def test_cubic_hermite_coupling_has_the_exact_spectral_radius(mode):
         want, slowest = exact_radius(mode, LOOPS[mode], h)
         assert want == pytest.approx(np.exp(slowest * h), abs=1e-10)
         assert hermite_step_map_radius(mode, LOOPS[mode], h) == pytest.approx(want, abs=1e-4)
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_lower_degree_interpolation_is_unstable_at_2ms(degree):
+    """The continuous command alone is not enough: a line or a quadratic between the ends leaves the loop
+    unstable at 2 ms."""
+    assert hermite_step_map_radius("observer_known_inputs", LOOPS["observer_known_inputs"], 0.002, degree) > 1.0
 
 
 def test_the_order_1_ramp_diverges_at_2ms():

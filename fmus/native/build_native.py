@@ -73,7 +73,7 @@ class NativeBlock:
     n_x: int = None             # internal state length (default: the continuous states)
     rules: dict = dataclasses.field(default_factory=dict)  # rules of parameters outside ``params``
     tables: object = None       # function -> extra C lines generated from models/ (e.g. the ECU modes)
-    derivatives: bool = False   # order-1 input derivatives (FMI 2) and output derivatives (FMI 2 and 3)
+    derivatives: bool = False   # input derivatives of orders 1-3 (FMI 2), order-1 output derivatives (FMI 2, 3)
 
     def __post_init__(self):
         if self.n_x is None:

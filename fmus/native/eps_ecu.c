@@ -19,6 +19,10 @@
  * the end of the step, the known torques ramp with their rates and u ramps with the slope announced as the
  * output derivative of tau_motor (the slope its receiver gets); the output derivatives are the observers'
  * derivatives at the last sample, the measured state's slope over the last step and the known torques' rates.
+ * With derivatives of order 2 or 3 (models/ecu.py step_poly) the command law runs continuously within the step:
+ * u(t) = -K x_hat(t), and each observer with the observers the command reads is one linear system driven by the
+ * input polynomials, stepped exactly (eps_poly, cached per mode and step size); output derivatives at the end of
+ * the step from the end state and the inputs and rates there (kept in x: known_rate, x_meas_rate).
  * Model Exchange: the same observers in continuous time with u computed at every instant.
  */
 #include <math.h>
