@@ -154,7 +154,7 @@ def test_column_output_derivatives_at_the_end_are_the_trajectory_s():
     w1, r1 = taylor_at(w, d, h)
     got = column.output_derivatives(P, s1, *w1, tau_v_rate=r1[0])
     fd = central(outputs_at, h, 1e-5)
-    assert rel([got[n] for n in names], fd) <= 1e-8
+    assert rel([got[n] for n in names], fd) <= 1e-10   # measured 8e-13
 
 
 @pytest.mark.parametrize("mode", ["state_feedback", "observer_known_inputs", "assist_preserving"])
@@ -175,7 +175,7 @@ def test_ecu_output_derivatives_at_the_end_are_the_trajectory_s(mode):
     z1 = stepper.step(m, z0, *split(w0)[:2], tuple(w0[0:2]), h, derivatives=[split(dk) for dk in d])
     got = stepper.output_rates(m, z1, tuple(taylor_at(w0, d, h)[0][0:2]))
     fd = central(outputs_at, h, 2e-6)
-    assert rel([got[n] for n in ECU_OUT], fd) <= 1e-8
+    assert rel([got[n] for n in ECU_OUT], fd) <= 1e-9   # measured 8e-13 to 4e-11
 
 
 # ---- the coupled step map ------------------------------------------------------------------------------------
