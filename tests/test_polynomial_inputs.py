@@ -88,16 +88,24 @@ def split(w):
     return w[2:4], w[4:7], w[0:2]
 
 
-@pytest.mark.parametrize("mode", ecu.MODE_NAMES)
-def test_ecu_polynomial_step_is_the_continuous_controller(mode):
-    rng = np.random.default_rng(7)
+def ecu_case(mode, seed, h=0.002):
+    """(mode, stepper, z0, w0, d): a perturbed start and cubic inputs (POLY_INPUTS order) for one ECU step."""
+    rng = np.random.default_rng(seed)
     m = ecu.mode_by_name(mode)
     stepper = ecu.EcuStepper(P, control.design_ecu(P))
-    h = 0.002
     z0 = ecu_start(stepper, m, rng)
-    w0 = np.array([0.3, -0.2, 0.12, 0.4, 0.25, 0.12, 0.004])
-    d = cubic(rng, 7, 0.05, h)
-    z1 = stepper.step(m, z0, *split(w0)[:2], tuple(split(w0)[2]), h, derivatives=[split(dk) for dk in d])
+    return m, stepper, z0, np.array([0.3, -0.2, 0.12, 0.4, 0.25, 0.12, 0.004]), cubic(rng, 7, 0.05, h)
+
+
+def ecu_poly_step(stepper, m, z0, w0, d, t):
+    return stepper.step(m, z0, *split(w0)[:2], tuple(split(w0)[2]), t, derivatives=[split(dk) for dk in d])
+
+
+@pytest.mark.parametrize("mode", ecu.MODE_NAMES)
+def test_ecu_polynomial_step_is_the_continuous_controller(mode):
+    h = 0.002
+    m, stepper, z0, w0, d = ecu_case(mode, 7, h)
+    z1 = ecu_poly_step(stepper, m, z0, w0, d, h)
     want = exact(ecu_rhs(stepper, m, z0, w0, d), z0[:ecu.N_OBSERVER], h)
     assert rel(z1[:ecu.N_OBSERVER], want) <= 1e-9
     # sampled at the end: the sensors, the measured state, the command of the end state
@@ -159,21 +167,13 @@ def test_column_output_derivatives_at_the_end_are_the_trajectory_s():
 
 @pytest.mark.parametrize("mode", ["state_feedback", "observer_known_inputs", "assist_preserving"])
 def test_ecu_output_derivatives_at_the_end_are_the_trajectory_s(mode):
-    rng = np.random.default_rng(5)
-    m = ecu.mode_by_name(mode)
-    stepper = ecu.EcuStepper(P, control.design_ecu(P))
     h = 0.002
-    z0 = ecu_start(stepper, m, rng)
-    w0 = np.array([0.3, -0.2, 0.12, 0.4, 0.25, 0.12, 0.004])
-    d = cubic(rng, 7, 0.05, h)
+    m, stepper, z0, w0, d = ecu_case(mode, 5, h)
 
     def outputs_at(t):
-        z = ecu.EcuStepper(P, control.design_ecu(P)).step(m, z0, *split(w0)[:2], tuple(w0[0:2]), t,
-                                                          derivatives=[split(dk) for dk in d])
-        out = stepper.outputs(m, z, tuple(taylor_at(w0, d, t)[0][0:2]))
+        out = stepper.outputs(m, ecu_poly_step(stepper, m, z0, w0, d, t), tuple(taylor_at(w0, d, t)[0][0:2]))
         return [out[n] for n in ECU_OUT]
-    z1 = stepper.step(m, z0, *split(w0)[:2], tuple(w0[0:2]), h, derivatives=[split(dk) for dk in d])
-    got = stepper.output_rates(m, z1, tuple(taylor_at(w0, d, h)[0][0:2]))
+    got = stepper.output_rates(m, ecu_poly_step(stepper, m, z0, w0, d, h), tuple(taylor_at(w0, d, h)[0][0:2]))
     fd = central(outputs_at, h, 2e-6)
     assert rel([got[n] for n in ECU_OUT], fd) <= 1e-9   # measured 8e-13 to 4e-11
 
