@@ -275,9 +275,9 @@ class EcuStepper:
         if mode.command and mode.feedforward and mode.torques != "known":
             read.add(OBSERVER_STATE[mode.torques])
         blocks = {}
-        for key in ("x3", "xe", "xd"):
+        for key in OBSERVER_STATE.values():
             idx = []
-            for other in ("x3", "xe", "xd"):
+            for other in OBSERVER_STATE.values():
                 if other == key or other in read:
                     first, n = LAYOUT[other]
                     idx += range(first, first + n)
@@ -291,10 +291,10 @@ class EcuStepper:
         The command law runs continuously: u(t) = -K x_hat(t) (- k_ff tau_v_hat(t); 0 in off; -K x_meas(t) in
         state_feedback) at every instant, and all three observers integrate with that u(t) and the input
         polynomials. With u eliminated this is one linear system of the 15 observer states driven by the 7
-        inputs (``closed_loop``), stepped exactly (``column.poly_discretize``, cached per mode and h) in the blocks
-        of ``poly_blocks``. At the
-        end the inputs are sampled as in ``step``: y_prev, x_meas and u = command(end). Sensor noise (a sampled-
-        sensor model) cannot be given to a continuous command: an error."""
+        inputs (``closed_loop``), stepped exactly in the blocks of ``poly_blocks`` (``column.poly_discretize``,
+        cached per mode and h). At the end the inputs are sampled as in ``step``: y_prev, x_meas and
+        u = command(end). Sensor noise (a sampled-sensor model) cannot be given to a continuous command: an
+        error."""
         for name, sigma in zip(("noise_omega_s", "noise_tau_torsion"), self.noise_rms):
             if sigma > 0:
                 raise ValueError(f"{name} = {sigma:g}: sensor noise models sampled sensors and needs held or "
