@@ -104,6 +104,7 @@ def poly_discretize(A, B, h, degree):
     """Exact step (Phi, [Gamma_0, ..., Gamma_degree]) of x' = A x + B w(t) for the polynomial input
     w(t) = sum_k c_k t^k / k!, t in [0, h]: x(h) = Phi x(0) + sum_k Gamma_k c_k (c_k: the k-th derivative of w
     at t = 0). The matrix exponential of x augmented with a chain of degree + 1 integrators per input."""
+    from scipy.linalg import expm
     n, m = B.shape
     N = n + (degree + 1) * m
     M = np.zeros((N, N))

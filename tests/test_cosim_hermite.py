@@ -90,13 +90,17 @@ def test_a_bad_input_derivative_order_names_the_component(value):
     assert "components.column.input_derivative_order" in str(e.value)
 
 
-def errors(name, steps, cap=None, stop=T):
+def errors(name, steps, cap=None, stop=T, t_release=16.0):
     """omega_sw's RMS error / RMS with order 3 at each step, against a reference solved to rtol 1e-12 (the order-3
     errors of the linear loops fall below the default reference's 1e-9 from 1 ms down)."""
-    ref = reference.simulate(t_end=stop, dt_out=0.002, rtol=1e-12, atol=1e-14, **REFERENCE[name])
+    ref = reference.simulate(t_end=stop, dt_out=0.002, rtol=1e-12, atol=1e-14, t_release=t_release,
+                             **REFERENCE[name])
     out, stats = [], []
     for h in steps:
         data = scenario(name, stop=stop, step=h, output_interval=h, input_derivatives=3)
+        for signal in data["inputs"]:
+            if signal["type"] == "driver_profile":
+                signal["t_release"] = t_release
         if cap:
             for comp in data["components"].values():
                 comp["input_derivative_order"] = cap
@@ -130,3 +134,14 @@ def test_the_closed_loops_converge_with_order_3_from_4ms(name, order):
     for s in stats:
         assert s["worst_residual"] <= s["tolerance"] and s["most_iterations_in_a_step"] <= 5
         assert s["iterations"] <= 2.1 * s["steps"]   # one or two Newton iterations per step
+
+
+@pytest.mark.parametrize("name, at_1ms, order", [("closed_loop_lqr", 1e-7, 3.5), ("closed_loop_observer", 1e-5, 3.0),
+                                                 ("torque_estimation", 1e-5, 1.8)])
+def test_the_release_inside_the_run_keeps_the_order(name, at_1ms, order):
+    """The driver torque jumps at 1 s. The slopes read after the step that ends there are left limits; the master
+    reads them again once the new inputs are set, and the FMUs then give the derivatives at the start of the
+    pending step. Measured at 2 / 1 / 0.5 ms: LQR 7.8e-7, 4.9e-8, 3.1e-9; observer 1.6e-4, 1.2e-6, 3.4e-8;
+    torque estimation 1.7e-5, 2.5e-6, 3.4e-7 (left limits: 2e-4 after the release at 1 ms, second order)."""
+    e, _ = errors(name, (0.002, 0.001, 0.0005), t_release=1.0)
+    assert e[1] <= at_1ms and slopes(e)[-1] >= order, (e, slopes(e))

@@ -216,3 +216,26 @@ def test_ecu_ramp_step_and_output_derivatives_match_python(mode):
         worst = max(worst, np.max(np.abs(got - a)) / np.max(np.abs(a)), np.max(np.abs(got_rate - b)) / np.max(np.abs(b)))
     assert worst <= ECU_RTOL.get(mode, 1e-9)
     f.free()
+
+
+def test_output_derivatives_before_a_step_are_those_at_its_start():
+    """Asked for between setting input derivatives and doStep, the output derivatives use the pending inputs'
+    start slopes (what a master needs where an input jumps); after the step, the end-of-step rates again."""
+    h = 1e-3
+    f = column_fmu()
+    f.set(**W0)
+    set_rates(f, RATE)
+    f.step(0.0, h)                         # each input ends at its ramp's end value, tau_driver's rate 3.0
+    end = {n: W0[n] + RATE[n] * h for n in INPUTS}
+    alpha = [f.vr("alpha_sw")]
+    p = column.ColumnParams()
+
+    def expected(tau_v, rate):
+        return column.output_derivatives(p, f.get(STATE), tau_v, end["tau_load"], end["tau_motor"],
+                                         tau_v_rate=rate)["alpha_sw"]
+    assert f.fmu.getRealOutputDerivatives(alpha, [1])[0] == pytest.approx(expected(end["tau_driver"], 3.0), rel=1e-9)
+    f.set(tau_driver=0.0)                   # a jump of the driver torque, then its new slope
+    set_rates(f, {"tau_driver": -2.0})
+    assert f.fmu.getRealOutputDerivatives(alpha, [1])[0] == pytest.approx(expected(0.0, -2.0), rel=1e-9)
+    f.step(h, h)
+    assert f.fmu.getRealOutputDerivatives(alpha, [1])[0] == pytest.approx(expected(-2.0 * h, -2.0), rel=1e-9)

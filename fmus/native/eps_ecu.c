@@ -453,6 +453,15 @@ static void track_inputs(const double *v, const void *work, double *x)
     sample(v, x, y);
 }
 
+static void pending_rates(const double *dv, double *x)
+{
+    x[ECU_X_MEAS_RATE + 0] = dv[VR_omega_sw_meas];
+    x[ECU_X_MEAS_RATE + 1] = dv[VR_omega_s_meas];
+    x[ECU_X_MEAS_RATE + 2] = dv[VR_torsion_meas];
+    x[ECU_KNOWN_RATE + 0] = dv[VR_tau_driver_known];
+    x[ECU_KNOWN_RATE + 1] = dv[VR_tau_load_known];
+}
+
 static void output_derivatives(const double *v, const void *work, const double *x, double *dout)
 {
     const double known_rate[2] = {x[ECU_KNOWN_RATE], x[ECU_KNOWN_RATE + 1]};
@@ -474,5 +483,5 @@ const EpsModel eps_model = {
     .work_size = sizeof(EcuWork),
     .check = NULL, .setup = setup, .initial_state = initial_state, .step = step,
     .outputs = outputs, .derivatives = derivatives, .track_inputs = track_inputs,
-    .output_derivatives = output_derivatives,
+    .output_derivatives = output_derivatives, .pending_rates = pending_rates,
 };

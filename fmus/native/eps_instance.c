@@ -443,7 +443,14 @@ EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsig
     if (!check_derivative_call(c, fn, vr, n, order, out, EPS_OUTPUT)) return EPS_ERROR;
     double *all = calloc(c->m->n_vars, sizeof(double));
     if (!all) return eps_fail(c, "%s: out of memory", fn);
-    c->m->output_derivatives(c->v, c->work, c->x, all);
+    if (c->dv_order && c->m->pending_rates) {   /* derivatives set for the next step: at its start */
+        double x[EPS_MAX_X];
+        memcpy(x, c->x, sizeof(double) * (size_t)c->m->n_x);
+        c->m->pending_rates(c->dv, x);
+        c->m->output_derivatives(c->v, c->work, x, all);
+    } else {
+        c->m->output_derivatives(c->v, c->work, c->x, all);
+    }
     for (size_t i = 0; i < n; i++) out[i] = all[vr[i]];
     free(all);
     return EPS_OK;

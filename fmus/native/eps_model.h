@@ -73,6 +73,10 @@ typedef struct {
      * (which keeps what the block needs of its inputs' rates at that instant) and the inputs in v. NULL: no
      * input or output derivatives (canInterpolateInputs false, maxOutputDerivativeOrder 0). */
     void (*output_derivatives)(const double *v, const void *work, const double *x, double *dout);
+    /* Input derivatives set for the next step (dv: first derivatives, by value reference) into the rate slots of
+     * x that output_derivatives reads: output derivatives asked for between setting them and doStep are those
+     * at the step's start (right limits where an input jumps). NULL: x keeps no input rates. */
+    void (*pending_rates)(const double *dv, double *x);
 } EpsModel;
 
 extern const EpsModel eps_model;

@@ -235,6 +235,11 @@ static int step(const double *v, const double *dv, int order, void *work, double
 static void outputs(double *v, const void *work, const double *x);
 static void rhs(const Coefficients *k, const double *x, double *dx);
 
+static void pending_rates(const double *dv, double *x)
+{
+    for (int i = 0; i < 3; i++) x[3 + i] = dv[RATE_VRS[i]];
+}
+
 /* models/tire.py TireModel.output_rates with the input rates at the end of the last step */
 static void output_derivatives(const double *v, const void *work, const double *x, double *dout)
 {
@@ -293,4 +298,5 @@ const EpsModel eps_model = {
     .work_size = sizeof(TireWork),
     .check = check, .setup = setup, .initial_state = initial_state, .step = step,
     .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL, .output_derivatives = output_derivatives,
+    .pending_rates = pending_rates,
 };

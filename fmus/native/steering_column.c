@@ -170,6 +170,11 @@ static void derivatives(const double *v, const void *work, const double *x, doub
             / total_inertia(v);
 }
 
+static void pending_rates(const double *dv, double *x)
+{
+    x[4] = dv[VR_tau_driver];
+}
+
 /* models/column.py output_derivatives at the end of the last step: x[4] is tau_driver's rate there */
 static void output_derivatives(const double *v, const void *work, const double *x, double *dout)
 {
@@ -186,4 +191,5 @@ const EpsModel eps_model = {
     .work_size = sizeof(ColumnWork),
     .check = NULL, .setup = setup, .initial_state = initial_state, .step = step,
     .outputs = outputs, .derivatives = derivatives, .track_inputs = NULL, .output_derivatives = output_derivatives,
+    .pending_rates = pending_rates,
 };
