@@ -124,7 +124,7 @@ def test_lqr_with_lines_between_the_end_values_is_second_order():
                                          ("torque_estimation", 1.8)])
 def test_the_closed_loops_converge_with_order_3_from_4ms(name, order):
     """Measured (omega_sw RMS error / RMS, first 2 s) at 4 / 2 / 1 / 0.5 ms: LQR 2.1e-5, 2.2e-8, 1.3e-9,
-    8.6e-11; observer 2.2e-5, 4.2e-6, 3.3e-8, 9.8e-10; torque estimation 3.6e-5, 3.4e-6, 5.5e-7, 1.4e-7. The
+    8.6e-11; observer 2.2e-5, 4.2e-6, 3.3e-8, 9.4e-10; torque estimation 3.6e-5, 3.4e-6, 5.5e-7, 1.4e-7. The
     column and the ECU take the cubic exactly and the coupling is then fourth order; the tire freezes its inputs
     at the step's midpoint (local error h^3), so torque estimation is second order. Order 1 diverges at 2 ms in
     both observer loops (test_cosim_input_derivatives)."""
