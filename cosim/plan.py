@@ -161,7 +161,9 @@ def build_plan(scenario):
     events.sort(key=lambda e: e.tick)
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
-    order, warnings = _order(components, links, algorithm, iterate="iterate_loops" in run)
+    # a direct-feedthrough loop is iterated with run.iterate_loops, and under order 3, which iterates every loop
+    iterated = "iterate_loops" in run or run.get("input_derivatives") == interpolation.HERMITE
+    order, warnings = _order(components, links, algorithm, iterate=iterated)
     me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)

@@ -6,6 +6,7 @@ omega_sw's RMS error / its RMS against ``models.reference`` over the first 2 s, 
 """
 import numpy as np
 import pytest
+import yaml
 
 import cosim
 import cosim.kernel
@@ -145,3 +146,14 @@ def test_the_release_inside_the_run_keeps_the_order(name, at_1ms, order):
     torque estimation 1.7e-5, 2.5e-6, 3.4e-7 (left limits: 2e-4 after the release at 1 ms, second order)."""
     e, _ = errors(name, (0.002, 0.001, 0.0005), t_release=1.0)
     assert e[1] <= at_1ms and slopes(e)[-1] >= order, (e, slopes(e))
+
+
+def test_order_3_iterates_a_feedthrough_loop_without_run_iterate_loops():
+    """Order 3 iterates every loop, so a direct-feedthrough loop (the driver's arm) needs no run.iterate_loops."""
+    with open(SCENARIOS / "driver_arm_loop.yaml") as f:
+        data = yaml.safe_load(f)
+    del data["run"]["iterate_loops"]
+    data["run"].update(input_derivatives=3, stop=0.05)
+    r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS))
+    assert r.ok, r.error
+    assert r.iteration["unknowns"] == ["driver.tau_driver"] and r.iteration["worst_residual"] <= 1e-9
