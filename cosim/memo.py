@@ -7,7 +7,8 @@ importing it). A hit therefore imports nothing of the hook's package.
 
 Entries are JSON files under $COSIM_CACHE_DIR (default: the user cache folder, e.g. ~/.cache/cosim), in
 design/. COSIM_NO_CACHE=1 turns the memo off. A change in a library the hook calls (e.g. a new scipy) is not
-part of the key: turn the memo off or delete the folder after such an upgrade.
+part of the key, nor one in any other module or file the hook reads (another top-level package of the user's, a
+sibling of a hook that is a plain module, a data file): turn the memo off or delete the folder after one.
 """
 import hashlib
 import importlib.util
