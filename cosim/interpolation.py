@@ -124,9 +124,10 @@ def with_derivatives(plan, instances, layout, slaves):
 
 @dataclass
 class Receiver:
-    """The derivative inputs of one FMU: value references, slope kinds ('signal', 'stepped', 'own', 'last_two'),
-    (Inputs, index) entries of the exchange, the links' signals (None but for 'signal') and the indices of the
-    'stepped' ones, whose values are set again from the step's start snapshot."""
+    """The derivative inputs of one FMU: value references, kinds (order 1: 'signal', 'stepped', 'own',
+    'last_two'; order 3: 'cubic', 'line'), (Inputs, index) entries of the exchange, the links' signals (None but
+    for signals) and the indices of those whose values are set again from the step's start snapshot (order 1:
+    the 'stepped' ones; order 3: every input not fed by a signal)."""
     vr: list
     kinds: list
     entries: list
