@@ -218,7 +218,7 @@ static int step(const double *v, const double *dv, int order, void *work, double
     memcpy(mid, v, sizeof mid);
     for (int i = 0; i < 3; i++) {
         const unsigned vr = RATE_VRS[i];
-        double value = 0.0, rate = 0.0;  /* Horner: the polynomial at h/2 less v, its rate at h */
+        double value = 0.0, rate = 0.0;  /* Horner: (p(h/2) - v) / (h/2) and the rate p'(h) */
         for (int k = order; k >= 1; k--) {
             const double d = dv[(k - 1) * EPS_N_VARS + vr];
             value = d + 0.5 * h / (k + 1) * value;
