@@ -168,7 +168,7 @@ class IteratedGaussSeidel:
             try:
                 r = evaluate(t, x, recording, restore=False)
                 iterations = 0
-                while size(r, x) > tol:
+                while not size(r, x) <= tol:   # a NaN residual is not converged
                     if iterations == most:
                         worst = int(np.argmax(relative(r, x)))
                         raise FmiFailure(None, FUNCTION, 3, t, (
