@@ -168,7 +168,11 @@ class IteratedGaussSeidel:
             try:
                 r = evaluate(t, x, recording, restore=False)
                 iterations = 0
-                while not size(r, x) <= tol:   # a NaN residual is not converged
+                # at a signal break the first evaluation's receivers that step before their sources used the
+                # sources' left-limit slopes (cosim.interpolation re-reads them during it): evaluate again
+                again = exchange is not None and exchange.at_break
+                while again or not size(r, x) <= tol:   # a NaN residual is not converged
+                    again = False
                     if iterations == most:
                         worst = int(np.argmax(relative(r, x)))
                         raise FmiFailure(None, FUNCTION, 3, t, (
