@@ -3,12 +3,13 @@
 A hook's result is taken to be a pure function of the hook's name ("module:function"), its arguments and the
 source code of the hook's top-level package. The memo key is exactly that: the name, the canonical JSON of the
 arguments and a SHA-256 over every .py file of the package (found with importlib.util.find_spec, without
-importing it). A hit therefore imports nothing of the hook's package.
+importing it); for a hook that is a plain module, over every .py file beside it (the siblings it may import).
+A hit therefore imports nothing of the hook's package.
 
 Entries are JSON files under $COSIM_CACHE_DIR (default: the user cache folder, e.g. ~/.cache/cosim), in
 design/. COSIM_NO_CACHE=1 turns the memo off. A change in a library the hook calls (e.g. a new scipy) is not
 part of the key, nor one in any other module or file the hook reads (another top-level package of the user's, a
-sibling of a hook that is a plain module, a data file): turn the memo off or delete the folder after one.
+data file): turn the memo off or delete the folder after one.
 """
 import hashlib
 import importlib.util
@@ -39,8 +40,9 @@ def enabled():
 
 
 def source_hash(module_name):
-    """SHA-256 over the .py files of the top-level package of `module_name` (or the module's own file when it
-    is not a package), found on the current sys.path without importing it; None if there is no such source."""
+    """SHA-256 over the .py files of the top-level package of `module_name` (or, when it is a plain module, of
+    the folder it is in, not below), found on the current sys.path without importing it; None if there is no
+    such source."""
     top = module_name.partition(".")[0]
     try:
         spec = importlib.util.find_spec(top)
@@ -51,7 +53,8 @@ def source_hash(module_name):
     if spec.submodule_search_locations is not None:
         files = sorted((Path(root), f) for root in spec.submodule_search_locations for f in Path(root).rglob("*.py"))
     elif spec.has_location and spec.origin and spec.origin.endswith(".py"):
-        files = [(Path(spec.origin).parent, Path(spec.origin))]
+        folder = Path(spec.origin).parent
+        files = sorted((folder, f) for f in folder.glob("*.py"))
     else:
         return None
     digest = hashlib.sha256()

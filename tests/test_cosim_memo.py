@@ -199,3 +199,18 @@ def test_a_shipped_scenario_from_the_memo_gives_the_same_results_without_scipy(t
                            capture_output=True, text=True).stdout.strip() for out in ("miss", "hit")]
     assert seen == ["['models', 'scipy']", "[]"]
     assert (tmp_path / "hit" / "results.csv").read_bytes() == (tmp_path / "miss" / "results.csv").read_bytes()
+
+
+def test_a_plain_module_hook_misses_when_a_sibling_changes(tmp_path, monkeypatch):
+    """A hook that is a module beside its helpers (no package): every .py file of that folder is in the key."""
+    from cosim.memo import source_hash
+    folder = tmp_path / "plain"
+    folder.mkdir()
+    (folder / "plain_hook_a15.py").write_text("from plain_helper_a15 import OFFSET\n")
+    (folder / "plain_helper_a15.py").write_text("OFFSET = 1.0\n")
+    monkeypatch.syspath_prepend(str(folder))
+    importlib.invalidate_caches()
+    before = source_hash("plain_hook_a15")
+    assert before is not None
+    (folder / "plain_helper_a15.py").write_text("OFFSET = 2.0\n")
+    assert source_hash("plain_hook_a15") != before
