@@ -15,6 +15,7 @@ from .fmu import type_family
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
+EARLY_RETURN = 101        # pseudo status: an FMI 3 FMU returned early, which the master does not allow
 FREE_AFTER_FATAL = False  # see Instance.close
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
@@ -172,6 +173,8 @@ class Instance:
             status = do(handle, t, size(), final, a, b, c, d)
             if terminate.value and status <= 1:
                 return TERMINATED
+            if early.value and status <= 1:   # instantiated with earlyReturnAllowed false
+                return EARLY_RETURN
             return status
         return step
 

@@ -40,6 +40,7 @@ enum { CALL_SET = 0, CALL_STEP = 1, CALL_GET = 2 };
 enum { SEGMENT_DONE = 0, RUN_DONE = 1, FMI_FAILED = 2, ABORTED = 3 };
 enum { SLOPE_SIGNAL = 0, SLOPE_STEPPED = 1, SLOPE_OWN = 2, SLOPE_LAST_TWO = 3 };   /* interpolation.py kinds */
 #define TERMINATED 100   /* pseudo status: an FMI 3 FMU asked to terminate (cosim.instance.TERMINATED) */
+#define EARLY_RETURN 101 /* pseudo status: an FMI 3 FMU returned early (cosim.instance.EARLY_RETURN) */
 
 /* One slave. The input table is one row per input: value reference, store slot, scale, offset. The derivative
    table is one row per input with a derivative: its kind and its row in the input table. */
@@ -185,7 +186,8 @@ static int do_step(Slave *s, double t, double h) {
     bool event = false, terminate = false, early = false;
     double last = 0.0;
     int status = ((fmi3_step_t)s->step)(s->handle, t, h, true, &event, &terminate, &early, &last);
-    return (terminate && status <= 1) ? TERMINATED : status;
+    if (terminate && status <= 1) return TERMINATED;
+    return (early && status <= 1) ? EARLY_RETURN : status;
 }
 
 static int get_outputs(Slave *s, double *store, int recording) {

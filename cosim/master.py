@@ -12,7 +12,7 @@ import numpy as np
 
 from .algorithms import ALGORITHMS, Slave
 from .exchange import Layout
-from .instance import TERMINATED, FmiFailure, Instance, failure_text
+from .instance import EARLY_RETURN, TERMINATED, FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
 from .interpolation import with_derivatives
 from .manipulators import Signals, TimedEvents, fill_signals
@@ -142,6 +142,10 @@ def _failure(failure, plan, instances, recorder, columns, t_now):
         return "failed", AbortCheck(plan.abort_above).message(columns[function], row[1 + function], row[0])
     if code == TERMINATED:
         return "terminated", f"{who}: the FMU asked to terminate at t = {t_now + plan.step:.6g}"
+    if code == EARLY_RETURN:
+        return "failed", (f"{who}: fmi3DoStep returned early (earlyReturn) in the step from t = {t_now:.6g}, "
+                          f"although the master instantiated it with earlyReturnAllowed false: the master "
+                          f"steps to fixed communication points only")
     try:
         instances[who].check(function, code, t_now)
     except FmiFailure as f:
