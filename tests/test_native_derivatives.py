@@ -29,8 +29,17 @@ def column_fmu(version=2):
 
 
 def set_rates(f, rates):
-    names = list(rates)
-    f.fmu.setRealInputDerivatives([f.vr(n) for n in names], [1] * len(names), [rates[n] for n in names])
+    f.set_input_derivatives(list(rates), [list(rates.values())])
+
+
+def column_after_ramp_step(h):
+    """The column FMU after its first step, of length h, with inputs W0 and slopes RATE; and its start state."""
+    f = column_fmu()
+    s0 = f.get(STATE)
+    f.set(**W0)
+    set_rates(f, RATE)
+    f.step(0.0, h)
+    return f, s0
 
 
 def test_declared_capabilities():
@@ -44,11 +53,7 @@ def test_declared_capabilities():
 
 def test_ramp_step_is_exact_and_matches_python():
     h = 0.05  # a long step: the ramp matters
-    f = column_fmu()
-    s0 = f.get(STATE)
-    f.set(**W0)
-    set_rates(f, RATE)
-    f.step(0.0, h)
+    f, s0 = column_after_ramp_step(h)
     s_c = f.get(STATE)
     p = column.ColumnParams()
     s_py = column.ColumnStepper(p).step(s0, *[W0[n] for n in INPUTS], h, slopes=[RATE[n] for n in INPUTS])
@@ -70,11 +75,7 @@ def test_ramp_step_is_exact_and_matches_python():
 def test_derivatives_apply_to_the_next_step_only():
     h = 0.01
     p = column.ColumnParams()
-    f = column_fmu()
-    s = f.get(STATE)
-    f.set(**W0)
-    set_rates(f, RATE)
-    f.step(0.0, h)
+    f, s = column_after_ramp_step(h)
     stepper = column.ColumnStepper(p)
     s = stepper.step(s, *[W0[n] for n in INPUTS], h, slopes=[RATE[n] for n in INPUTS])
     w1 = [W0[n] + h * RATE[n] for n in INPUTS]
@@ -92,9 +93,7 @@ def test_output_derivatives_match_models(version):
     f.set(**W0)
     f.step(0.0, 0.01)
     outs = ns.outputs_of("SteeringColumn")
-    vrs = [f.vr(n) for n in outs]
-    got = np.array(f.fmu.getRealOutputDerivatives(vrs, [1] * len(vrs)) if version == 2
-                   else f.fmu.getOutputDerivatives(vrs, [1] * len(vrs)))
+    got = f.output_derivatives(outs)
     want = column.output_derivatives(p, f.get(STATE), *[W0[n] for n in INPUTS])
     want = np.array([want[n] for n in outs])
     assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
@@ -144,14 +143,14 @@ def test_tire_ramp_step_and_output_derivatives_match_python():
         u = (0.03 * np.sin(2 * t), 0.06 * np.cos(2 * t), 2.0 + t)
         r = (0.06 * np.cos(2 * t), -0.12 * np.sin(2 * t), 1.0)
         f.set(**dict(zip(TIRE_IN, u)))
-        f.fmu.setRealInputDerivatives([f.vr(n) for n in TIRE_IN], [1] * 3, list(r))
+        f.set_input_derivatives(TIRE_IN, [r])
         f.step(t, h)
         z = model.step(z, *u, h, rates=r)
         end = [a + h * b for a, b in zip(u, r)]
         want = model.outputs(z, *end)
         want_rate = model.output_rates(z, *end, r)
         got = f.get(TIRE_OUT)
-        got_rate = f.fmu.getRealOutputDerivatives([f.vr(n) for n in TIRE_OUT], [1] * 4)
+        got_rate = f.output_derivatives(TIRE_OUT)
         for name, g, gr in zip(TIRE_OUT, got, got_rate):
             worst = max(worst, abs(g - want[name]) / (abs(want[name]) + 1e-12),
                         abs(gr - want_rate[name]) / (abs(want_rate[name]) + 1e-9))
@@ -200,7 +199,7 @@ def test_ecu_ramp_step_and_output_derivatives_match_python(mode):
         v = {n: start[n] + 0.1 * np.sin(3 * t + i) for i, n in enumerate(ECU_IN)}
         r = {n: 0.3 * np.cos(3 * t + i) for i, n in enumerate(ECU_IN)}
         f.set(**v)
-        f.fmu.setRealInputDerivatives([f.vr(n) for n in ECU_IN], [1] * 6, [r[n] for n in ECU_IN])
+        f.set_input_derivatives(ECU_IN, [[r[n] for n in ECU_IN]])
         f.step(t, h)
         rates = ([r["omega_s_meas"], r["tau_torsion_meas"]],
                  [r["omega_sw_meas"], r["omega_s_meas"], r["torsion_meas"]], [r["tau_driver_known"], r["tau_load_known"]])
@@ -210,7 +209,7 @@ def test_ecu_ramp_step_and_output_derivatives_match_python(mode):
         known_end = (v["tau_driver_known"] + h * r["tau_driver_known"], v["tau_load_known"] + h * r["tau_load_known"])
         want, want_rate = stepper.outputs(m, z, known_end), stepper.output_rates(m, z, known_end)
         got = f.get(ECU_OUT)
-        got_rate = f.fmu.getRealOutputDerivatives([f.vr(n) for n in ECU_OUT], [1] * 6)
+        got_rate = f.output_derivatives(ECU_OUT)
         a = np.array([want[n] for n in ECU_OUT])
         b = np.array([want_rate[n] for n in ECU_OUT])
         worst = max(worst, np.max(np.abs(got - a)) / np.max(np.abs(a)), np.max(np.abs(got_rate - b)) / np.max(np.abs(b)))
@@ -222,20 +221,16 @@ def test_output_derivatives_before_a_step_are_those_at_its_start():
     """Asked for between setting input derivatives and doStep, the output derivatives use the pending inputs'
     start slopes (what a master needs where an input jumps); after the step, the end-of-step rates again."""
     h = 1e-3
-    f = column_fmu()
-    f.set(**W0)
-    set_rates(f, RATE)
-    f.step(0.0, h)                         # each input ends at its ramp's end value, tau_driver's rate 3.0
+    f, _ = column_after_ramp_step(h)       # each input ends at its ramp's end value, tau_driver's rate 3.0
     end = {n: W0[n] + RATE[n] * h for n in INPUTS}
-    alpha = [f.vr("alpha_sw")]
     p = column.ColumnParams()
 
     def expected(tau_v, rate):
         return column.output_derivatives(p, f.get(STATE), tau_v, end["tau_load"], end["tau_motor"],
                                          tau_v_rate=rate)["alpha_sw"]
-    assert f.fmu.getRealOutputDerivatives(alpha, [1])[0] == pytest.approx(expected(end["tau_driver"], 3.0), rel=1e-9)
+    assert f.output_derivatives(["alpha_sw"])[0] == pytest.approx(expected(end["tau_driver"], 3.0), rel=1e-9)
     f.set(tau_driver=0.0)                   # a jump of the driver torque, then its new slope
     set_rates(f, {"tau_driver": -2.0})
-    assert f.fmu.getRealOutputDerivatives(alpha, [1])[0] == pytest.approx(expected(0.0, -2.0), rel=1e-9)
+    assert f.output_derivatives(["alpha_sw"])[0] == pytest.approx(expected(0.0, -2.0), rel=1e-9)
     f.step(h, h)
-    assert f.fmu.getRealOutputDerivatives(alpha, [1])[0] == pytest.approx(expected(-2.0 * h, -2.0), rel=1e-9)
+    assert f.output_derivatives(["alpha_sw"])[0] == pytest.approx(expected(-2.0 * h, -2.0), rel=1e-9)

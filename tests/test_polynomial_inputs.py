@@ -278,25 +278,22 @@ def test_the_order_1_ramp_diverges_at_2ms():
 N_STEPS = 200
 
 
-def set_derivatives(f, names, derivatives):
-    """fmi2SetRealInputDerivatives of orders 1 .. len(derivatives) in one call."""
-    vrs, orders, values = [], [], []
-    for k, dk in enumerate(derivatives, start=1):
-        vrs += [f.vr(n) for n in names]
-        orders += [k] * len(names)
-        values += [float(x) for x in dk]
-    f.fmu.setRealInputDerivatives(vrs, orders, values)
-
-
-def output_rates_of(f, names):
-    return np.array(f.fmu.getRealOutputDerivatives([f.vr(n) for n in names], [1] * len(names)))
-
-
 def drive(t, base, amplitude, rng, h):
     """Values moving along a few sines and derivatives of orders 1..3 at random (order cycles 1, 2, 3)."""
     n = len(base)
     values = base + amplitude * np.sin(3.0 * t + np.arange(n))
     return values, cubic(rng, n, 0.1 * amplitude, h)
+
+
+def polynomial_step(f, names, i, h, base, amplitude, rng):
+    """Step i of the FMU f: its inputs `names` from drive(), with derivatives of orders 1 .. 1 + i % 3;
+    returns the values and derivatives set."""
+    values, d = drive(i * h, base, amplitude, rng, h)
+    d = d[:1 + i % 3]
+    f.set(**dict(zip(names, values)))
+    f.set_input_derivatives(names, d)
+    f.step(i * h, h)
+    return values, d
 
 
 def test_native_column_matches_models_over_polynomial_steps():
@@ -309,18 +306,13 @@ def test_native_column_matches_models_over_polynomial_steps():
     names = list(column.outputs(P, s, 0.0))
     worst = 0.0
     for i in range(N_STEPS):
-        order = 1 + i % 3
-        w, d = drive(i * h, np.array([0.8, -1.5, 0.05]), np.array([0.5, 1.0, 0.1]), rng, h)
-        d = d[:order]
-        f.set(**dict(zip(COL_IN, w)))
-        set_derivatives(f, COL_IN, d)
-        f.step(i * h, h)
+        w, d = polynomial_step(f, COL_IN, i, h, np.array([0.8, -1.5, 0.05]), np.array([0.5, 1.0, 0.1]), rng)
         s = stepper.step(s, *w, h, derivatives=d)
         w1, r1 = taylor_at(w, d, h)
         want = column.outputs(P, s, w1[0])
         want_rate = column.output_derivatives(P, s, *w1, tau_v_rate=r1[0])
         worst = max(worst, rel(f.get(COL_STATE), s), rel(f.get(names), [want[n] for n in names]),
-                    rel(output_rates_of(f, names), [want_rate[n] for n in names]), rel(f.get(COL_IN), w1))
+                    rel(f.output_derivatives(names), [want_rate[n] for n in names]), rel(f.get(COL_IN), w1))
     assert worst <= 1e-10
     f.free()
 
@@ -334,17 +326,12 @@ def test_native_tire_matches_models_over_polynomial_steps():
     z = np.zeros(3)
     worst = 0.0
     for i in range(N_STEPS):
-        order = 1 + i % 3
-        u, d = drive(i * h, np.array([0.0, 0.0, 3.0]), np.array([0.03, 0.06, 1.0]), rng, h)
-        d = d[:order]
-        f.set(**dict(zip(TIRE_IN, u)))
-        set_derivatives(f, TIRE_IN, d)
-        f.step(i * h, h)
+        u, d = polynomial_step(f, TIRE_IN, i, h, np.array([0.0, 0.0, 3.0]), np.array([0.03, 0.06, 1.0]), rng)
         z = model.step(z, *u, h, derivatives=d)
         end, end_rate = taylor_at(u, d, h)
         want, want_rate = model.outputs(z, *end), model.output_rates(z, *end, end_rate)
         worst = max(worst, rel(f.get(TIRE_OUT), [want[n] for n in TIRE_OUT]),
-                    rel(output_rates_of(f, TIRE_OUT), [want_rate[n] for n in TIRE_OUT]))
+                    rel(f.output_derivatives(TIRE_OUT), [want_rate[n] for n in TIRE_OUT]))
     assert worst <= 1e-10
     f.free()
 
@@ -371,18 +358,13 @@ def test_native_ecu_matches_models_over_polynomial_steps(mode):
     z = stepper.initial(m, *split(w)[:2], tuple(split(w)[2]))
     worst = 0.0
     for i in range(N_STEPS):
-        order = 1 + i % 3
-        v, d = drive(i * h, start, np.full(6, 0.1), rng, h)
-        d = d[:order]
-        f.set(**dict(zip(ECU_IN, v)))
-        set_derivatives(f, ECU_IN, d)
-        f.step(i * h, h)
+        v, d = polynomial_step(f, ECU_IN, i, h, start, np.full(6, 0.1), rng)
         w, dw = v[POLY_OF_ECU_IN], [dk[POLY_OF_ECU_IN] for dk in d]
         z = stepper.step(m, z, *split(w)[:2], tuple(split(w)[2]), h, derivatives=[split(dk) for dk in dw])
         known_end = tuple(taylor_at(w, dw, h)[0][0:2])
         want, want_rate = stepper.outputs(m, z, known_end), stepper.output_rates(m, z, known_end)
         worst = max(worst, rel(f.get(ECU_OUT), [want[n] for n in ECU_OUT]),
-                    rel(output_rates_of(f, ECU_OUT), [want_rate[n] for n in ECU_OUT]))
+                    rel(f.output_derivatives(ECU_OUT), [want_rate[n] for n in ECU_OUT]))
     assert worst <= ECU_RTOL.get(mode, 1e-10), worst
     f.free()
 
@@ -398,7 +380,7 @@ def test_native_derivatives_are_cleared_after_the_step():
     w = np.array([0.8, -1.5, 0.05])
     d = cubic(rng, 3, 0.5, h)
     f.set(**dict(zip(COL_IN, w)))
-    set_derivatives(f, COL_IN, d)
+    f.set_input_derivatives(COL_IN, d)
     f.step(0.0, h)
     s = stepper.step(s, *w, h, derivatives=d)
     w1 = taylor_at(w, d, h)[0]
@@ -406,7 +388,7 @@ def test_native_derivatives_are_cleared_after_the_step():
     s = stepper.step(s, *w1, h)
     assert rel(f.get(COL_STATE), s) <= 1e-12
     assert rel(f.get(COL_IN), w1) == 0.0
-    assert output_rates_of(f, ["alpha_sw"])[0] == pytest.approx(column.output_derivatives(P, s, *w1)["alpha_sw"],
+    assert f.output_derivatives(["alpha_sw"])[0] == pytest.approx(column.output_derivatives(P, s, *w1)["alpha_sw"],
                                                                  rel=1e-12)   # tau_driver held: rate 0
     f.free()
 

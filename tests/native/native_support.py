@@ -130,6 +130,19 @@ class Fmu:
     def step(self, t, h):
         self.fmu.doStep(t, h)
 
+    def set_input_derivatives(self, names, derivatives):
+        """fmi2SetRealInputDerivatives of the inputs `names`, orders 1 .. len(derivatives) in one call
+        (derivatives[k - 1]: the values of order k, in the order of `names`)."""
+        self.fmu.setRealInputDerivatives([self.vr(n) for _ in derivatives for n in names],
+                                         [k for k, _ in enumerate(derivatives, start=1) for _ in names],
+                                         [float(x) for dk in derivatives for x in dk])
+
+    def output_derivatives(self, names):
+        """The first time derivatives of the outputs `names` (FMI 2 or FMI 3)."""
+        vrs = [self.vr(n) for n in names]
+        get = self.fmu.getRealOutputDerivatives if self.version == 2 else self.fmu.getOutputDerivatives
+        return np.array(get(vrs, [1] * len(vrs)))
+
     def free(self):
         self.fmu.terminate()
         self.fmu.freeInstance()
