@@ -4,12 +4,11 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
-from cosim_testkit import fixture_fmus  # noqa: E402
+from cosim_testkit import column_rel_rms, fixture_fmus  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
@@ -28,11 +27,6 @@ def _loop(**run):
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
 
-def _rel_rms(result, ref, name):
-    got = np.interp(ref.t, result.time, result.values(f"column.{name}"))
-    return float(np.sqrt(np.mean((got - ref[name]) ** 2)) / np.sqrt(np.mean(ref[name] ** 2)))
-
-
 def test_the_driver_arm_loop_matches_the_column_with_the_arm_inertia_added(fmu_dir):
     sc = yaml.safe_load(SHIPPED.read_text())
     j_arm = sc["components"]["driver"]["parameters"]["J_arm"]
@@ -46,7 +40,7 @@ def test_the_driver_arm_loop_matches_the_column_with_the_arm_inertia_added(fmu_d
         stats = r.iteration
         assert stats["unknowns"] and stats["worst_residual"] <= stats["tolerance"]
         assert stats["steps"] == r.steps and stats["iterations"] >= r.steps - 1   # it did iterate
-        errors[h] = (_rel_rms(r, ref, "theta_sw"), _rel_rms(r, ref, "omega_sw"))
+        errors[h] = (column_rel_rms(r, ref, "theta_sw"), column_rel_rms(r, ref, "omega_sw"))
     theta, omega = errors[1e-3]
     assert theta < 2e-3 and omega < 0.03, errors      # measured 0.083 % and 1.29 % at 1 ms
     assert errors[1e-3][0] / errors[5e-4][0] > 1.8    # held inputs: first order toward the analytic answer

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
-from cosim_testkit import ball_fixture, fixture_fmus  # noqa: E402
+from cosim_testkit import ball_fixture, column_rel_rms, fixture_fmus  # noqa: E402
 
 import cosim  # noqa: E402
 from models import reference  # noqa: E402
@@ -145,11 +145,6 @@ def eps_scenario(stop=None, release=None, step=None, rtol=None, method=None, ecu
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
 
-def rel_rms(result, ref):
-    got = np.interp(ref.t, result.time, result.values("column.omega_sw"))
-    return float(np.sqrt(np.mean((got - ref["omega_sw"]) ** 2)) / np.sqrt(np.mean(ref["omega_sw"] ** 2)))
-
-
 def tight_reference(stop=20.0, release=16.0, controller="extended_observer"):
     return reference.simulate(t_end=stop, t_release=release, controller=controller, tire=True, speed=V,
                               rtol=1e-11, atol=1e-13)
@@ -159,25 +154,25 @@ def test_all_me_closed_loop_matches_the_reference(fmu_dir):
     """The scenario as shipped: 20 s, CVode rtol 1e-8, omega_sw within 1e-6 of its RMS (CS at 1 ms: 1.7e-3)."""
     r = cosim.run(SCENARIOS / "torque_estimation_me.yaml")
     assert r.status == "ok", r.error
-    assert rel_rms(r, tight_reference()) <= 1e-6   # measured 5.8e-8
+    assert column_rel_rms(r, tight_reference()) <= 1e-6   # measured 5.8e-8
 
 
 def test_all_me_error_falls_with_the_tolerance(fmu_dir):
     ref = tight_reference(4.0, 3.0)
-    errors = [rel_rms(cosim.run(eps_scenario(stop=4.0, release=3.0, rtol=rtol)), ref) for rtol in (1e-6, 1e-8)]
+    errors = [column_rel_rms(cosim.run(eps_scenario(stop=4.0, release=3.0, rtol=rtol)), ref) for rtol in (1e-6, 1e-8)]
     assert errors[1] < errors[0] / 10, errors     # measured 3.5e-6 and 5.8e-8 over 20 s
 
 
 @pytest.mark.parametrize("method", ["bdf", "lsoda"])
 def test_scipy_solvers_match_the_reference(fmu_dir, method):
     r = cosim.run(eps_scenario(stop=1.0, release=0.8, method=method))
-    assert rel_rms(r, tight_reference(1.0, 0.8)) <= 1e-6   # measured 4e-8 (bdf), 2.5e-8 (lsoda) over 2 s
+    assert column_rel_rms(r, tight_reference(1.0, 0.8)) <= 1e-6   # measured 4e-8 (bdf), 2.5e-8 (lsoda) over 2 s
 
 
 def test_fmi3_me_closed_loop_matches_the_reference(fmu_dir):
     r = cosim.run(eps_scenario(stop=2.0, release=1.5, fmi_version=3))
     assert r.status == "ok", r.error
-    assert rel_rms(r, tight_reference(2.0, 1.5)) <= 1e-6
+    assert column_rel_rms(r, tight_reference(2.0, 1.5)) <= 1e-6
 
 
 def test_undeclared_me_feedthrough_is_resolved(fmu_dir):
@@ -185,7 +180,7 @@ def test_undeclared_me_feedthrough_is_resolved(fmu_dir):
     it; the partition sweeps its connections until they settle, so the loop still matches the reference."""
     r = cosim.run(eps_scenario(stop=2.0, release=1.5, base="closed_loop_lqr"))
     assert r.status == "ok", r.error
-    assert rel_rms(r, tight_reference(2.0, 1.5, "state_feedback")) <= 1e-6
+    assert column_rel_rms(r, tight_reference(2.0, 1.5, "state_feedback")) <= 1e-6
 
 
 def test_connections_that_do_not_settle_fail_by_name(fmu_dir):
@@ -199,7 +194,7 @@ def test_connections_that_do_not_settle_fail_by_name(fmu_dir):
 def test_mixed_me_and_cs_converge_first_order(fmu_dir):
     """Column and tire ME, the ECU CS: the ECU's held inputs leave a first-order coupling error."""
     ref = tight_reference(2.0, 1.5)
-    errors = [rel_rms(cosim.run(eps_scenario(stop=2.0, release=1.5, step=h, rtol=1e-8, ecu="co_simulation")), ref)
+    errors = [column_rel_rms(cosim.run(eps_scenario(stop=2.0, release=1.5, step=h, rtol=1e-8, ecu="co_simulation")), ref)
               for h in (4e-3, 2e-3, 1e-3)]
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(1.5 < q < 2.5 for q in ratios), (errors, ratios)
@@ -220,7 +215,7 @@ def test_an_input_event_on_an_me_component_restarts_the_solver(fmu_dir):
     data["events"] = [{"time": 0.5, "set": "column.tau_driver", "value": 0.0}]
     r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS))
     assert r.status == "ok", r.error
-    assert rel_rms(r, tight_reference(1.0, 0.5)) <= 1e-6
+    assert column_rel_rms(r, tight_reference(1.0, 0.5)) <= 1e-6
 
 
 def test_bench_times_the_cs_components_only(fmu_dir):

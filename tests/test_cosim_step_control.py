@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
-from cosim_testkit import fixture_fmus, run_cli, write_scenario  # noqa: E402
+from cosim_testkit import column_rel_rms, fixture_fmus, run_cli, write_scenario  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
@@ -37,11 +37,6 @@ def _lqr(step, control=None):
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
 
-def _rel_rms(result, ref):
-    got = np.interp(ref.t, result.time, result.values("column.omega_sw"))
-    return float(np.sqrt(np.mean((got - ref["omega_sw"]) ** 2)) / np.sqrt(np.mean(ref["omega_sw"] ** 2)))
-
-
 def test_step_control_reaches_the_fixed_1ms_accuracy_in_fewer_macro_steps(fmu_dir):
     ref = reference.simulate(t_end=STOP, dt_out=EVERY, t_release=RELEASE, controller="state_feedback")
     fixed = cosim.run(_lqr(1e-3))
@@ -49,7 +44,7 @@ def test_step_control_reaches_the_fixed_1ms_accuracy_in_fewer_macro_steps(fmu_di
     controlled = cosim.run(_lqr(2.5e-4, shipped))
     assert fixed.ok and controlled.ok, (fixed.error, controlled.error)
     stats = controlled.step_control
-    err_fixed, err_controlled = _rel_rms(fixed, ref), _rel_rms(controlled, ref)
+    err_fixed, err_controlled = column_rel_rms(fixed, ref), column_rel_rms(controlled, ref)
     assert np.allclose(controlled.time, fixed.time, rtol=0, atol=1e-9)   # recorded on the same 10 ms grid
     assert err_controlled <= err_fixed, (err_controlled, err_fixed)
     assert stats["steps_taken"] == controlled.steps

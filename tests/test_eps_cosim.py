@@ -1,13 +1,16 @@
 """The EPS closed loop run by the generic master against the monolithic reference (models.reference)."""
+import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
-import cosim
-from models import reference
-from tests import golden
+sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
+from cosim_testkit import column_rel_rms  # noqa: E402
+
+import cosim  # noqa: E402
+from models import reference  # noqa: E402
+from tests import golden  # noqa: E402
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 V = 10 / 3.6
@@ -34,11 +37,6 @@ def _scenario(name, stop=None, release=None, step=1e-3, algorithm="gauss_seidel"
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
 
-def _rel_rms(result, ref, name="omega_sw"):
-    got = np.interp(ref.t, result.time, result.values(f"column.{name}"))
-    return float(np.sqrt(np.mean((got - ref[name]) ** 2)) / np.sqrt(np.mean(ref[name] ** 2)))
-
-
 CLOSED_LOOPS = [("closed_loop_lqr", "state_feedback"), ("closed_loop_observer", "observer_known_inputs"),
                 ("torque_estimation", "extended_observer")]
 
@@ -49,7 +47,7 @@ def test_closed_loop_with_tire_matches_reference_at_1ms(fmu_dir, name, controlle
     r = cosim.run(_scenario(name, tire=True, mode=controller))
     assert r.ok, r.error
     ref = reference.simulate(t_end=20.0, controller=controller, tire=True, speed=V)
-    err = _rel_rms(r, ref)
+    err = column_rel_rms(r, ref)
     assert err < 0.005, f"{name}: omega_sw RMS error {100 * err:.3f} %"  # measured 0.17-0.21 %
     assert err > 1e-5, "held inputs leave a first-order error: this comparison can fail"
 
@@ -57,13 +55,13 @@ def test_closed_loop_with_tire_matches_reference_at_1ms(fmu_dir, name, controlle
 @pytest.mark.parametrize("name,controller", CLOSED_LOOPS[:2])
 def test_gauss_seidel_converges_first_order(fmu_dir, name, controller):
     ref = reference.simulate(t_end=6.0, t_release=4.0, controller=controller)
-    errs = [_rel_rms(cosim.run(_scenario(name, stop=6.0, release=4.0, step=h)), ref) for h in (2e-3, 1e-3, 5e-4)]
+    errs = [column_rel_rms(cosim.run(_scenario(name, stop=6.0, release=4.0, step=h)), ref) for h in (2e-3, 1e-3, 5e-4)]
     assert errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
 
 
 def test_jacobi_converges_for_state_feedback(fmu_dir):
     ref = reference.simulate(t_end=6.0, t_release=4.0, controller="state_feedback")
-    errs = [_rel_rms(cosim.run(_scenario("closed_loop_lqr", stop=6.0, release=4.0, step=h, algorithm="jacobi")), ref)
+    errs = [column_rel_rms(cosim.run(_scenario("closed_loop_lqr", stop=6.0, release=4.0, step=h, algorithm="jacobi")), ref)
             for h in (2e-3, 1e-3, 5e-4)]
     assert errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
 
@@ -74,7 +72,7 @@ def test_jacobi_observer_loop_converges_only_at_small_steps(fmu_dir):
     ref = reference.simulate(t_end=6.0, t_release=4.0, controller="observer_known_inputs")
     coarse = cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=1e-3, algorithm="jacobi"))
     assert not coarse.ok and "the run diverged" in coarse.error
-    errs = [_rel_rms(cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=h,
+    errs = [column_rel_rms(cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=h,
                                          algorithm="jacobi")), ref) for h in (2.5e-4, 1.25e-4)]
     assert errs[1] < errs[0] < 0.01, errs
 
