@@ -1,5 +1,6 @@
 """Model Exchange components: the partition against closed forms (bouncing ball) and against the monolithic
 reference (the EPS loop with column, tire and ECU all ME), mixed ME/CS convergence, failures and checks."""
+import functools
 import math
 import sys
 from pathlib import Path
@@ -145,6 +146,7 @@ def eps_scenario(stop=None, release=None, step=None, rtol=None, method=None, ecu
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
 
+@functools.lru_cache(maxsize=None)
 def tight_reference(stop=20.0, release=16.0, controller="extended_observer"):
     return reference.simulate(t_end=stop, t_release=release, controller=controller, tire=True, speed=V,
                               rtol=1e-11, atol=1e-13)

@@ -1,4 +1,5 @@
 """The EPS closed loop run by the generic master against the monolithic reference (models.reference)."""
+import functools
 import sys
 from pathlib import Path
 
@@ -37,6 +38,12 @@ def _scenario(name, stop=None, release=None, step=1e-3, algorithm="gauss_seidel"
     return cosim.from_dict(sc, base_dir=SCENARIOS)
 
 
+@functools.lru_cache(maxsize=None)
+def _released_at_4s(controller):
+    """The reference of the 6 s runs released at 4 s, shared by the convergence tests."""
+    return reference.simulate(t_end=6.0, t_release=4.0, controller=controller)
+
+
 CLOSED_LOOPS = [("closed_loop_lqr", "state_feedback"), ("closed_loop_observer", "observer_known_inputs"),
                 ("torque_estimation", "extended_observer")]
 
@@ -54,13 +61,13 @@ def test_closed_loop_with_tire_matches_reference_at_1ms(fmu_dir, name, controlle
 
 @pytest.mark.parametrize("name,controller", CLOSED_LOOPS[:2])
 def test_gauss_seidel_converges_first_order(fmu_dir, name, controller):
-    ref = reference.simulate(t_end=6.0, t_release=4.0, controller=controller)
+    ref = _released_at_4s(controller)
     errs = [column_rel_rms(cosim.run(_scenario(name, stop=6.0, release=4.0, step=h)), ref) for h in (2e-3, 1e-3, 5e-4)]
     assert errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
 
 
 def test_jacobi_converges_for_state_feedback(fmu_dir):
-    ref = reference.simulate(t_end=6.0, t_release=4.0, controller="state_feedback")
+    ref = _released_at_4s("state_feedback")
     errs = [column_rel_rms(cosim.run(_scenario("closed_loop_lqr", stop=6.0, release=4.0, step=h, algorithm="jacobi")), ref)
             for h in (2e-3, 1e-3, 5e-4)]
     assert errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
@@ -69,7 +76,7 @@ def test_jacobi_converges_for_state_feedback(fmu_dir):
 def test_jacobi_observer_loop_converges_only_at_small_steps(fmu_dir):
     """Under Jacobi the ECU reads sensors one step old: the fast observer loop fails at 1 ms
     (documented), and converges as the step shrinks below 0.5 ms."""
-    ref = reference.simulate(t_end=6.0, t_release=4.0, controller="observer_known_inputs")
+    ref = _released_at_4s("observer_known_inputs")
     coarse = cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=1e-3, algorithm="jacobi"))
     assert not coarse.ok and "the run diverged" in coarse.error
     errs = [column_rel_rms(cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=h,
