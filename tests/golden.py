@@ -33,7 +33,8 @@ def run_decimated(name, overrides=None, backend=None):
     for comp in data["components"].values():
         if backend and "block" in comp:
             comp["backend"] = backend
-    # The golden files hold held-input (order-0) runs: pinned, as the default order is 1 where FMUs support it.
+    # The golden files hold held-input (order-0) runs: pinned, so that they do not follow run.input_derivatives'
+    # default (0 today).
     data["run"]["input_derivatives"] = 0
     r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS, overrides=overrides))
     if not r.ok:
