@@ -4,6 +4,8 @@ Each interpolated input follows the cubic through its source's values and deriva
 step; the ends of a source stepped after its receiver are solved by Newton's method at every step. Errors are
 omega_sw's RMS error / its RMS against ``models.reference`` over the first 2 s, on the run's own grid.
 """
+import functools
+
 import numpy as np
 import pytest
 import yaml
@@ -91,11 +93,17 @@ def test_a_bad_input_derivative_order_names_the_component(value):
     assert "components.column.input_derivative_order" in str(e.value)
 
 
+@functools.lru_cache(maxsize=None)
+def tight_reference(name, stop, t_release):
+    """models.reference of the scenario `name` solved to rtol 1e-12, computed once for the tests that use it."""
+    return reference.simulate(t_end=stop, dt_out=0.002, rtol=1e-12, atol=1e-14, t_release=t_release,
+                              **REFERENCE[name])
+
+
 def errors(name, steps, cap=None, stop=T, t_release=16.0):
     """omega_sw's RMS error / RMS with order 3 at each step, against a reference solved to rtol 1e-12 (the order-3
     errors of the linear loops fall below the default reference's 1e-9 from 1 ms down)."""
-    ref = reference.simulate(t_end=stop, dt_out=0.002, rtol=1e-12, atol=1e-14, t_release=t_release,
-                             **REFERENCE[name])
+    ref = tight_reference(name, stop, t_release)
     out, stats = [], []
     for h in steps:
         data = scenario(name, stop=stop, step=h, output_interval=h, input_derivatives=3)

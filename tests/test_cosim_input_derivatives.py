@@ -7,6 +7,7 @@ release), on the reference's 2 ms grid (a point of every run's grid: no interpol
 at 2 ms with derivatives (docs/cosim.md: the command's extrapolation through the ECU's inner loop), so their
 order is measured from 1 ms down.
 """
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -61,8 +62,14 @@ def test_bad_order_is_a_scenario_error():
     assert "run.input_derivatives" in str(e.value) and "0" in str(e.value) and "1" in str(e.value)
 
 
+@functools.lru_cache(maxsize=None)
+def reference_of(name, t_release):
+    """models.reference of the scenario `name` over T s, computed once for the tests that compare with it."""
+    return reference.simulate(t_end=T, dt_out=0.002, t_release=t_release, **REFERENCE[name])
+
+
 def errors(name, steps, order, backend_ecu=None, t_release=16.0):
-    ref = reference.simulate(t_end=T, dt_out=0.002, t_release=t_release, **REFERENCE[name])
+    ref = reference_of(name, t_release)
     out = []
     for h in steps:
         data = scenario(name, stop=T, step=h, output_interval=h, input_derivatives=order)
