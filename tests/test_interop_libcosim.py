@@ -13,21 +13,30 @@ H = 1e-3
 N = 2000
 
 
-def _libcosim_column_and_tire(fmu_dir):
+def _libcosim_execution(fmu_dir, build, blocks, links):
+    """A libcosim execution at step H of the FMUs build/fmus/native/<build>/<block>.fmu, blocks ((instance,
+    block), ...), with links ((source, destination), ...) as instance.variable; (execution, slave indices,
+    {instance: {variable: value reference}})."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
     log_output_level(CosimLogLevel.ERROR)
     ex = CosimExecution.from_step_size(step_size=int(H * 1e9))
     idx = {name: ex.add_local_slave(local_slave=CosimLocalSlave(
-        fmu_path=str(fmu_dir / "native" / "fmi2" / f"{block}.fmu"), instance_name=name))
-        for name, block in (("column", "SteeringColumn"), ("tire", "LuGreTire"))}
+        fmu_path=str(fmu_dir / "native" / build / f"{block}.fmu"), instance_name=name))
+        for name, block in blocks}
     vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=i)} for name, i in idx.items()}
-    for src, dst in (("column.delta", "tire.delta"), ("column.delta_dot", "tire.delta_dot"),
-                     ("tire.tau_load", "column.tau_load")):
+    for src, dst in links:
         (a, x), (b, y) = src.split("."), dst.split(".")
         ex.connect_real_variables(idx[a], vr[a][x], idx[b], vr[b][y])
+    return ex, idx, vr
+
+
+def _libcosim_column_and_tire(fmu_dir):
+    from libcosimpy.CosimObserver import CosimObserver
+    ex, idx, vr = _libcosim_execution(fmu_dir, "fmi2", (("column", "SteeringColumn"), ("tire", "LuGreTire")),
+                                      (("column.delta", "tire.delta"), ("column.delta_dot", "tire.delta_dot"),
+                                       ("tire.tau_load", "column.tau_load")))
     ex.real_initial_value(idx["column"], vr["column"]["theta_sw_0"], 0.5)
     ex.real_initial_value(idx["tire"], vr["tire"]["v"], 2.0)
     obs = CosimObserver.create_last_value()
@@ -80,18 +89,10 @@ def column_and_ecu_scenario():
 
 
 def test_ecu_in_state_feedback_in_libcosim_matches_the_cosim_master(fmu_dir):
-    from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    ex = CosimExecution.from_step_size(step_size=int(H * 1e9))
-    idx = {name: ex.add_local_slave(local_slave=CosimLocalSlave(
-        fmu_path=str(fmu_dir / "native" / "fmi2-integer" / f"{block}.fmu"), instance_name=name))
-        for name, block in (("column", "SteeringColumn"), ("ecu", "EpsEcu"))}
-    vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=i)} for name, i in idx.items()}
+    ex, idx, vr = _libcosim_execution(fmu_dir, "fmi2-integer", (("column", "SteeringColumn"), ("ecu", "EpsEcu")),
+                                      ECU_LINKS)
     assert "mode" in vr["ecu"], "the integer build shows the mode to libcosim"
-    for src, dst in ECU_LINKS:
-        (a, x), (b, y) = src.split("."), dst.split(".")
-        ex.connect_real_variables(idx[a], vr[a][x], idx[b], vr[b][y])
     ex.real_initial_value(idx["column"], vr["column"]["theta_sw_0"], 0.5)
     assert ex.integer_initial_value(idx["ecu"], vr["ecu"]["mode"], STATE_FEEDBACK)
     obs = CosimObserver.create_last_value()
