@@ -153,7 +153,7 @@ def tight_reference(stop=20.0, release=16.0, controller="extended_observer"):
 
 
 def test_all_me_closed_loop_matches_the_reference(fmu_dir):
-    """The scenario as shipped: 20 s, CVode rtol 1e-8, omega_sw within 1e-6 of its RMS (CS at 1 ms: 1.7e-3)."""
+    """The scenario as shipped: 20 s, CVode rtol 1e-8, omega_sw within 1e-6 of its RMS (CS at 1 ms: 1.85e-3)."""
     r = cosim.run(SCENARIOS / "torque_estimation_me.yaml")
     assert r.status == "ok", r.error
     assert column_rel_rms(r, tight_reference()) <= 1e-6   # measured 5.8e-8
@@ -168,7 +168,7 @@ def test_all_me_error_falls_with_the_tolerance(fmu_dir):
 @pytest.mark.parametrize("method", ["bdf", "lsoda"])
 def test_scipy_solvers_match_the_reference(fmu_dir, method):
     r = cosim.run(eps_scenario(stop=1.0, release=0.8, method=method))
-    assert column_rel_rms(r, tight_reference(1.0, 0.8)) <= 1e-6   # measured 4e-8 (bdf), 2.5e-8 (lsoda) over 2 s
+    assert column_rel_rms(r, tight_reference(1.0, 0.8)) <= 1e-6   # measured 3.8e-8 (bdf), 2.1e-8 (lsoda) over 1 s
 
 
 def test_fmi3_me_closed_loop_matches_the_reference(fmu_dir):
