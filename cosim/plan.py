@@ -228,15 +228,16 @@ def _component(name, spec, base_dir, notes):
                 raise ScenarioError(f"{key}.{option}", "only applies to built blocks (block: without fmu:)")
         path = (Path(base_dir) / spec["fmu"]).resolve()
         info = read_fmu(path, f"{key}.fmu", interface)
+        block_contract = contract(block, f"{key}.block", base_dir) if block else None
     else:
         path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
-        contract(block, f"{key}.block", base_dir)
+        block_contract = contract(block, f"{key}.block", base_dir)
         if not path.is_file():
             build = registries.required(key, base_dir).build_command
             raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
         info = read_fmu(path, key, interface)
-    comp = Component(interface=interface, name=name, path=path, info=info, block=block,
-                     contract=contract(block, f"{key}.block", base_dir) if block else None, ports=dict(spec.get("ports", {})))
+    comp = Component(interface=interface, name=name, path=path, info=info, block=block, contract=block_contract,
+                     ports=dict(spec.get("ports", {})))
     if comp.contract:
         coupling.check_port_map(comp.ports, comp.contract, f"{key}.ports")
     for port, var in comp.ports.items():
