@@ -4,6 +4,7 @@ Each signal type is a function f(t, **params) -> array. `make_signal(spec, key, 
 `inputs:` entry and returns a function of the time array.
 """
 import csv
+import inspect
 import math
 from pathlib import Path
 
@@ -110,6 +111,13 @@ def read_table(path, key, column=None, time_column=None):
     return times, data[:, header.index(column)]
 
 
+def parameter(spec, name):
+    """A signal parameter of an `inputs:` entry: its value there, else the signal function's default."""
+    if name in spec:
+        return spec[name]
+    return inspect.signature(SIGNALS[spec["type"]]).parameters[name].default
+
+
 def make_signal(spec, key, base_dir="."):
     """A function of the time array for one scenario `inputs:` entry (already schema-checked)."""
     kind = spec["type"]
@@ -120,7 +128,7 @@ def make_signal(spec, key, base_dir="."):
         function = lambda t: table(t, times, values, interpolation)  # noqa: E731
         function.times = times
         return function
-    if kind == "chirp" and params.get("duration", 10.0) <= 0.0:
+    if kind == "chirp" and parameter(spec, "duration") <= 0.0:
         raise ScenarioError(f"{key}.duration", f"must be > 0, got {params['duration']}")
     function = SIGNALS[kind]
     return lambda t: np.asarray(function(t, **params), dtype=float)
@@ -129,15 +137,13 @@ def make_signal(spec, key, base_dir="."):
 def signal_breaks(spec, table_times=None):
     """Times where the signal of an `inputs:` entry jumps or has a kink (a solver restarts there)."""
     kind = spec["type"]
-    start = spec.get("start_time", 0.0)
     if kind == "step" or kind == "sine":
-        return (start,)
-    if kind == "ramp":
-        return (start, start + spec.get("duration", 1.0))
-    if kind == "chirp":
-        return (start, start + spec.get("duration", 10.0))
+        return (parameter(spec, "start_time"),)
+    if kind == "ramp" or kind == "chirp":
+        start = parameter(spec, "start_time")
+        return (start, start + parameter(spec, "duration"))
     if kind == "driver_profile":
-        return (spec.get("t_release", 16.0),)
+        return (parameter(spec, "t_release"),)
     if kind == "table":
         return tuple(float(t) for t in table_times)
     return ()
