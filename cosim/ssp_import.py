@@ -18,11 +18,9 @@ from lxml import etree
 from .errors import ScenarioError
 from .fmu import read_fmu, type_family
 from .scenario import from_dict
+from .ssp_export import NS as EXPORT_NS, SSP_TYPE
 
-NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
+NS = {**EXPORT_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 SSV_TYPE = "application/x-ssp-parameter-set"
 VALUE_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
@@ -206,8 +204,7 @@ def _check_connector(info, connector, where, warnings):
         return
     declared = etree.QName(typed[0]).localname
     family = type_family(info.variables[name].type)
-    if {"float": "Real", "int": "Integer", "bool": "Boolean", "string": "String", "enum": "Enumeration"}.get(
-            family) != declared:
+    if SSP_TYPE.get(family) != declared:
         warnings.append(f"{where} connector '{name}': declared {declared}, the FMU variable is "
                         f"{info.variables[name].type} (the FMU's type is used)")
     unit = typed[0].get("unit")
