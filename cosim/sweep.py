@@ -149,16 +149,14 @@ def make_cases(base_plan, grid, count, dists, seed=0):
 
 def run_case(scenario_path, base_overrides, values, directory):
     """Run one case in this (worker) process; returns its row of the tidy table. Never raises."""
-    from .master import simulate
-    from .plan import build_plan
+    from . import run
     from .results import write_all
-    from .scenario import load_scenario
     wall0 = clock.perf_counter()
     row = {"status": "failed", "error": None, "metrics": {}, "steps": 0, "worker_pid": os.getpid()}
     try:
         overrides = dict(base_overrides)
         overrides.update(values)
-        result = simulate(build_plan(load_scenario(scenario_path, overrides)))
+        result = run(scenario_path, overrides)
         write_all(result, directory, plots=False)
         row.update(status=result.status, error=result.error, metrics=result.metrics, steps=result.steps)
         if result.status == "ok":
