@@ -435,7 +435,7 @@ def _hook_values(d, key, base_dir):
 # --- connections, signals, events -----------------------------------------------------------------------------
 
 def _label(comp, var, text):
-    """"'tire.delta' (FMU variable 'steer_deg')" when a port map renames the variable, else "'tire.delta'"."""
+    """"'plant.u' (FMU variable 'u_raw')" when a port map renames the variable, else "'plant.u'"."""
     port = text.partition(".")[2]
     return f"'{text}'" + (f" (FMU variable '{var}')" if port != var else "")
 
