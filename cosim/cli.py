@@ -10,6 +10,7 @@ import argparse
 import sys
 import time as clock
 from pathlib import Path
+from statistics import median_high
 
 from .errors import ScenarioError
 
@@ -243,7 +244,7 @@ def _sweep(args):
           f"{clock.perf_counter() - wall0:.1f} s -> {out / 'sweep.parquet'}, {out / 'sweep.csv'}")
     for pid, times in per_worker(table).items():
         print(f"  worker {pid}: {len(times)} cases, first {times[0]:.2f} s, then median "
-              f"{sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else float('nan'):.2f} s per case")
+              f"{median_high(times[1:]) if len(times) > 1 else float('nan'):.2f} s per case")
     for name, (lo, mean, hi, std) in spread(table, cases).items():
         print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
     for row in failed[:5]:
@@ -267,11 +268,11 @@ def _time_workers(args, grid, count, dists, overrides, out):
     times = time_workers(args.scenario, cases, out, overrides, counts, args.repeat)
     print(f"{len(cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster start-up:")
     for n, t in times.items():
-        print(f"  {n} workers: median {sorted(t)[len(t) // 2]:.2f} s (runs: {', '.join(f'{x:.2f}' for x in t)})")
+        print(f"  {n} workers: median {median_high(t):.2f} s (runs: {', '.join(f'{x:.2f}' for x in t)})")
     first = times[counts[0]]
     for n in counts[1:]:
         ratios = sorted(a / b for a, b in zip(first, times[n]))
-        print(f"  speed-up of {n} workers over {counts[0]}: median {ratios[len(ratios) // 2]:.2f}x "
+        print(f"  speed-up of {n} workers over {counts[0]}: median {median_high(ratios):.2f}x "
               f"(pairs: {', '.join(f'{r:.2f}' for r in ratios)})")
     return 0
 
