@@ -540,11 +540,9 @@ def _scenario_loop(comp, output, input_, links, components):
     def node(c, var):
         return f"{c}.{components[c].display(var)}"
     connections = [(node(*l.source), node(*l.to)) for l in links if l.source]
-    blocks = {c.name: (c.info.inputs, c.info.outputs) for c in components.values() if c.name != comp.name}
-    blocks = {name: ([components[name].display(u) for u in us], [components[name].display(y) for y in ys])
-              for name, (us, ys) in blocks.items()}
-    path = graph.path(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}",
-                              f"{comp.name}.{input_}")
+    blocks = {c.name: ([c.display(u) for u in c.info.inputs], [c.display(y) for y in c.info.outputs])
+              for c in components.values() if c.name != comp.name}
+    path = graph.path(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}", f"{comp.name}.{input_}")
     return [f"{comp.name}.{input_}"] + path if path else None
 
 
