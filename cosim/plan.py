@@ -434,7 +434,7 @@ def _hook_values(d, key, base_dir):
 
 # --- connections, signals, events -----------------------------------------------------------------------------
 
-def _label(comp, var, text):
+def _label(var, text):
     """"'plant.u' (FMU variable 'u_raw')" when a port map renames the variable, else "'plant.u'"."""
     port = text.partition(".")[2]
     return f"'{text}'" + (f" (FMU variable '{var}')" if port != var else "")
@@ -470,8 +470,8 @@ def _connection(i, c, components, drivers):
         try:
             scale, offset = conversion(uy, uu, a.info.units, b.info.units)
         except UnitMismatch as e:
-            raise ScenarioError(key, f"incompatible units: {_label(a, y, c['from'])} [{uy}] -> "
-                                     f"{_label(b, u, c['to'])} [{uu}] ({e})") from None
+            raise ScenarioError(key, f"incompatible units: {_label(y, c['from'])} [{uy}] -> "
+                                     f"{_label(u, c['to'])} [{uu}] ({e})") from None
     _drive(drivers, b, u, key, c["to"])
     return Link(key=key, to=(b.name, u), source=(a.name, y), scale=scale, offset=offset)
 
@@ -497,7 +497,7 @@ def _signal(i, s, components, drivers, base_dir):
             scale, offset = conversion(unit, target, None, comp.info.units)
         except UnitMismatch as e:
             raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{unit}] -> "
-                                               f"{_label(comp, var, s['to'])} [{target}] ({e})") from None
+                                               f"{_label(var, s['to'])} [{target}] ({e})") from None
     function = make_signal(s, key, base_dir)
     breaks = signal_breaks(s, getattr(function, "times", None))
     _drive(drivers, comp, var, key, s["to"])
