@@ -56,10 +56,21 @@ def use(registry):
     _INJECTED = registry
 
 
+_PARSED = {}  # (path, mtime, size) -> parsed pyproject.toml: a scenario's checks look the registry up per component
+
+
+def _parsed(path):
+    stat = path.stat()
+    stamp = (str(path), stat.st_mtime_ns, stat.st_size)
+    if stamp not in _PARSED:
+        with open(path, "rb") as f:
+            _PARSED[stamp] = tomllib.load(f)
+    return _PARSED[stamp]
+
+
 def _from_pyproject(path):
     try:
-        with open(path, "rb") as f:
-            table = tomllib.load(f).get("tool", {}).get("cosim", {}).get("blocks")
+        table = _parsed(path).get("tool", {}).get("cosim", {}).get("blocks")
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(str(path), f"invalid TOML: {e}") from None
     if table is None:
