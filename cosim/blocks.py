@@ -17,9 +17,8 @@ _PARSED = {}  # (path, mtime, size) -> contract dict: YAML parsing dominated a s
 SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml's parser when PyYAML has it: 7x faster
 
 
-def load_contracts(base_dir=None, key="block"):
-    """{block name: contract dict} of every *.yaml in the registry's contracts folder (each file parsed once
-    per version)."""
+def _parsed_contracts(base_dir, key):
+    """{block name: the parsed contract, shared: copy before handing it out} (each file parsed once per version)."""
     contracts = {}
     for path in sorted(registries.required(key, base_dir).contracts_dir.glob("*.yaml")):
         stat = path.stat()
@@ -30,19 +29,24 @@ def load_contracts(base_dir=None, key="block"):
             data.setdefault("inputs", [])
             data.setdefault("outputs", [])
             _PARSED[stamp] = data
-        data = copy.deepcopy(_PARSED[stamp])
-        contracts[data.get("block", path.stem)] = data
+        contracts[_PARSED[stamp].get("block", path.stem)] = _PARSED[stamp]
     return contracts
+
+
+def load_contracts(base_dir=None, key="block"):
+    """{block name: contract dict} of every *.yaml in the registry's contracts folder (each file parsed once
+    per version)."""
+    return copy.deepcopy(_parsed_contracts(base_dir, key))
 
 
 def contract(block, key, base_dir=None):
     """The contract of `block`; unknown blocks raise a ScenarioError naming `key`."""
-    contracts = load_contracts(base_dir, key)
+    contracts = _parsed_contracts(base_dir, key)
     if block not in contracts:
         known = ", ".join(sorted(contracts)) or "none"
         folder = registries.required(key, base_dir).contracts_dir
         raise ScenarioError(key, f"unknown block '{block}' (blocks with a contract in {folder}: {known})")
-    return contracts[block]
+    return copy.deepcopy(contracts[block])
 
 
 def built_block_path(block, backend, fmi_version, key, base_dir=None):
