@@ -228,15 +228,16 @@ def _component(name, spec, base_dir, notes):
                 raise ScenarioError(f"{key}.{option}", "only applies to built blocks (block: without fmu:)")
         path = (Path(base_dir) / spec["fmu"]).resolve()
         info = read_fmu(path, f"{key}.fmu", interface)
+        block_contract = contract(block, f"{key}.block", base_dir) if block else None
     else:
         path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
-        contract(block, f"{key}.block", base_dir)
+        block_contract = contract(block, f"{key}.block", base_dir)
         if not path.is_file():
             build = registries.required(key, base_dir).build_command
             raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
         info = read_fmu(path, key, interface)
-    comp = Component(interface=interface, name=name, path=path, info=info, block=block,
-                     contract=contract(block, f"{key}.block", base_dir) if block else None, ports=dict(spec.get("ports", {})))
+    comp = Component(interface=interface, name=name, path=path, info=info, block=block, contract=block_contract,
+                     ports=dict(spec.get("ports", {})))
     if comp.contract:
         coupling.check_port_map(comp.ports, comp.contract, f"{key}.ports")
     for port, var in comp.ports.items():
@@ -433,8 +434,8 @@ def _hook_values(d, key, base_dir):
 
 # --- connections, signals, events -----------------------------------------------------------------------------
 
-def _label(comp, var, text):
-    """"'tire.delta' (FMU variable 'steer_deg')" when a port map renames the variable, else "'tire.delta'"."""
+def _label(var, text):
+    """"'plant.u' (FMU variable 'u_raw')" when a port map renames the variable, else "'plant.u'"."""
     port = text.partition(".")[2]
     return f"'{text}'" + (f" (FMU variable '{var}')" if port != var else "")
 
@@ -469,8 +470,8 @@ def _connection(i, c, components, drivers):
         try:
             scale, offset = conversion(uy, uu, a.info.units, b.info.units)
         except UnitMismatch as e:
-            raise ScenarioError(key, f"incompatible units: {_label(a, y, c['from'])} [{uy}] -> "
-                                     f"{_label(b, u, c['to'])} [{uu}] ({e})") from None
+            raise ScenarioError(key, f"incompatible units: {_label(y, c['from'])} [{uy}] -> "
+                                     f"{_label(u, c['to'])} [{uu}] ({e})") from None
     _drive(drivers, b, u, key, c["to"])
     return Link(key=key, to=(b.name, u), source=(a.name, y), scale=scale, offset=offset)
 
@@ -496,7 +497,7 @@ def _signal(i, s, components, drivers, base_dir):
             scale, offset = conversion(unit, target, None, comp.info.units)
         except UnitMismatch as e:
             raise ScenarioError(f"{key}.unit", f"incompatible units: signal [{unit}] -> "
-                                               f"{_label(comp, var, s['to'])} [{target}] ({e})") from None
+                                               f"{_label(var, s['to'])} [{target}] ({e})") from None
     function = make_signal(s, key, base_dir)
     breaks = signal_breaks(s, getattr(function, "times", None))
     _drive(drivers, comp, var, key, s["to"])
@@ -539,11 +540,9 @@ def _scenario_loop(comp, output, input_, links, components):
     def node(c, var):
         return f"{c}.{components[c].display(var)}"
     connections = [(node(*l.source), node(*l.to)) for l in links if l.source]
-    blocks = {c.name: (c.info.inputs, c.info.outputs) for c in components.values() if c.name != comp.name}
-    blocks = {name: ([components[name].display(u) for u in us], [components[name].display(y) for y in ys])
-              for name, (us, ys) in blocks.items()}
-    path = graph.path(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}",
-                              f"{comp.name}.{input_}")
+    blocks = {c.name: ([c.display(u) for u in c.info.inputs], [c.display(y) for y in c.info.outputs])
+              for c in components.values() if c.name != comp.name}
+    path = graph.path(coupling.signal_edges(connections, blocks), f"{comp.name}.{output}", f"{comp.name}.{input_}")
     return [f"{comp.name}.{input_}"] + path if path else None
 
 
