@@ -22,6 +22,15 @@ class Slave:
     get_name: str
 
 
+def fmu_slave(inst, layout, h, rollback=False):
+    """An FMU instance (cosim.instance) as a slave: its exchange functions (cosim.exchange.Layout) and its doStep
+    of size h (h a one-element list: variable steps); rollback: the algorithm may restore an earlier FMU state."""
+    name = inst.name
+    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h, rollback), get=layout.getters[name],
+                 record_get=layout.record_getters[name], set_name=layout.names[(name, "set")],
+                 step_name=f"{inst.prefix}DoStep", get_name=layout.names[(name, "get")])
+
+
 class FixedSequence:
     """Fixed-step algorithms that run one fixed sequence of raw calls per step (Jacobi, Gauss-Seidel).
 

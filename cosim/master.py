@@ -10,7 +10,7 @@ import time as clock
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, Slave
+from .algorithms import ALGORITHMS, fmu_slave
 from .exchange import Layout
 from .instance import EARLY_RETURN, TERMINATED, FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
@@ -52,7 +52,7 @@ def simulate(plan, progress=None):
             warnings.append(warning)
         partition = _partition(plan, by_name, layout)
         rollback = bool(plan.iterate_loops)   # iterated coupling re-runs steps from a saved FMU state
-        slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step, rollback)
+        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, plan.step, rollback)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
@@ -111,15 +111,6 @@ def start(plan, instances):
     for inst in instances:
         inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
     return layout, recorder, warning
-
-
-def _slave(inst, layout, h, rollback=False):
-    """An FMU instance as a slave of the algorithms: its exchange functions and its doStep of size h (h a
-    one-element list: variable steps); rollback: the algorithm may restore an earlier FMU state."""
-    name = inst.name
-    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h, rollback), get=layout.getters[name],
-                 record_get=layout.record_getters[name], set_name=layout.names[(name, "set")],
-                 step_name=f"{inst.prefix}DoStep", get_name=layout.names[(name, "get")])
 
 
 def _partition(plan, instances, layout):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithms import ALGORITHMS
+from .algorithms import ALGORITHMS, fmu_slave
 from .errors import ScenarioError
 from .instance import FmiFailure
 from .manipulators import TimedEvents, fill_signals
@@ -126,8 +126,7 @@ class InputMismatch:
 
 def _slaves(plan, instances, layout, size):
     """Slaves whose doStep has the size size[0] (in seconds), read at every call, and may be rolled back."""
-    from .master import _slave
-    return [_slave(instances[n], layout, size, rollback=True) for n in plan.order]
+    return [fmu_slave(instances[n], layout, size, rollback=True) for n in plan.order]
 
 
 def _next_size(ticks, error, lo, hi):
