@@ -330,7 +330,7 @@ class CompiledLoop:
                 if outcome == ABORTED:
                     return n, (LIMIT, int(p.fail_column), None)
                 if n - 1 == ticker.next:
-                    ticker.at(n - 1, (n - 1) / steps, t0 + (n - 1) * h)
+                    ticker.at((n - 1) / steps, t0 + (n - 1) * h)
         finally:
             self.recorder.row = p.row
         if progress:

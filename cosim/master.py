@@ -204,7 +204,7 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
         if pace is not None:
             pace(n + 1)
         if n == next_tick:
-            ticker.at(n, n / steps, t)
+            ticker.at(n / steps, t)
             next_tick = ticker.next
     if progress:
         progress(1.0, t0 + steps * h)

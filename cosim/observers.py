@@ -63,7 +63,7 @@ class Progress:
         self.every = max(1, steps // 200)
         self.next = self.every if progress else -1   # the loop compares n with this
 
-    def at(self, n, fraction, t):
+    def at(self, fraction, t):
         self.progress(fraction, t)
         self.next += self.every
 

@@ -212,7 +212,7 @@ def loop(plan, instances, layout, recorder, progress, pace=None):
             if pace is not None:
                 pace(n)
             if ticker.next >= 0 and n >= ticker.next:
-                ticker.at(n, n / steps, t0 + n * h)
+                ticker.at(n / steps, t0 + n * h)
         if progress:
             progress(1.0, t0 + steps * h)
         return steps, None, stats
