@@ -88,7 +88,7 @@ def simulate(plan, progress=None):
     result.step_control = step_stats
     result.iteration = getattr(algorithm, "stats", None)
     if pacer is not None:
-        result.pacing = pacer.summary(plan.real_time)
+        result.pacing = pacer.summary()
     return result
 
 

@@ -11,6 +11,7 @@ class Pacer:
     """Called once after every macro step with the number of steps done; sleeps until that step's deadline."""
 
     def __init__(self, factor, step, now=clock.perf_counter, sleep=clock.sleep):
+        self.factor = factor
         self.period = step / factor     # wall seconds per macro step
         self.now, self.sleep = now, sleep
         self.wall0 = None
@@ -32,9 +33,9 @@ class Pacer:
         else:
             self.sleep(-late)
 
-    def summary(self, factor):
+    def summary(self):
         """The pacing figures written to metrics.json."""
-        return {"factor": factor, "steps": self.steps, "overruns": self.overruns,
+        return {"factor": self.factor, "steps": self.steps, "overruns": self.overruns,
                 "worst_lateness_s": self.worst_lateness}
 
 
