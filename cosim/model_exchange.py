@@ -45,7 +45,10 @@ class MeModel:
         self.handle = h
         self._names = {"time": f"{p}SetTime", "set_x": f"{p}SetContinuousStates",
                        "get_x": f"{p}GetContinuousStates", "z": f"{p}GetEventIndicators",
-                       "dx": f"{p}GetDerivatives" if self.version == 2 else "fmi3GetContinuousStateDerivatives"}
+                       "dx": f"{p}GetDerivatives" if self.version == 2 else "fmi3GetContinuousStateDerivatives",
+                       "completed": f"{p}CompletedIntegratorStep", "event_mode": f"{p}EnterEventMode",
+                       "continuous_mode": f"{p}EnterContinuousTimeMode",
+                       "update": "fmi2NewDiscreteStates" if self.version == 2 else "fmi3UpdateDiscreteStates"}
         self._fn = {k: inst.raw(v) for k, v in self._names.items()}
 
     def call(self, key, *args, t=None):
@@ -79,30 +82,26 @@ class MeModel:
         if not self.needs_completed_step:
             return False, False
         enter, terminate = (c_int(), c_int()) if self.version == 2 else (c_bool(), c_bool())
-        name = f"{self.inst.prefix}CompletedIntegratorStep"
-        self.inst.check(name, self.inst.raw(name)(self.handle, 1, byref(enter), byref(terminate)), t)
+        self.call("completed", 1, byref(enter), byref(terminate), t=t)
         return bool(enter.value), bool(terminate.value)
 
     def enter_event_mode(self, t):
-        name = f"{self.inst.prefix}EnterEventMode"
-        self.inst.check(name, self.inst.raw(name)(self.handle), t)
+        self.call("event_mode", t=t)
 
     def enter_continuous_mode(self, t):
-        name = f"{self.inst.prefix}EnterContinuousTimeMode"
-        self.inst.check(name, self.inst.raw(name)(self.handle), t)
+        self.call("continuous_mode", t=t)
 
     def update_discrete(self, t):
         """One discrete update: (more needed, terminate, state values changed, next event time or inf)."""
         if self.version == 2:
             info = fmi2EventInfo()
-            self.inst.check("fmi2NewDiscreteStates", self.inst.raw("fmi2NewDiscreteStates")(self.handle, byref(info)), t)
+            self.call("update", byref(info), t=t)
             more, term, changed = info.newDiscreteStatesNeeded, info.terminateSimulation, info.valuesOfContinuousStatesChanged
             defined, next_time = info.nextEventTimeDefined, info.nextEventTime
         else:
             flags = [c_bool() for _ in range(5)]
             next_t = c_double()
-            fn = self.inst.raw("fmi3UpdateDiscreteStates")
-            self.inst.check("fmi3UpdateDiscreteStates", fn(self.handle, *map(byref, flags), byref(next_t)), t)
+            self.call("update", *map(byref, flags), byref(next_t), t=t)
             more, term, _, changed, defined = (f.value for f in flags)
             next_time = next_t.value
         return bool(more), bool(term), bool(changed), (next_time if defined else np.inf)
