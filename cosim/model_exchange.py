@@ -252,8 +252,9 @@ class Partition:
         external = self.store[self.external]
         if not np.array_equal(external, self.external_before):   # a CS output or an input event moved an input
             self.external_before = external
-            self.set_point(t, self.states(t))
-            self.solver.reset(t, self.states(t))
+            x = self.states(t)
+            self.set_point(t, x)
+            self.solver.reset(t, x)
         while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):
             # held inputs jump at every communication point: the solver must not step past one
             horizon = t_end if self.held else self._next_break(self.time, self.plan.stop)
