@@ -3,7 +3,7 @@
 Binaries: every FMU file is extracted once per process, keyed by its resolved path, size and mtime. fmpy's
 FMU2Slave/FMU3Slave load `binaries/.../<id>.so` from that folder with dlopen, which hands back the library
 already mapped, so repeated runs reuse one copy of each binary (libraries are never unloaded: see
-cosim.master.Instance.close). The folders are removed when the process exits, or by remove_extracted() in
+cosim.instance.Instance.close). The folders are removed when the process exits, or by remove_extracted() in
 a process that leaves with os._exit (python -m cosim does, see cosim/__main__.py).
 
 FMI 2 logging: fmpy's variadic-logger proxy (fmpy.logging.addLoggerProxy) keeps ONE Python logger for the
