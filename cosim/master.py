@@ -51,8 +51,10 @@ def simulate(plan, progress=None):
         if warning:
             warnings.append(warning)
         partition = _partition(plan, by_name, layout)
-        rollback = bool(plan.iterate_loops)   # iterated coupling re-runs steps from a saved FMU state
-        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, plan.step, rollback)
+        # iterated coupling and step control re-run steps from a saved FMU state; step control sets size[0]
+        rollback = bool(plan.iterate_loops or plan.step_control)
+        size = [plan.step] if plan.step_control else plan.step
+        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, size, rollback)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
@@ -63,7 +65,8 @@ def simulate(plan, progress=None):
         compiled = compiled_loop(plan, by_name, layout, recorder)   # None: this plan runs the Python loop
         loop0 = clock.perf_counter()
         if plan.step_control:
-            steps_done, failure, step_stats = step_control.loop(plan, by_name, layout, recorder, progress, pacer)
+            steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,
+                                                                progress, pacer)
         elif compiled is not None:
             steps_done, failure = compiled(progress)
         else:

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, fmu_slave
 from .errors import ScenarioError
 from .instance import FmiFailure
 from .manipulators import TimedEvents, fill_signals
@@ -124,23 +123,19 @@ class InputMismatch:
         return worst
 
 
-def _slaves(plan, instances, layout, size):
-    """Slaves whose doStep has the size size[0] (in seconds), read at every call, and may be rolled back."""
-    return [fmu_slave(instances[n], layout, size, rollback=True) for n in plan.order]
-
-
 def _next_size(ticks, error, lo, hi):
     """The step after one of `ticks` ticks with this error (first order in the mismatch)."""
     factor = GROW if error == 0 else min(GROW, max(SHRINK, (SAFETY / error) ** 0.5))
     return int(min(hi, max(lo, int(ticks * factor))))
 
 
-def loop(plan, instances, layout, recorder, progress, pace=None):
-    """The step-controlled loop; returns (ticks done, None or a failure as cosim.master._loop, statistics)."""
+def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None):
+    """The step-controlled loop; returns (ticks done, None or a failure as cosim.master._loop, statistics).
+
+    algorithm: the plan's, over slaves that may be rolled back and whose doStep has the size size[0] (in
+    seconds, a one-element list read at every call), which this loop sets before each step."""
     control = plan.step_control
     t0, h, steps = plan.start, plan.step, plan.steps
-    size = [control.min_ticks * h]
-    algorithm = ALGORITHMS[plan.algorithm](_slaves(plan, instances, layout, size))
     events = TimedEvents(plan, instances, layout)
     abort = AbortCheck(plan.abort_above)
     ticker = Progress(progress, steps)
