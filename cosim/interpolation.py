@@ -124,10 +124,10 @@ def with_derivatives(plan, instances, layout, slaves):
 
 @dataclass
 class Receiver:
-    """The derivative inputs of one FMU: value references, kinds (order 1: 'signal', 'stepped', 'own',
-    'last_two'; order 3: 'cubic', 'line'), (Inputs, index) entries of the exchange, the links' signals (None but
-    for signals) and the indices of those whose values are set again from the step's start snapshot (order 1:
-    the 'stepped' ones; order 3: every input not fed by a signal)."""
+    """The order-1 derivative inputs of one FMU, the table the compiled kernel runs from: value references,
+    kinds ('signal', 'stepped', 'own', 'last_two'), (Inputs, index) entries of the exchange, the links' signals
+    (None but for signals) and the indices of the 'stepped' ones, whose values are set again from the step's
+    start snapshot."""
     vr: list
     kinds: list
     entries: list
@@ -163,7 +163,7 @@ class DerivativeExchange:
         position = {n: i for i, n in enumerate(plan.order)}
         self.constant = set(layout.constant.values())
         self.setters, self.getters = {}, {}
-        self.receivers = {}   # name -> Receiver: the derivative inputs of one FMU
+        self.receivers = {}   # name -> Receiver: the derivative inputs of one FMU (order 1)
         self.sources = {}     # name -> (value references, store slots) of the output derivatives read
         wanted = {}  # source component -> slots whose output derivative is read
         for name, inst in instances.items():
@@ -286,8 +286,6 @@ class DerivativeExchange:
         value_vr = (c_uint * len(valued))(*[var_vr[i] for i in valued])
         value_buf = (c_double * len(valued))()
         first = [int(f) for f in np.cumsum([0] + degree[:-1])]
-        self.receivers[inst.name] = Receiver(vr=var_vr, kinds=["cubic" if c else "line" for c in cubics],
-                                             entries=entries, signals=[l.signal for l in mine], stepped=valued)
         set_derivatives, set_real = inst.raw("fmi2SetRealInputDerivatives"), inst.raw("fmi2SetReal")
         handle, h, left = inst.handle, self.h, self.left
         weights = signal_weights(h, left)
