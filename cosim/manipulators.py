@@ -14,6 +14,13 @@ def fill_signals(layout, plan, first, chunk):
         chunk[:count, j] = l.signal(t)
 
 
+def signals_into_store(layout, plan, n):
+    """Write every input signal's value at tick n into its store slot (one tick, not a chunk)."""
+    tick = np.zeros((1, len(layout.signals)))
+    fill_signals(layout, plan, n, tick)
+    layout.store[layout.signal_first:layout.signal_first + len(layout.signals)] = tick[0]
+
+
 class Signals:
     """Writes every input signal's value at tick n into its store slot; evaluated SIGNAL_CHUNK ticks at a time.
 

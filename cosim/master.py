@@ -15,7 +15,7 @@ from .exchange import Layout
 from .instance import EARLY_RETURN, TERMINATED, FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
 from .interpolation import with_derivatives
-from .manipulators import Signals, TimedEvents, fill_signals
+from .manipulators import Signals, TimedEvents, signals_into_store
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .pacing import make_pacer
@@ -152,9 +152,7 @@ def _initialize(plan, instances, layout):
     store = layout.store
     t0 = plan.start
     if layout.signals:
-        chunk = np.zeros((1, len(layout.signals)))
-        fill_signals(layout, plan, 0, chunk)
-        store[layout.signal_first:layout.signal_first + len(layout.signals)] = chunk[0]
+        signals_into_store(layout, plan, 0)
     for inst in instances:
         inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](t0), t0)
     change = 0.0

@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import ScenarioError
 from .instance import FmiFailure
-from .manipulators import TimedEvents, fill_signals
+from .manipulators import TimedEvents, signals_into_store
 from .observers import AbortCheck, Progress
 
 SAFETY = 0.9            # aim below the tolerance
@@ -141,18 +141,14 @@ def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None
     ticker = Progress(progress, steps)
     mismatch = InputMismatch(layout, control.tolerance)
     snapshot = Snapshot(instances.values(), layout.store)
-    count = len(layout.signals)
-    signal_view = layout.store[layout.signal_first:layout.signal_first + count]
-    one_tick = np.zeros((1, count))
     stats = {"tolerance": control.tolerance, "steps_taken": 0, "steps_rejected": 0, "discards_retried": 0,
              "smallest_step": None, "largest_step": None, "worst_accepted_error": 0.0}
 
     in_store = [-1]      # the tick whose signal values the store holds
 
     def signals_at(n):
-        if count and n != in_store[0]:
-            fill_signals(layout, plan, n, one_tick)
-            np.copyto(signal_view, one_tick[0])
+        if layout.signals and n != in_store[0]:
+            signals_into_store(layout, plan, n)
             in_store[0] = n
 
     def taken(ticks, error):
