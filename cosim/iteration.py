@@ -23,6 +23,7 @@ from . import graph
 from .algorithms import GaussSeidel
 from .errors import ScenarioError
 from .instance import FmiFailure
+from .interpolation import cubic
 from .step_control import Snapshot
 
 FUNCTION = "run.iterate_loops"   # names the master's own failure in the error text
@@ -49,7 +50,6 @@ def settings(run, algorithm, components, links, order, interpolated=None):
     """IterateLoops from run.iterate_loops, or None without it; ScenarioError for what it cannot iterate.
     interpolated: None, or with run.input_derivatives: 3 its derivative links; then every loop of connections
     is iterated, with or without run.iterate_loops."""
-    from .interpolation import cubic
     spec = run.get("iterate_loops")
     if spec is None and interpolated is None:
         return None
