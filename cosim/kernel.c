@@ -305,7 +305,6 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
         }
         for (int64_t k = 0; k < p->n_slaves; k++) {
             Slave *s = &p->slaves[k];
-            int64_t n_get = recording ? s->n_read : s->n_wired;
             if (k == 0 && p->derivatives) begin_step(p);
             if (s->n_in) {
                 for (int64_t i = 0; i < s->n_in; i++) s->in_buf[i] = p->store[s->in_src[i]];
@@ -314,12 +313,7 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
             }
             if (s->n_der) set_derivatives(p, s, n);
             do_step(s, t, p->h);
-            if (n_get) {
-                double *out = p->store + s->out_first;
-                if (s->version == 2) ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out);
-                else ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out, (size_t)n_get);
-            }
-            if (s->n_rate) get_rates(p, s);
+            get_slave(p, s, recording);
         }
     }
     return seconds() - begin;
