@@ -253,7 +253,6 @@ static int record(Plan *p, int64_t n, double t) {
     return SEGMENT_DONE;
 }
 
-/* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
 #ifndef KERNEL_SOURCE_HASH
 #define KERNEL_SOURCE_HASH "unknown"
 #endif
@@ -261,6 +260,7 @@ static int record(Plan *p, int64_t n, double t) {
 /* The hash of the kernel.c this library was compiled from: Python refuses a library built from another one. */
 EXPORT const char *kernel_source_hash(void) { return KERNEL_SOURCE_HASH; }
 
+/* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
 EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
     for (int64_t n = first; n < end; n++) {
         double t = p->t0 + (double)n * p->h;
