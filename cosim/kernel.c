@@ -253,7 +253,6 @@ static int record(Plan *p, int64_t n, double t) {
     return SEGMENT_DONE;
 }
 
-/* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
 #ifndef KERNEL_SOURCE_HASH
 #define KERNEL_SOURCE_HASH "unknown"
 #endif
@@ -261,6 +260,7 @@ static int record(Plan *p, int64_t n, double t) {
 /* The hash of the kernel.c this library was compiled from: Python refuses a library built from another one. */
 EXPORT const char *kernel_source_hash(void) { return KERNEL_SOURCE_HASH; }
 
+/* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
 EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
     for (int64_t n = first; n < end; n++) {
         double t = p->t0 + (double)n * p->h;
@@ -305,7 +305,6 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
         }
         for (int64_t k = 0; k < p->n_slaves; k++) {
             Slave *s = &p->slaves[k];
-            int64_t n_get = recording ? s->n_read : s->n_wired;
             if (k == 0 && p->derivatives) begin_step(p);
             if (s->n_in) {
                 for (int64_t i = 0; i < s->n_in; i++) s->in_buf[i] = p->store[s->in_src[i]];
@@ -314,12 +313,7 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
             }
             if (s->n_der) set_derivatives(p, s, n);
             do_step(s, t, p->h);
-            if (n_get) {
-                double *out = p->store + s->out_first;
-                if (s->version == 2) ((fmi2_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out);
-                else ((fmi3_get_t)s->get)(s->handle, s->out_vr, (size_t)n_get, out, (size_t)n_get);
-            }
-            if (s->n_rate) get_rates(p, s);
+            get_slave(p, s, recording);
         }
     }
     return seconds() - begin;

@@ -10,12 +10,12 @@ import time as clock
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, Slave
+from .algorithms import ALGORITHMS, fmu_slave
 from .exchange import Layout
 from .instance import EARLY_RETURN, TERMINATED, FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
 from .interpolation import with_derivatives
-from .manipulators import Signals, TimedEvents, fill_signals
+from .manipulators import Signals, TimedEvents, signals_into_store
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .pacing import make_pacer
@@ -51,8 +51,10 @@ def simulate(plan, progress=None):
         if warning:
             warnings.append(warning)
         partition = _partition(plan, by_name, layout)
-        rollback = bool(plan.iterate_loops)   # iterated coupling re-runs steps from a saved FMU state
-        slaves = [partition.slave() if name == PARTITION else _slave(by_name[name], layout, plan.step, rollback)
+        # iterated coupling and step control re-run steps from a saved FMU state; step control sets size[0]
+        rollback = bool(plan.iterate_loops or plan.step_control)
+        size = [plan.step] if plan.step_control else plan.step
+        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, size, rollback)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
@@ -63,7 +65,8 @@ def simulate(plan, progress=None):
         compiled = compiled_loop(plan, by_name, layout, recorder)   # None: this plan runs the Python loop
         loop0 = clock.perf_counter()
         if plan.step_control:
-            steps_done, failure, step_stats = step_control.loop(plan, by_name, layout, recorder, progress, pacer)
+            steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,
+                                                                progress, pacer)
         elif compiled is not None:
             steps_done, failure = compiled(progress)
         else:
@@ -88,7 +91,7 @@ def simulate(plan, progress=None):
     result.step_control = step_stats
     result.iteration = getattr(algorithm, "stats", None)
     if pacer is not None:
-        result.pacing = pacer.summary(plan.real_time)
+        result.pacing = pacer.summary()
     return result
 
 
@@ -111,15 +114,6 @@ def start(plan, instances):
     for inst in instances:
         inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](plan.start), plan.start)
     return layout, recorder, warning
-
-
-def _slave(inst, layout, h, rollback=False):
-    """An FMU instance as a slave of the algorithms: its exchange functions and its doStep of size h (h a
-    one-element list: variable steps); rollback: the algorithm may restore an earlier FMU state."""
-    name = inst.name
-    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h, rollback), get=layout.getters[name],
-                 record_get=layout.record_getters[name], set_name=layout.names[(name, "set")],
-                 step_name=f"{inst.prefix}DoStep", get_name=layout.names[(name, "get")])
 
 
 def _partition(plan, instances, layout):
@@ -158,9 +152,7 @@ def _initialize(plan, instances, layout):
     store = layout.store
     t0 = plan.start
     if layout.signals:
-        chunk = np.zeros((1, len(layout.signals)))
-        fill_signals(layout, plan, 0, chunk)
-        store[layout.signal_first:layout.signal_first + len(layout.signals)] = chunk[0]
+        signals_into_store(layout, plan, 0)
     for inst in instances:
         inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](t0), t0)
     change = 0.0
@@ -213,7 +205,7 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
         if pace is not None:
             pace(n + 1)
         if n == next_tick:
-            ticker.at(n, n / steps, t)
+            ticker.at(n / steps, t)
             next_tick = ticker.next
     if progress:
         progress(1.0, t0 + steps * h)

@@ -14,10 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithms import ALGORITHMS
 from .errors import ScenarioError
 from .instance import FmiFailure
-from .manipulators import TimedEvents, fill_signals
+from .manipulators import TimedEvents, signals_into_store
 from .observers import AbortCheck, Progress
 
 SAFETY = 0.9            # aim below the tolerance
@@ -124,41 +123,32 @@ class InputMismatch:
         return worst
 
 
-def _slaves(plan, instances, layout, size):
-    """Slaves whose doStep has the size size[0] (in seconds), read at every call, and may be rolled back."""
-    from .master import _slave
-    return [_slave(instances[n], layout, size, rollback=True) for n in plan.order]
-
-
 def _next_size(ticks, error, lo, hi):
     """The step after one of `ticks` ticks with this error (first order in the mismatch)."""
     factor = GROW if error == 0 else min(GROW, max(SHRINK, (SAFETY / error) ** 0.5))
     return int(min(hi, max(lo, int(ticks * factor))))
 
 
-def loop(plan, instances, layout, recorder, progress, pace=None):
-    """The step-controlled loop; returns (ticks done, None or a failure as cosim.master._loop, statistics)."""
+def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None):
+    """The step-controlled loop; returns (ticks done, None or a failure as cosim.master._loop, statistics).
+
+    algorithm: the plan's, over slaves that may be rolled back and whose doStep has the size size[0] (in
+    seconds, a one-element list read at every call), which this loop sets before each step."""
     control = plan.step_control
     t0, h, steps = plan.start, plan.step, plan.steps
-    size = [control.min_ticks * h]
-    algorithm = ALGORITHMS[plan.algorithm](_slaves(plan, instances, layout, size))
     events = TimedEvents(plan, instances, layout)
     abort = AbortCheck(plan.abort_above)
     ticker = Progress(progress, steps)
     mismatch = InputMismatch(layout, control.tolerance)
     snapshot = Snapshot(instances.values(), layout.store)
-    count = len(layout.signals)
-    signal_view = layout.store[layout.signal_first:layout.signal_first + count]
-    one_tick = np.zeros((1, count))
     stats = {"tolerance": control.tolerance, "steps_taken": 0, "steps_rejected": 0, "discards_retried": 0,
              "smallest_step": None, "largest_step": None, "worst_accepted_error": 0.0}
 
     in_store = [-1]      # the tick whose signal values the store holds
 
     def signals_at(n):
-        if count and n != in_store[0]:
-            fill_signals(layout, plan, n, one_tick)
-            np.copyto(signal_view, one_tick[0])
+        if layout.signals and n != in_store[0]:
+            signals_into_store(layout, plan, n)
             in_store[0] = n
 
     def taken(ticks, error):
@@ -213,7 +203,7 @@ def loop(plan, instances, layout, recorder, progress, pace=None):
             if pace is not None:
                 pace(n)
             if ticker.next >= 0 and n >= ticker.next:
-                ticker.at(n, n / steps, t0 + n * h)
+                ticker.at(n / steps, t0 + n * h)
         if progress:
             progress(1.0, t0 + steps * h)
         return steps, None, stats
