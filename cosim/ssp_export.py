@@ -244,7 +244,7 @@ def export_ssp(plan, out):
             enum_type = None
             if family == "enum":
                 enum_type = v.declaredType.name
-                enumerations[enum_type] = list(comp.info.enumeration_items(v.name))
+                enumerations[enum_type] = comp.info.enumeration_items(v.name)
             kind = v.causality if v.causality in ("input", "output", "parameter", "calculatedParameter") else \
                 "parameter"
             _connector(connectors, v.name, kind, family, unit, enum_type)
@@ -307,8 +307,8 @@ def export_ssp(plan, out):
             enums = SubElement(root, _q("ssd", "Enumerations"))
             for enum_name, items in enumerations.items():
                 en = SubElement(enums, _q("ssc", "Enumeration"), {"name": enum_name})
-                for i, item in enumerate(items):
-                    SubElement(en, _q("ssc", "Item"), {"name": item, "value": str(i + 1)})
+                for item, value in items.items():
+                    SubElement(en, _q("ssc", "Item"), {"name": item, "value": str(value)})
         defined = {u: d for u, d in units.items() if d is not None}
         if defined:
             node = SubElement(root, _q("ssd", "Units"))
