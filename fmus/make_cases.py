@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from fmus.contracts_io import CONTRACTS, load_contract
+from models import control, ecu
 from models.column import ColumnParams, ColumnStepper, state_space
 from models.tire import TireModel, TireParams
 
@@ -75,11 +76,6 @@ def _tire_run(times, u, h, parameters):
     return rows
 
 
-def _ecu_modes():
-    from models.ecu import MODE_NAMES
-    return MODE_NAMES
-
-
 def _ecu_cases():
     def sensors(t):  # sensor and known-torque trajectories of a steering manoeuvre's size
         return {"omega_s_meas": 2.0 * np.sin(2 * math.pi * 1.3 * t),
@@ -88,12 +84,11 @@ def _ecu_cases():
                 "torsion_meas": 0.015 * np.sin(2 * math.pi * 0.7 * t + 0.3),
                 "tau_driver_known": 1.2 * np.sin(2 * math.pi * 0.5 * t),
                 "tau_load_known": -3.0 * np.sin(2 * math.pi * 0.4 * t)}
-    modes = _ecu_modes()
+    modes = ecu.MODE_NAMES
     return ({f"mode_{m}": (0.5, sensors) for m in modes}, {f"mode_{m}": {"mode": m} for m in modes})
 
 
 def _ecu_run(times, u, h, parameters):
-    from models import control, ecu
     mode = ecu.mode_by_name(parameters["mode"])
     p = ColumnParams()
     stepper = ecu.EcuStepper(p, control.design_ecu(p))
@@ -121,12 +116,9 @@ def _csv(header, columns):
     return "\n".join(lines) + "\n"
 
 
-def _parse(text):
-    """(header, {name: array}) of a CSV written by _csv."""
-    lines = text.strip().splitlines()
-    header = lines[0].split(",")
-    data = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
-    return header, {name: data[:, i] for i, name in enumerate(header)}
+def _as_written(values):
+    """The values as a CSV written by _csv reads them back."""
+    return np.array([float(DIGITS % v) for v in values])
 
 
 def generate(block):
@@ -140,11 +132,12 @@ def generate(block):
     for case, (duration, trajectory) in cases.items():
         coarse = np.arange(round(duration / INPUT_INTERVAL) + 1) * INPUT_INTERVAL
         values = trajectory(coarse)
-        in_text = _csv(["time"] + inputs, [coarse] + [np.broadcast_to(values[n], coarse.shape) for n in inputs])
-        _, parsed = _parse(in_text)  # the reference sees exactly the values certify reads back
+        columns = [np.broadcast_to(values[n], coarse.shape) for n in inputs]
+        in_text = _csv(["time"] + inputs, [coarse] + columns)
         steps = round(duration / h)
         times = np.arange(steps + 1) * h
-        u = {n: np.interp(times, parsed["time"], parsed[n]) for n in inputs}
+        # the reference sees exactly the values certify reads back
+        u = {n: np.interp(times, _as_written(coarse), _as_written(c)) for n, c in zip(inputs, columns)}
         rows = BLOCKS[block][1](times, u, h, parameters.get(case, {}))
         every = round(OUTPUT_INTERVAL / h)
         kept = range(0, steps + 1, every)
