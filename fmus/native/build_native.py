@@ -296,9 +296,12 @@ def build_fmu(block, fmi_version, out_dir):
             derivative_order=int(nb.derivatives))
         entries["sources/buildDescription.xml"] = fmi3_build_description(
             block, c_files, f"{block}: shared FMI 3 glue, matrix helpers and the block physics")
-    target = Path(out_dir) / f"fmi{fmi_version}"
-    target.mkdir(parents=True, exist_ok=True)
-    path = target / f"{block}.fmu"
+    return _write_fmu(Path(out_dir) / f"fmi{fmi_version}" / f"{block}.fmu", entries)
+
+
+def _write_fmu(path, entries):
+    """Write the archive {name: bytes or str} to path (sorted entries, through a temporary file); path."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp_path = path.with_suffix(f".fmu.{os.getpid()}.tmp")
     with zipfile.ZipFile(tmp_path, "w") as zf:
         for name in sorted(entries):
@@ -313,16 +316,8 @@ def integer_variant(path, out_dir):
     (fmus.model_description.fmi2_integer_enumerations), same binary, for importers without Enumerations."""
     with zipfile.ZipFile(path) as zf:
         entries = {name: zf.read(name) for name in zf.namelist()}
-    entries["modelDescription.xml"] = fmi2_integer_enumerations(entries["modelDescription.xml"].decode()).encode()
-    target = Path(out_dir) / "fmi2-integer"
-    target.mkdir(parents=True, exist_ok=True)
-    out = target / Path(path).name
-    tmp_path = out.with_suffix(f".fmu.{os.getpid()}.tmp")
-    with zipfile.ZipFile(tmp_path, "w") as zf:
-        for name in sorted(entries):
-            _write(zf, name, entries[name])
-    tmp_path.replace(out)
-    return out
+    entries["modelDescription.xml"] = fmi2_integer_enumerations(entries["modelDescription.xml"].decode())
+    return _write_fmu(Path(out_dir) / "fmi2-integer" / Path(path).name, entries)
 
 
 def build_all(out_dir=None, blocks=None, fmi_versions=(2, 3), jobs=2, integer_variants=False):
