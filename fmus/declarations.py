@@ -1,9 +1,13 @@
 """Block declarations: every FMU variable (name, causality, unit, rules, dependencies), without pythonfmu.
 
 ``DECLARATIONS[block]`` is the single declaration that the pythonfmu slaves register, that ``build.py``
-writes into their modelDescription and that the native build turns into C headers.
+writes into their modelDescription and that the native build turns into C headers. Each is built when first
+read: only the ECU's needs its default design (scipy, about 1.5 s to import), which the other blocks' FMUs
+would otherwise pay at every load.
 """
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 from fmus.contracts_io import contract_vars
 from models import control, ecu
@@ -56,7 +60,18 @@ COLUMN_INITIAL = [
     Var("omega_s_0", "parameter", "rad/s", "Initial column speed", 0.0),
 ]
 
-ECU_DEFAULT = control.design_ecu(ColumnParams())
+@lru_cache(maxsize=None)
+def ecu_default():
+    """The paper design: the ECU's default gains (``ECU_DEFAULT``)."""
+    return control.design_ecu(ColumnParams())
+
+
+def __getattr__(name):
+    if name == "ECU_DEFAULT":
+        return ecu_default()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 _PER_OMEGA = ("1/s", "1/s", "1", "N.m/rad", "N.m/rad")           # d(state)/dt per rad/s of omega_s
 _PER_TORQUE = ("rad/(N.m.s2)", "rad/(N.m.s2)", "rad/(N.m.s)", "1/s", "1/s")  # per N.m of tau_torsion
 # decoupled state [omega_v, omega_s, torsion, tau_v, tau_v', tau_a, tau_a']
@@ -101,12 +116,15 @@ ECU_NOISE = [
 ]
 
 
-DECLARATIONS = {
-    "SteeringColumn": BlockDeclaration(
+def _column():
+    return BlockDeclaration(
         "EPS steering column, paper eqs. (1)-(2); exact step for inputs held over the step",
         contract_vars("SteeringColumn")
-        + params_vars(describe(ColumnParams)) + COLUMN_INITIAL),
-    "LuGreTire": BlockDeclaration(
+        + params_vars(describe(ColumnParams)) + COLUMN_INITIAL)
+
+
+def _tire():
+    return BlockDeclaration(
         "Modified LuGre tire/road torque about the steering axis (self-aligning + sticking), "
         "paper eqs. (9)-(23); exact exponential step for inputs held over the step",
         contract_vars("LuGreTire")
@@ -114,15 +132,38 @@ DECLARATIONS = {
         + [Var("kappa_nu_mode", "parameter", "1",
                "kappa/nu of the lumped model: consistent (steady state of the distributed model) "
                "or paper (printed constants; unstable near straight-ahead without the guard)",
-               "consistent", enum=KAPPA_NU_MODES)]),
-    "EpsEcu": BlockDeclaration(
+               "consistent", enum=KAPPA_NU_MODES)])
+
+
+def _ecu():
+    return BlockDeclaration(
         "EPS controller/observer: sampled LQR oscillation damping (default gains: the paper's q1=3, q2=12, "
         "r=1) on measured or estimated states, with a known-input, an extended and a decoupled torque observer",
         contract_vars("EpsEcu")
         + [Var("mode", "parameter", "1", "Control mode: " + "; ".join(
             f"{m} ({ecu.MODE_DESCRIPTIONS[m]})" for m in ecu.MODE_NAMES), "extended_observer",
             variability="tunable", enum=ecu.MODE_NAMES)]
-        + ecu_gain_vars(ECU_DEFAULT)
+        + ecu_gain_vars(ecu_default())
         + params_vars(describe(ColumnParams))
-        + ecu_design_vars(ECU_DEFAULT) + ECU_NOISE),
-}
+        + ecu_design_vars(ecu_default()) + ECU_NOISE)
+
+
+class _BuiltOnFirstRead(Mapping):
+    """{block: BlockDeclaration}, each built by its function when first read."""
+
+    def __init__(self, builders):
+        self._builders, self._built = builders, {}
+
+    def __getitem__(self, block):
+        if block not in self._built:
+            self._built[block] = self._builders[block]()
+        return self._built[block]
+
+    def __iter__(self):
+        return iter(self._builders)
+
+    def __len__(self):
+        return len(self._builders)
+
+
+DECLARATIONS = _BuiltOnFirstRead({"SteeringColumn": _column, "LuGreTire": _tire, "EpsEcu": _ecu})
