@@ -60,6 +60,7 @@ COLUMN_INITIAL = [
     Var("omega_s_0", "parameter", "rad/s", "Initial column speed", 0.0),
 ]
 
+
 @lru_cache(maxsize=None)
 def ecu_default():
     """The paper design: the ECU's default gains (``ECU_DEFAULT``)."""
@@ -79,6 +80,14 @@ _PER_OMEGA_D = ("1/s", "1/s", "1", "N.m/rad", "N.m/(rad.s)", "N.m/rad", "N.m/(ra
 _PER_TORQUE_D = ("rad/(N.m.s2)", "rad/(N.m.s2)", "rad/(N.m.s)", "1/s", "1/s2", "1/s", "1/s2")
 
 
+def observer_gain_vars(symbol, observer, gain, units):
+    """symbol[i,j], the gain of an observer on the outputs (omega_s, tau_torsion), as parameters; units: the
+    per-state units of each output's column."""
+    return [Var(f"{symbol}[{i + 1},{j + 1}]", "parameter", units[j][i],
+                f"{observer} observer gain, state {i + 1}, output {j + 1} (omega_s, tau_torsion)", float(gain[i, j]))
+            for i in range(len(units[0])) for j in range(2)]
+
+
 def ecu_gain_vars(d):
     """K, L and Le (continuous-time) as parameters, with the units of d(state)/dt per measured output."""
     out = [Var(f"K[{i + 1}]", "parameter", unit, f"LQR gain on {x} (u = -K x)", float(d.K[i]))
@@ -86,22 +95,12 @@ def ecu_gain_vars(d):
                                           ("torsion", "N.m/rad")))]
     out += [Var(f"L[{i + 1}]", "parameter", _PER_OMEGA[i], f"Known-input observer gain, row {i + 1} (y = omega_s)",
                 float(d.L[i, 0])) for i in range(3)]
-    for i in range(5):
-        for j, units in enumerate((_PER_OMEGA, _PER_TORQUE)):
-            out.append(Var(f"Le[{i + 1},{j + 1}]", "parameter", units[i],
-                           f"Extended observer gain, state {i + 1}, output {j + 1} (omega_s, tau_torsion)",
-                           float(d.Le[i, j])))
-    return out
+    return out + observer_gain_vars("Le", "Extended", d.Le, (_PER_OMEGA, _PER_TORQUE))
 
 
 def ecu_design_vars(d):
     """The gains of the designs beyond the paper: decoupled observer Ld and driver-torque feedforward."""
-    out = []
-    for i in range(7):
-        for j, units in enumerate((_PER_OMEGA_D, _PER_TORQUE_D)):
-            out.append(Var(f"Ld[{i + 1},{j + 1}]", "parameter", units[i],
-                           f"Decoupled observer gain, state {i + 1}, output {j + 1} (omega_s, tau_torsion)",
-                           float(d.Ld[i, j])))
+    out = observer_gain_vars("Ld", "Decoupled", d.Ld, (_PER_OMEGA_D, _PER_TORQUE_D))
     out.append(Var("k_ff", "parameter", "1", "Driver-torque feedforward of mode assist_preserving "
                    "(u = -K x_hat - k_ff tau_v_hat)", float(d.k_ff)))
     return out
