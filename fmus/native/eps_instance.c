@@ -182,14 +182,16 @@ EpsInstance *eps_instantiate(int fmi_version, EpsInterface iface, const char *na
         c->name = malloc(strlen(name) + 1);
         c->v = calloc(eps_model.n_vars, sizeof(double));
         c->dv = calloc((size_t)EPS_MAX_ORDER * eps_model.n_vars, sizeof(double));
+        c->dout = calloc(eps_model.n_vars, sizeof(double));
         c->work = calloc(1, eps_model.work_size ? eps_model.work_size : 1);
     }
-    if (!c || !c->name || !c->v || !c->dv || !c->work) {
+    if (!c || !c->name || !c->v || !c->dv || !c->dout || !c->work) {
         eps_log(&probe, EPS_ERROR, "%s: out of memory", fn);
         if (c) {
             free(c->name);
             free(c->v);
             free(c->dv);
+            free(c->dout);
             free(c->work);
             free(c);
         }
@@ -235,6 +237,7 @@ void eps_free_instance(void *p)
     free(c->name);
     free(c->v);
     free(c->dv);
+    free(c->dout);
     free(c->work);
     free(c);
 }
@@ -441,8 +444,8 @@ EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsig
                                      double *out)
 {
     if (!check_derivative_call(c, fn, vr, n, order, out, EPS_OUTPUT)) return EPS_ERROR;
-    double *all = calloc(c->m->n_vars, sizeof(double));
-    if (!all) return eps_fail(c, "%s: out of memory", fn);
+    double *all = c->dout;
+    memset(all, 0, sizeof(double) * c->m->n_vars);
     if (c->dv_order && c->m->pending_rates) {   /* derivatives set for the next step: at its start */
         double x[EPS_MAX_X];
         memcpy(x, c->x, sizeof(double) * (size_t)c->m->n_x);
@@ -452,7 +455,6 @@ EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsig
         c->m->output_derivatives(c->v, c->work, c->x, all);
     }
     for (size_t i = 0; i < n; i++) out[i] = all[vr[i]];
-    free(all);
     return EPS_OK;
 }
 

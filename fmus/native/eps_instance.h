@@ -54,6 +54,7 @@ struct EpsInstance {
     double *v;                /* every variable by value reference */
     double *dv;               /* input derivatives for the next step only: EPS_MAX_ORDER blocks by value reference */
     int dv_order;             /* the highest derivative order set since the last step; 0 = none */
+    double *dout;             /* work space of eps_get_output_derivatives: every variable's derivative */
     double x[EPS_MAX_X];      /* internal state: continuous states first */
     void *work;               /* block constants and caches */
     int ready;                /* parameters validated and set up */
