@@ -40,15 +40,14 @@ typedef struct {
     double PhiR[49], G0R[49], G1R[49];  /* ... and that of every input ramping (input derivatives) */
 } Observer;
 
-#define ECU_N_OBS 15     /* x3, xe, xd: x[0 .. 14] */
+#define ECU_N_OBS (ECU_N_X3 + ECU_N_XE + ECU_N_XD)  /* x3, xe, xd: the first states of x */
 #define ECU_N_POLY_IN 7  /* models/ecu.py POLY_INPUTS: the known torques, the sensors, the measured state */
-#define ECU_DEGREE 3     /* models/polynomial.py POLY_DEGREE */
 
 /* models/ecu.py EcuStepper.poly_blocks: one observer and the observers the command reads, stepped together */
 typedef struct {
     int n, idx[ECU_N_OBS];   /* the block's states in x */
     int first, count;        /* the observer it updates */
-    double Phi[ECU_N_OBS * ECU_N_OBS], Gamma[(ECU_DEGREE + 1) * ECU_N_OBS * ECU_N_POLY_IN];
+    double Phi[ECU_N_OBS * ECU_N_OBS], Gamma[(EPS_MAX_ORDER + 1) * ECU_N_OBS * ECU_N_POLY_IN];
 } PolyBlock;
 
 typedef struct {
@@ -341,7 +340,7 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
                 for (int j = 0; j < pb->n; j++) Ab[i * pb->n + j] = A[pb->idx[i] * ECU_N_OBS + pb->idx[j]];
                 for (int j = 0; j < ECU_N_POLY_IN; j++) Bb[i * ECU_N_POLY_IN + j] = B[pb->idx[i] * ECU_N_POLY_IN + j];
             }
-            if (eps_poly(pb->n, ECU_N_POLY_IN, ECU_DEGREE, Ab, Bb, h, pb->Phi, pb->Gamma) != 0)
+            if (eps_poly(pb->n, ECU_N_POLY_IN, EPS_MAX_ORDER, Ab, Bb, h, pb->Phi, pb->Gamma) != 0)
                 return snprintf(msg, len, "out of memory for the polynomial step"), 1;
         }
         w->h_poly = h;
@@ -352,7 +351,7 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
         double xb[ECU_N_OBS], a[ECU_N_OBS];
         for (int i = 0; i < pb->n; i++) xb[i] = x[pb->idx[i]];
         eps_matvec(pb->n, pb->n, pb->Phi, xb, a);
-        for (int k = 0; k <= ECU_DEGREE; k++) {
+        for (int k = 0; k <= EPS_MAX_ORDER; k++) {
             for (int j = 0; j < ECU_N_POLY_IN; j++)
                 in[j] = k == 0 ? v[POLY_VRS[j]] : k <= order ? dv[(k - 1) * EPS_N_VARS + POLY_VRS[j]] : 0.0;
             eps_matvec(pb->n, ECU_N_POLY_IN, pb->Gamma + k * pb->n * ECU_N_POLY_IN, in, b);

@@ -20,7 +20,8 @@ enum { EPS_FIXED = 0, EPS_TUNABLE = 1, EPS_DISCRETE = 2, EPS_CONTINUOUS = 3 };
 enum { EPS_RULE_ANY = 0, EPS_RULE_POSITIVE = 1, EPS_RULE_NONNEGATIVE = 2 };
 
 #define EPS_MAX_X 32  /* internal state vector: continuous states first, then held values */
-#define EPS_MAX_ORDER 3  /* highest input derivative order (fmi2SetRealInputDerivatives) */
+#define EPS_MAX_ORDER 3  /* highest input derivative order (fmi2SetRealInputDerivatives), the degree of the
+                            blocks' polynomial steps: models/polynomial.py POLY_DEGREE */
 
 typedef struct {
     const char *name;

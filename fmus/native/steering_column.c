@@ -17,8 +17,6 @@
 #include "SteeringColumn_vars.h"
 #include "eps_linalg.h"
 
-#define COLUMN_DEGREE 3  /* models/column.py POLY_DEGREE */
-
 typedef struct {
     double Ac[16], Bc[12];   /* s' = Ac s + Bc w */
     double h;                /* step size of the cached discretization; 0 = none */
@@ -26,7 +24,7 @@ typedef struct {
     double h_ramp;           /* step size of the cached first-order-hold discretization; 0 = none */
     double PhiR[16], Gamma0[12], Gamma1[12];
     double h_poly;           /* step size of the cached polynomial-input discretization; 0 = none */
-    double PhiP[16], GammaP[(COLUMN_DEGREE + 1) * 12];
+    double PhiP[16], GammaP[(EPS_MAX_ORDER + 1) * 12];
 } ColumnWork;
 
 static double total_inertia(const double *v)
@@ -82,15 +80,15 @@ static int advance(const double *v, const double *dv, int order, void *work, dou
     if (order >= 2) {  /* models/column.py ColumnStepper.step with derivatives: the exact polynomial step */
         double c[3];
         if (h != w->h_poly) {
-            if (eps_poly(4, 3, COLUMN_DEGREE, w->Ac, w->Bc, h, w->PhiP, w->GammaP) != 0)
+            if (eps_poly(4, 3, EPS_MAX_ORDER, w->Ac, w->Bc, h, w->PhiP, w->GammaP) != 0)
                 return snprintf(msg, len, "out of memory for the polynomial step"), 1;
             w->h_poly = h;
         }
         eps_matvec(4, 4, w->PhiP, x, a);
         eps_matvec(4, 3, w->GammaP, in, b);
         for (int i = 0; i < 4; i++) a[i] += b[i];
-        for (int k = 1; k <= COLUMN_DEGREE; k++) {
-            for (int j = 0; j < 3; j++) c[j] = k <= EPS_MAX_ORDER ? dv[(k - 1) * EPS_N_VARS + IN[j]] : 0.0;
+        for (int k = 1; k <= EPS_MAX_ORDER; k++) {
+            for (int j = 0; j < 3; j++) c[j] = dv[(k - 1) * EPS_N_VARS + IN[j]];
             eps_matvec(4, 3, w->GammaP + k * 12, c, b);
             for (int i = 0; i < 4; i++) a[i] += b[i];
         }
