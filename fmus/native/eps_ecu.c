@@ -361,16 +361,12 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
             if (pb->idx[i] >= pb->first && pb->idx[i] < pb->first + pb->count) X[pb->idx[i]] = a[i];
     }
     memcpy(x, X, sizeof X);
-    /* the inputs at the end of the step and their rates there (Horner, as the glue) */
+    /* the inputs at the end of the step and their rates there */
     memcpy(end, v, sizeof end);
     for (int j = 0; j < ECU_N_POLY_IN; j++) {
         const unsigned vr = POLY_VRS[j];
-        double sum = 0.0, rate = 0.0;
-        for (int k = order; k >= 1; k--) {
-            sum = dv[(k - 1) * EPS_N_VARS + vr] + h / (k + 1) * sum;
-            rate = dv[(k - 1) * EPS_N_VARS + vr] + h / k * rate;
-        }
-        end[vr] = v[vr] + h * sum;
+        double rate;
+        end[vr] = v[vr] + eps_input_increment(dv, order, EPS_N_VARS, vr, h, &rate);
         if (j < 2) x[ECU_KNOWN_RATE + j] = rate;
         if (j >= 4) x[ECU_X_MEAS_RATE + j - 4] = rate;
     }

@@ -384,12 +384,8 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     if (c->m->step(c->v, c->dv_order ? c->dv : NULL, c->dv_order, c->work, c->x, h, why, sizeof why) != 0)
         return eps_fail(c, "%s: %s", fn, why);
     if (c->dv_order) {  /* each input ends the step at its polynomial's value; the derivatives are used up */
-        const unsigned n = c->m->n_vars;
-        for (unsigned i = 0; i < n; i++) {
-            double sum = 0.0;  /* Horner: v + h (d1 + h/2 (d2 + h/3 d3)) */
-            for (int k = c->dv_order; k >= 1; k--) sum = c->dv[(k - 1) * n + i] + h / (k + 1) * sum;
-            c->v[i] += h * sum;
-        }
+        for (unsigned i = 0; i < c->m->n_vars; i++)
+            c->v[i] += eps_input_increment(c->dv, c->dv_order, c->m->n_vars, i, h, NULL);
         clear_input_derivatives(c);
     }
     c->time = t + h;

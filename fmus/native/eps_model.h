@@ -23,6 +23,22 @@ enum { EPS_RULE_ANY = 0, EPS_RULE_POSITIVE = 1, EPS_RULE_NONNEGATIVE = 2 };
 #define EPS_MAX_ORDER 3  /* highest input derivative order (fmi2SetRealInputDerivatives), the degree of the
                             blocks' polynomial steps: models/polynomial.py POLY_DEGREE */
 
+/* Input vr's polynomial over a step, v[vr] + sum_k dv_k t^k / k! with dv and order as EpsModel.step gets them
+ * (dv may be NULL if order = 0): its increment at t (Horner's form), and its rate at t into *rate unless rate is
+ * NULL. models/polynomial.py taylor_at. */
+static inline double eps_input_increment(const double *dv, int order, unsigned n_vars, unsigned vr, double t,
+                                         double *rate)
+{
+    double sum = 0.0, r = 0.0;
+    for (int k = order; k >= 1; k--) {
+        const double d = dv[(size_t)(k - 1) * n_vars + vr];
+        sum = d + t / (k + 1) * sum;
+        r = d + t / k * r;
+    }
+    if (rate) *rate = r;
+    return t * sum;
+}
+
 typedef struct {
     const char *name;
     int type;          /* EPS_REAL or EPS_ENUM */

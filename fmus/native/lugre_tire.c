@@ -218,15 +218,9 @@ static int step(const double *v, const double *dv, int order, void *work, double
     memcpy(mid, v, sizeof mid);
     for (int i = 0; i < 3; i++) {
         const unsigned vr = RATE_VRS[i];
-        double value = 0.0, rate = 0.0;  /* Horner: (p(h/2) - v) / (h/2) and the rate p'(h) */
-        for (int k = order; k >= 1; k--) {
-            const double d = dv[(k - 1) * EPS_N_VARS + vr];
-            value = d + 0.5 * h / (k + 1) * value;
-            rate = d + h / k * rate;
-            moving |= d != 0.0;
-        }
-        mid[vr] = v[vr] + 0.5 * h * value;
-        x[3 + i] = rate;
+        for (int k = 1; k <= order; k++) moving |= dv[(k - 1) * EPS_N_VARS + vr] != 0.0;
+        mid[vr] = v[vr] + eps_input_increment(dv, order, EPS_N_VARS, vr, 0.5 * h, NULL);
+        eps_input_increment(dv, order, EPS_N_VARS, vr, h, &x[3 + i]);  /* the rate at the end of the step */
     }
     frozen_step(moving ? mid : v, work, x, h);
     return 0;

@@ -62,14 +62,6 @@ static void initial_state(const double *v, const void *work, double *x)
     x[4] = 0.0;
 }
 
-/* The rate at t = h of input vr's polynomial v + sum_k dv_k t^k / k! (Horner; order 0: 0). */
-static double end_rate(const double *dv, int order, unsigned vr, double h)
-{
-    double rate = 0.0;
-    for (int k = order; k >= 1; k--) rate = dv[(k - 1) * EPS_N_VARS + vr] + h / k * rate;
-    return rate;
-}
-
 static int advance(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
                    size_t len)
 {
@@ -124,7 +116,7 @@ static int step(const double *v, const double *dv, int order, void *work, double
                 size_t len)
 {
     if (advance(v, dv, order, work, x, h, msg, len) != 0) return 1;
-    x[4] = end_rate(dv, order, VR_tau_driver, h);
+    eps_input_increment(dv, order, EPS_N_VARS, VR_tau_driver, h, &x[4]);  /* tau_driver's rate at the end */
     return 0;
 }
 
