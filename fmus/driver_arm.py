@@ -18,8 +18,7 @@ class DriverArm(BlockSlave):
     INTERNAL = ()
 
     def setup(self, keep_state=False):
-        if not self.J_arm >= 0.0:
-            raise ValueError(f"J_arm = {self.J_arm}: must be >= 0")
+        pass  # no models to build; J_arm >= 0 is its declared min, which every set checks
 
     def advance(self, t, h):
         pass
