@@ -59,9 +59,15 @@ MODE_DESCRIPTIONS = {
 LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2),
           "tick": (21, 1), "x_meas_rate": (22, 3), "known_rate": (25, 2)}
 N_INTERNAL = 27
-N_OBSERVER = 15  # x3, xe, xd: z[0:15]
+N_OBSERVER = sum(LAYOUT[key][1] for key in ("x3", "xe", "xd"))  # the observers x3, xe, xd: z[0:15]
 # the inputs of the polynomial step, in this order: known torques, sensors, measured state
 POLY_INPUTS = ("tau_driver_known", "tau_load_known", "omega_s", "tau_torsion", "omega_sw", "omega_s", "torsion")
+ESTIMATE_OFFSET = {"measured": LAYOUT["x_meas"][0], "known_inputs": LAYOUT["x3"][0],
+                   "extended": LAYOUT["xe"][0], "decoupled": LAYOUT["xd"][0]}
+OBSERVER_STATE = {"known_inputs": "x3", "extended": "xe", "decoupled": "xd"}
+TORQUE_OFFSET = {"known": (-1, -1), "extended": (LAYOUT["xe"][0] + 3, LAYOUT["xe"][0] + 4),
+                 "decoupled": (LAYOUT["xd"][0] + 3, LAYOUT["xd"][0] + 5)}  # -1: the known input
+
 _MASK = (1 << 64) - 1
 
 
@@ -80,11 +86,6 @@ def sensor_noise(seed, channel, tick):
     u1 = ((_mix64(key) >> 11) + 0.5) * 2.0 ** -53
     u2 = (_mix64(key ^ 0xD1B54A32D192ED03) >> 11) * 2.0 ** -53
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
-ESTIMATE_OFFSET = {"measured": LAYOUT["x_meas"][0], "known_inputs": LAYOUT["x3"][0],
-                   "extended": LAYOUT["xe"][0], "decoupled": LAYOUT["xd"][0]}
-OBSERVER_STATE = {"known_inputs": "x3", "extended": "xe", "decoupled": "xd"}
-TORQUE_OFFSET = {"known": (-1, -1), "extended": (LAYOUT["xe"][0] + 3, LAYOUT["xe"][0] + 4),
-                 "decoupled": (LAYOUT["xd"][0] + 3, LAYOUT["xd"][0] + 5)}  # -1: the known input
 
 
 def mode_by_name(name):
@@ -184,14 +185,10 @@ class EcuStepper:
         sensors = self.noisy(sensors, tick)
         y_prev = self.part(z, "y_prev").copy()
         slope = (sensors - y_prev) / h
-        inputs = {"known_inputs": (np.array([u, known_torques[0], known_torques[1], y_prev[0]]), slope[:1]),
-                  "extended": (np.array([u, y_prev[0], y_prev[1]]), slope),
-                  "decoupled": (np.array([u, y_prev[0], y_prev[1]]), slope)}
         for name, key in OBSERVER_STATE.items():
-            Phi, G0, G1 = self._steps[name]
-            v, s = inputs[name]
+            Phi, G0, G1 = self._steps[name]   # G1: the sensor columns only
             x = self.part(z, key)
-            x[:] = Phi @ x + G0 @ v + G1 @ s
+            x[:] = Phi @ x + G0 @ self.observer_inputs(name, u, known_torques, y_prev) + G1 @ slope[:G1.shape[1]]
         self.part(z, "x_meas_rate")[:] = 0.0
         self.part(z, "known_rate")[:] = 0.0
         self.sample(mode, z, sensors, measured, known_torques)
@@ -221,15 +218,11 @@ class EcuStepper:
         sensors = self.noisy(np.add(sensors, h * np.asarray(sensor_rates, float)), tick)
         y_prev = self.part(z, "y_prev").copy()
         slope = (sensors - y_prev) / h
-        inputs = {"known_inputs": ([u, known_torques[0], known_torques[1], y_prev[0]],
-                                   [u_rate, known_rates[0], known_rates[1], slope[0]]),
-                  "extended": ([u, y_prev[0], y_prev[1]], [u_rate, slope[0], slope[1]]),
-                  "decoupled": ([u, y_prev[0], y_prev[1]], [u_rate, slope[0], slope[1]])}
         for name, key in OBSERVER_STATE.items():
             Phi, G0, G1 = self._ramps[name]
-            v, s = inputs[name]
             x = self.part(z, key)
-            x[:] = Phi @ x + G0 @ np.array(v) + G1 @ np.array(s)
+            x[:] = (Phi @ x + G0 @ self.observer_inputs(name, u, known_torques, y_prev)
+                    + G1 @ self.observer_inputs(name, u_rate, known_rates, slope))
         self.part(z, "x_meas_rate")[:] = measured_rates
         self.part(z, "known_rate")[:] = known_rates
         self.sample(mode, z, sensors, np.add(measured, h * np.asarray(measured_rates, float)), known_end)
@@ -359,8 +352,16 @@ class EcuStepper:
     def derivatives(self, observer, z, sensors, known_torques, u):
         """Continuous-time derivative of one observer (known_inputs, extended, decoupled) in z."""
         F, Bin, _ = self.systems[observer]
-        v = [u, known_torques[0], known_torques[1], sensors[0]] if observer == "known_inputs" else [u, *sensors]
-        return F @ self.part(z, OBSERVER_STATE[observer]) + Bin @ np.array(v)
+        v = self.observer_inputs(observer, u, known_torques, sensors)
+        return F @ self.part(z, OBSERVER_STATE[observer]) + Bin @ v
+
+    @staticmethod
+    def observer_inputs(observer, u, known_torques, sensors):
+        """v of one observer's x' = F x + Bin v (``observer_systems``), or its d/dt from the rates of u, the
+        known torques and the sensors."""
+        if observer == "known_inputs":
+            return np.array([u, known_torques[0], known_torques[1], sensors[0]])
+        return np.array([u, sensors[0], sensors[1]])
 
 
 def design_parameters(q1=control.PAPER_WEIGHTS[0], q2=control.PAPER_WEIGHTS[1], r=control.PAPER_WEIGHTS[2],
