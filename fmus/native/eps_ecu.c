@@ -175,14 +175,26 @@ static void initial_state(const double *v, const void *work, double *x)
     sample(v, x, y);
 }
 
-static void observer_step(Observer *o, double *x, const double *in, const double *slope)
+/* x = Phi x + G0 in + G1 slope: one observer's first-order-hold step with q ramping inputs */
+static void hold_step(const Observer *o, const double *Phi, const double *G0, const double *G1, int q, double *x,
+                      const double *in, const double *slope)
 {
     double a[7], b[7], c[7];
-    const int q = o->m == 4 ? 1 : 2;
-    eps_matvec(o->n, o->n, o->Phi, x, a);
-    eps_matvec(o->n, o->m, o->G0, in, b);
-    eps_matvec(o->n, q, o->G1, slope, c);
+    eps_matvec(o->n, o->n, Phi, x, a);
+    eps_matvec(o->n, o->m, G0, in, b);
+    eps_matvec(o->n, q, G1, slope, c);
     for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
+}
+
+/* the step of the sensors ramping (G1: their columns), and that of every input ramping (input derivatives) */
+static void observer_step(const Observer *o, double *x, const double *in, const double *slope)
+{
+    hold_step(o, o->Phi, o->G0, o->G1, o->m == 4 ? 1 : 2, x, in, slope);
+}
+
+static void ramp_step(const Observer *o, double *x, const double *in, const double *slope)
+{
+    hold_step(o, o->PhiR, o->G0R, o->G1R, o->m, x, in, slope);
 }
 
 static void observer_derivatives(const Observer *o, const double *x, const double *in, double *dx);
@@ -218,15 +230,6 @@ static void output_rates(const double *v, const EcuWork *w, const double *x, con
         r[0] = -(v[VR_K_1] * xr[0] + v[VR_K_2] * xr[1] + v[VR_K_3] * xr[2]);
         if (ECU_FEEDFORWARD[mode]) r[0] -= v[VR_k_ff] * r[4];
     }
-}
-
-static void ramp_step(const Observer *o, double *x, const double *in, const double *slope)
-{
-    double a[7], b[7], c[7];
-    eps_matvec(o->n, o->n, o->PhiR, x, a);
-    eps_matvec(o->n, o->m, o->G0R, in, b);
-    eps_matvec(o->n, o->m, o->G1R, slope, c);
-    for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
 }
 
 /* models/ecu.py EcuStepper.step_linear */
