@@ -40,15 +40,14 @@ typedef struct {
     double PhiR[49], G0R[49], G1R[49];  /* ... and that of every input ramping (input derivatives) */
 } Observer;
 
-#define ECU_N_OBS 15     /* x3, xe, xd: x[0 .. 14] */
+#define ECU_N_OBS (ECU_N_X3 + ECU_N_XE + ECU_N_XD)  /* x3, xe, xd: the first states of x */
 #define ECU_N_POLY_IN 7  /* models/ecu.py POLY_INPUTS: the known torques, the sensors, the measured state */
-#define ECU_DEGREE 3     /* models/polynomial.py POLY_DEGREE */
 
 /* models/ecu.py EcuStepper.poly_blocks: one observer and the observers the command reads, stepped together */
 typedef struct {
     int n, idx[ECU_N_OBS];   /* the block's states in x */
     int first, count;        /* the observer it updates */
-    double Phi[ECU_N_OBS * ECU_N_OBS], Gamma[(ECU_DEGREE + 1) * ECU_N_OBS * ECU_N_POLY_IN];
+    double Phi[ECU_N_OBS * ECU_N_OBS], Gamma[(EPS_MAX_ORDER + 1) * ECU_N_OBS * ECU_N_POLY_IN];
 } PolyBlock;
 
 typedef struct {
@@ -176,14 +175,26 @@ static void initial_state(const double *v, const void *work, double *x)
     sample(v, x, y);
 }
 
-static void observer_step(Observer *o, double *x, const double *in, const double *slope)
+/* x = Phi x + G0 in + G1 slope: one observer's first-order-hold step with q ramping inputs */
+static void hold_step(const Observer *o, const double *Phi, const double *G0, const double *G1, int q, double *x,
+                      const double *in, const double *slope)
 {
     double a[7], b[7], c[7];
-    const int q = o->m == 4 ? 1 : 2;
-    eps_matvec(o->n, o->n, o->Phi, x, a);
-    eps_matvec(o->n, o->m, o->G0, in, b);
-    eps_matvec(o->n, q, o->G1, slope, c);
+    eps_matvec(o->n, o->n, Phi, x, a);
+    eps_matvec(o->n, o->m, G0, in, b);
+    eps_matvec(o->n, q, G1, slope, c);
     for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
+}
+
+/* the step of the sensors ramping (G1: their columns), and that of every input ramping (input derivatives) */
+static void observer_step(const Observer *o, double *x, const double *in, const double *slope)
+{
+    hold_step(o, o->Phi, o->G0, o->G1, o->m == 4 ? 1 : 2, x, in, slope);
+}
+
+static void ramp_step(const Observer *o, double *x, const double *in, const double *slope)
+{
+    hold_step(o, o->PhiR, o->G0R, o->G1R, o->m, x, in, slope);
 }
 
 static void observer_derivatives(const Observer *o, const double *x, const double *in, double *dx);
@@ -219,15 +230,6 @@ static void output_rates(const double *v, const EcuWork *w, const double *x, con
         r[0] = -(v[VR_K_1] * xr[0] + v[VR_K_2] * xr[1] + v[VR_K_3] * xr[2]);
         if (ECU_FEEDFORWARD[mode]) r[0] -= v[VR_k_ff] * r[4];
     }
-}
-
-static void ramp_step(const Observer *o, double *x, const double *in, const double *slope)
-{
-    double a[7], b[7], c[7];
-    eps_matvec(o->n, o->n, o->PhiR, x, a);
-    eps_matvec(o->n, o->m, o->G0R, in, b);
-    eps_matvec(o->n, o->m, o->G1R, slope, c);
-    for (int i = 0; i < o->n; i++) x[i] = a[i] + b[i] + c[i];
 }
 
 /* models/ecu.py EcuStepper.step_linear */
@@ -341,7 +343,7 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
                 for (int j = 0; j < pb->n; j++) Ab[i * pb->n + j] = A[pb->idx[i] * ECU_N_OBS + pb->idx[j]];
                 for (int j = 0; j < ECU_N_POLY_IN; j++) Bb[i * ECU_N_POLY_IN + j] = B[pb->idx[i] * ECU_N_POLY_IN + j];
             }
-            if (eps_poly(pb->n, ECU_N_POLY_IN, ECU_DEGREE, Ab, Bb, h, pb->Phi, pb->Gamma) != 0)
+            if (eps_poly(pb->n, ECU_N_POLY_IN, EPS_MAX_ORDER, Ab, Bb, h, pb->Phi, pb->Gamma) != 0)
                 return snprintf(msg, len, "out of memory for the polynomial step"), 1;
         }
         w->h_poly = h;
@@ -352,7 +354,7 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
         double xb[ECU_N_OBS], a[ECU_N_OBS];
         for (int i = 0; i < pb->n; i++) xb[i] = x[pb->idx[i]];
         eps_matvec(pb->n, pb->n, pb->Phi, xb, a);
-        for (int k = 0; k <= ECU_DEGREE; k++) {
+        for (int k = 0; k <= EPS_MAX_ORDER; k++) {
             for (int j = 0; j < ECU_N_POLY_IN; j++)
                 in[j] = k == 0 ? v[POLY_VRS[j]] : k <= order ? dv[(k - 1) * EPS_N_VARS + POLY_VRS[j]] : 0.0;
             eps_matvec(pb->n, ECU_N_POLY_IN, pb->Gamma + k * pb->n * ECU_N_POLY_IN, in, b);
@@ -362,16 +364,12 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
             if (pb->idx[i] >= pb->first && pb->idx[i] < pb->first + pb->count) X[pb->idx[i]] = a[i];
     }
     memcpy(x, X, sizeof X);
-    /* the inputs at the end of the step and their rates there (Horner, as the glue) */
+    /* the inputs at the end of the step and their rates there */
     memcpy(end, v, sizeof end);
     for (int j = 0; j < ECU_N_POLY_IN; j++) {
         const unsigned vr = POLY_VRS[j];
-        double sum = 0.0, rate = 0.0;
-        for (int k = order; k >= 1; k--) {
-            sum = dv[(k - 1) * EPS_N_VARS + vr] + h / (k + 1) * sum;
-            rate = dv[(k - 1) * EPS_N_VARS + vr] + h / k * rate;
-        }
-        end[vr] = v[vr] + h * sum;
+        double rate;
+        end[vr] = v[vr] + eps_input_increment(dv, order, EPS_N_VARS, vr, h, &rate);
         if (j < 2) x[ECU_KNOWN_RATE + j] = rate;
         if (j >= 4) x[ECU_X_MEAS_RATE + j - 4] = rate;
     }

@@ -182,14 +182,16 @@ EpsInstance *eps_instantiate(int fmi_version, EpsInterface iface, const char *na
         c->name = malloc(strlen(name) + 1);
         c->v = calloc(eps_model.n_vars, sizeof(double));
         c->dv = calloc((size_t)EPS_MAX_ORDER * eps_model.n_vars, sizeof(double));
+        c->dout = calloc(eps_model.n_vars, sizeof(double));
         c->work = calloc(1, eps_model.work_size ? eps_model.work_size : 1);
     }
-    if (!c || !c->name || !c->v || !c->dv || !c->work) {
+    if (!c || !c->name || !c->v || !c->dv || !c->dout || !c->work) {
         eps_log(&probe, EPS_ERROR, "%s: out of memory", fn);
         if (c) {
             free(c->name);
             free(c->v);
             free(c->dv);
+            free(c->dout);
             free(c->work);
             free(c);
         }
@@ -235,6 +237,7 @@ void eps_free_instance(void *p)
     free(c->name);
     free(c->v);
     free(c->dv);
+    free(c->dout);
     free(c->work);
     free(c);
 }
@@ -381,12 +384,8 @@ EpsStatus eps_do_step(EpsInstance *c, const char *fn, double t, double h)
     if (c->m->step(c->v, c->dv_order ? c->dv : NULL, c->dv_order, c->work, c->x, h, why, sizeof why) != 0)
         return eps_fail(c, "%s: %s", fn, why);
     if (c->dv_order) {  /* each input ends the step at its polynomial's value; the derivatives are used up */
-        const unsigned n = c->m->n_vars;
-        for (unsigned i = 0; i < n; i++) {
-            double sum = 0.0;  /* Horner: v + h (d1 + h/2 (d2 + h/3 d3)) */
-            for (int k = c->dv_order; k >= 1; k--) sum = c->dv[(k - 1) * n + i] + h / (k + 1) * sum;
-            c->v[i] += h * sum;
-        }
+        for (unsigned i = 0; i < c->m->n_vars; i++)
+            c->v[i] += eps_input_increment(c->dv, c->dv_order, c->m->n_vars, i, h, NULL);
         clear_input_derivatives(c);
     }
     c->time = t + h;
@@ -441,8 +440,8 @@ EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsig
                                      double *out)
 {
     if (!check_derivative_call(c, fn, vr, n, order, out, EPS_OUTPUT)) return EPS_ERROR;
-    double *all = calloc(c->m->n_vars, sizeof(double));
-    if (!all) return eps_fail(c, "%s: out of memory", fn);
+    double *all = c->dout;
+    memset(all, 0, sizeof(double) * c->m->n_vars);
     if (c->dv_order && c->m->pending_rates) {   /* derivatives set for the next step: at its start */
         double x[EPS_MAX_X];
         memcpy(x, c->x, sizeof(double) * (size_t)c->m->n_x);
@@ -452,7 +451,6 @@ EpsStatus eps_get_output_derivatives(EpsInstance *c, const char *fn, const unsig
         c->m->output_derivatives(c->v, c->work, c->x, all);
     }
     for (size_t i = 0; i < n; i++) out[i] = all[vr[i]];
-    free(all);
     return EPS_OK;
 }
 
