@@ -1,6 +1,7 @@
 """The master's scaling table: 1, 3, 10 and 30 native column and tire FMUs, chained and in parallel.
 
     python -m fmus.scaling [--sizes 1,3,10,30] [--steps 5000] [--fmi-version 2] [--output-interval S] [--repeat R]
+                           [--input-derivatives 0|1]
 
 Chained: component k drives component k + 1 (a column's road-wheel angle and speed drive a tire, a tire's load
 torque drives the next column's driver torque); the first column gets the driver profile. Parallel: the same
@@ -15,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def scenario(count, chained, fmi_version=2, stop=20.0, step=0.001, output_interval=None):
+def scenario(count, chained, fmi_version=2, stop=20.0, step=0.001, output_interval=None, input_derivatives=0):
     """A scenario dict of `count` components alternating SteeringColumn and LuGreTire."""
     components, connections, inputs = {}, [], []
     for k in range(count):
@@ -39,10 +40,11 @@ def scenario(count, chained, fmi_version=2, stop=20.0, step=0.001, output_interv
             inputs.append({"to": f"{name}.v", "type": "constant", "value": 10.0, "unit": "km/h"})
     return {"name": f"{'chained' if chained else 'parallel'}_{count}", "components": components,
             "connections": connections, "inputs": inputs,
-            "run": {"stop": stop, "step": step, "output_interval": output_interval or step}}
+            "run": {"stop": stop, "step": step, "output_interval": output_interval or step,
+                    "input_derivatives": input_derivatives}}
 
 
-def table(sizes=(1, 3, 10, 30), steps=5000, fmi_version=2, output_interval=None, repeat=1):
+def table(sizes=(1, 3, 10, 30), steps=5000, fmi_version=2, output_interval=None, repeat=1, input_derivatives=0):
     """[(layout, count, bench dict with the best of `repeat` runs per figure)] for every size, chained and
     parallel."""
     sys.path.insert(0, str(ROOT))
@@ -50,7 +52,8 @@ def table(sizes=(1, 3, 10, 30), steps=5000, fmi_version=2, output_interval=None,
     rows = []
     for chained in (True, False):
         for count in sizes:
-            data = scenario(count, chained, fmi_version, output_interval=output_interval)
+            data = scenario(count, chained, fmi_version, output_interval=output_interval,
+                            input_derivatives=input_derivatives)
             runs = [cosim.bench(cosim.from_dict(data, base_dir=ROOT), steps) for _ in range(repeat)]
             best = {key: min(b[key] for b in runs) for key in ("kernel_us", "python_us", "floor_us")}
             rows.append(("chained" if chained else "parallel", count, best))
@@ -73,9 +76,12 @@ def main(argv=None):
     ap.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
     ap.add_argument("--output-interval", type=float, help="record every S seconds (default: every step)")
     ap.add_argument("--repeat", type=int, default=1, help="best of R runs per figure (default 1)")
+    ap.add_argument("--input-derivatives", type=int, choices=(0, 1), default=0,
+                    help="run.input_derivatives of every run (default 0: held inputs)")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
-    print(format_table(table(sizes, args.steps, args.fmi_version, args.output_interval, args.repeat)))
+    print(format_table(table(sizes, args.steps, args.fmi_version, args.output_interval, args.repeat,
+                             args.input_derivatives)))
     return 0
 
 
