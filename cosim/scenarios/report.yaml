@@ -111,7 +111,7 @@ references:
       signal: column.omega_sw
       steps: [0.002, 0.001, 0.0005, 0.00025]
       input_derivatives: [0, 1, 3]
-      steps_by_order: {3: [0.004, 0.002, 0.001]}   # order 3 steps in the Python loop (175-187 us per step)
+      steps_by_order: {3: [0.004, 0.002, 0.001]}   # order 3 steps in the Python loop (175-222 us per step)
   - run: torque_decoupled
     function: "models.reference:simulate"
     args: {t_end: 20.0, controller: decoupled_observer, tire: true, speed: 2.7777777777777777}
