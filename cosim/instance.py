@@ -4,7 +4,7 @@ Instance wraps fmpy's FMU2Slave / FMU3Slave (Co-Simulation) or FMU2Model / FMU3M
 the raw ctypes FMI functions the exchange and the algorithms call. FmiFailure is what any failed call raises.
 """
 from collections import deque
-from ctypes import byref, c_bool, c_char_p, c_double, c_float, c_int, c_uint
+from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_size_t, c_uint, c_void_p, cast
 from ctypes import c_int8, c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64
 
 from fmpy.fmi2 import FMU2Model, FMU2Slave
@@ -24,7 +24,7 @@ FMI3_ACCESS = {"Float64": ("Float64", c_double), "Float32": ("Float32", c_float)
                "UInt8": ("UInt8", c_uint8), "Int16": ("Int16", c_int16), "UInt16": ("UInt16", c_uint16),
                "Int32": ("Int32", c_int32), "UInt32": ("UInt32", c_uint32), "Int64": ("Int64", c_int64),
                "UInt64": ("UInt64", c_uint64), "Enumeration": ("Int64", c_int64), "Boolean": ("Boolean", c_bool),
-               "String": ("String", c_char_p)}
+               "String": ("String", c_char_p), "Binary": ("Binary", c_void_p), "Clock": ("Clock", c_bool)}
 
 
 class FmiFailure(Exception):
@@ -124,10 +124,15 @@ class Instance:
         for (kind, ctype), items in groups.items():
             n = len(items)
             vrs = (c_uint * n)(*[vr for vr, _ in items])
-            vals = [v.encode("utf-8") if isinstance(v, str) else v for _, v in items]
-            buf = (ctype * n)(*vals)
             name = f"{self.prefix}Set{kind}"
-            args = (self.handle, vrs, n, buf) + ((n,) if self.version == 3 else ())
+            if kind == "Binary":
+                data = [bytes(v) for _, v in items]
+                keep = [c_char_p(d) for d in data]
+                args = (self.handle, vrs, n, (c_size_t * n)(*map(len, data)),
+                        (POINTER(c_uint8) * n)(*[cast(k, POINTER(c_uint8)) for k in keep]), n)
+            else:
+                vals = [v.encode("utf-8") if isinstance(v, str) else v for _, v in items]
+                args = (self.handle, vrs, n, (ctype * n)(*vals)) + ((n,) if self.version == 3 else ())
             self.check(name, self.raw(name)(*args), t)
 
     def setup(self, start, stop, t=None):

@@ -83,10 +83,12 @@ def simulate(plan, progress=None):
             inst.close()
     rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
     macro_steps = step_stats["steps_taken"] if step_stats else steps_done   # steps_done counts run.step ticks
+    kinds = [plan.components[c].kind(v) for _, c, v in plan.outputs]
     result = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
                     error=error, steps=macro_steps, simulated_time=steps_done * plan.step,
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
-                    scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
+                    scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step, kinds=kinds,
+                    exact=recorder.exact(columns, kinds) if recorder else None)
     result.metrics = metrics(plan, result)
     result.step_control = step_stats
     result.iteration = getattr(algorithm, "stats", None)

@@ -21,6 +21,11 @@ class Recorder:
         steps, every = plan.steps, plan.every
         take, multiply, add = np.take, np.multiply, np.add
 
+        # columns held in the wide or object store (cosim.exchange): their exact values, one list per column
+        self.typed = {j: [] for j, _, _ in layout.typed_columns}
+        typed = [(self.typed[j], where, slot) for j, where, slot in layout.typed_columns]
+        wide_value, objects = layout.wide_value, layout.objects
+
         def record(n, t):
             """Record tick n at time t; returns the next tick to record (-1 after the last)."""
             store[0] = t
@@ -28,8 +33,21 @@ class Recorder:
             multiply(tmp, scale, out=tmp)
             add(tmp, offset, out=rows[self.row])
             self.row += 1
+            if typed:
+                for values, where, slot in typed:
+                    values.append(wide_value(slot) if where == "wide" else objects[slot])
             return -1 if n == steps else min(n + every, steps)
         self.record = record   # a closure: it runs once per recorded tick
+
+    def exact(self, columns, kinds):
+        """{column name: exact values} of the typed columns: uint64 arrays for UInt64, int64 for the other wide
+        types, object arrays of str / bytes for String and Binary. kinds: canonical type per column."""
+        out = {}
+        for j, values in self.typed.items():
+            kind = kinds[j - 1]
+            dtype = np.uint64 if kind == "UInt64" else np.int64 if kind in ("Int64", "Enumeration") else object
+            out[columns[j - 1]] = np.array(values[:self.row], dtype=dtype)
+        return out
 
 
 class AbortCheck:

@@ -15,14 +15,16 @@ from . import coupling, graph, interpolation
 from . import registry as registries
 from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
-from .fmu import read_fmu, type_family
+from .fmu import read_fmu
 from .memo import DesignMemo
 from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
 from .signals import make_signal, signal_breaks
 from .units import UnitMismatch, conversion
+from . import values as fmi_values
 
-EXCHANGEABLE = {"float", "int", "enum", "bool"}
+RECORDABLE = {"float", "int", "enum", "bool", "string", "binary"}   # cosim.values families
+SIGNAL_TARGETS = {"float", "int", "enum", "bool"}                   # what an input signal may drive
 
 
 @dataclass
@@ -46,6 +48,17 @@ class Component:
     def variable(self, port):
         """FMU variable name for a port or variable name."""
         return self.ports.get(port, port)
+
+    def kind(self, var):
+        """The canonical FMI type of a variable (cosim.values): Float64, Float32, Int8 ... UInt64, Boolean,
+        Enumeration (FMI 3) or Enumeration2 (FMI 2), String, Binary, Clock."""
+        return fmi_values.canonical(self.info.variables[var], self.info.fmi_version)
+
+    def start_value(self, var):
+        """The value an input starts with: the scenario's start (FMU unit), else the model description's."""
+        if var in self.start:
+            return self.start[var]
+        return fmi_values.start_value(self.info.variables[var], self.kind(var))
 
     def display(self, variable):
         """Name used in columns and messages: the contract port name when mapped, else the FMU variable."""
@@ -80,6 +93,7 @@ class Link:
     scale: float = 1.0
     offset: float = 0.0
     breaks: tuple = ()         # times where the signal jumps or has a kink
+    convert: bool = False      # a declared conversion (convert: true): rounded and range-checked at the input
 
 
 @dataclass
@@ -319,30 +333,19 @@ def _resolve(text, key, components):
 
 
 def _typed(comp, var, value, key):
-    """A scenario value converted to the FMI type of `var`."""
+    """A scenario value converted to the FMI type of `var` (range-checked: an Int8 takes -128 .. 127)."""
     v = comp.info.variables[var]
-    family = type_family(v.type)
-    is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if family == "float" and is_number:
-        return float(value)
-    if family == "int" and (isinstance(value, int) and not isinstance(value, bool)
-                            or isinstance(value, float) and value.is_integer()):
-        return int(value)
-    if family == "bool" and isinstance(value, bool):
-        return value
-    if family == "string" and isinstance(value, (str, int, float)):
-        return str(value)
-    if family == "enum":
-        items = comp.info.enumeration_items(var)
-        if isinstance(value, str) and value in items:
-            return items[value]
-        if isinstance(value, int) and not isinstance(value, bool) and (value in items.values() or not items):
-            return value
-        raise ScenarioError(key, f"{value!r} is not an item of enumeration {v.declaredType.name} "
-                                 f"({', '.join(items)})")
-    expected = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string"}
-    raise ScenarioError(key, f"expected {expected.get(family, family)} for {v.type} variable '{var}', "
-                             f"got {value!r}")
+    kind = comp.kind(var)
+    try:
+        return fmi_values.typed(kind, value, comp.info.enumeration_items(var))
+    except ValueError as e:
+        if fmi_values.family(kind) == "enum":
+            items = comp.info.enumeration_items(var)
+            raise ScenarioError(key, f"{value!r} is not an item of enumeration {v.declaredType.name} "
+                                     f"({', '.join(items)})") from None
+        if isinstance(e, fmi_values.WrongType):
+            raise ScenarioError(key, f"expected {e.expected} for {v.type} variable '{var}', got {value!r}") from None
+        raise ScenarioError(key, f"{e} for {v.type} variable '{var}'") from None
 
 
 def _set_value(comp, var, value, key, kind):
@@ -455,17 +458,24 @@ def _connection(i, c, components, drivers):
         raise ScenarioError(f"{key}.from", f"cannot connect from '{c['from']}': it is {_causality(vy)}, not an output")
     if vu.causality != "input":
         raise ScenarioError(f"{key}.to", f"cannot connect to '{c['to']}': it is {_causality(vu)}, not an input")
-    fy, fu = type_family(vy.type), type_family(vu.type)
-    if fy != fu:
-        raise ScenarioError(key, f"type mismatch: '{c['from']}' is {vy.type}, '{c['to']}' is {vu.type}")
-    if fy not in EXCHANGEABLE:
-        raise ScenarioError(key, f"{vy.type} connections are not supported")
+    ky, ku = a.kind(y), b.kind(u)
+    fy, fu = fmi_values.family(ky), fmi_values.family(ku)
+    convert = bool(c.get("convert", False))
+    if not fmi_values.holds(ky, ku):
+        if not fmi_values.convertible(ky, ku):
+            raise ScenarioError(key, f"type mismatch: '{c['from']}' is {vy.type}, '{c['to']}' is {vu.type}")
+        if not convert:
+            why = (f", which does not hold every {vy.type} value" if fy == fu else "")
+            raise ScenarioError(key, f"type mismatch: '{c['from']}' is {vy.type}, '{c['to']}' is {vu.type}{why}; "
+                                     f"add convert: true to the connection to convert to the input's type (rounded; "
+                                     f"a value outside its range stops the run)")
     scale, offset = 1.0, 0.0
     if "transformation" in c:
-        if fy != "float":
-            raise ScenarioError(f"{key}.transformation", f"applies to Real connections only, '{c['from']}' is {vy.type}")
+        if fu != "float" or fy not in ("float", "int"):
+            raise ScenarioError(f"{key}.transformation", f"applies to connections into Real inputs from numbers "
+                                                         f"only, '{c['from']}' is {vy.type}, '{c['to']}' is {vu.type}")
         scale, offset = float(c["transformation"].get("factor", 1.0)), float(c["transformation"].get("offset", 0.0))
-    elif fy == "float":
+    elif fy == "float" and fu == "float":
         uy, uu = a.fmu_unit(y), b.fmu_unit(u)
         try:
             scale, offset = conversion(uy, uu, a.info.units, b.info.units)
@@ -473,7 +483,8 @@ def _connection(i, c, components, drivers):
             raise ScenarioError(key, f"incompatible units: {_label(y, c['from'])} [{uy}] -> "
                                      f"{_label(u, c['to'])} [{uu}] ({e})") from None
     _drive(drivers, b, u, key, c["to"])
-    return Link(key=key, to=(b.name, u), source=(a.name, y), scale=scale, offset=offset)
+    return Link(key=key, to=(b.name, u), source=(a.name, y), scale=scale, offset=offset,
+                convert=convert and not fmi_values.holds(ky, ku))
 
 
 def _causality(v):
@@ -487,8 +498,9 @@ def _signal(i, s, components, drivers, base_dir):
     v = comp.info.variables[var]
     if v.causality != "input":
         raise ScenarioError(f"{key}.to", f"'{s['to']}' is {_causality(v)}, not an input")
-    if type_family(v.type) not in EXCHANGEABLE:
-        raise ScenarioError(f"{key}.to", f"signals cannot drive {v.type} inputs")
+    if fmi_values.family(comp.kind(var)) not in SIGNAL_TARGETS:
+        raise ScenarioError(f"{key}.to", f"signals cannot drive {v.type} inputs (a signal is a function of time "
+                                         f"into numbers); set {v.type} values with start: or events:")
     scale, offset = 1.0, 0.0
     unit = s.get("unit") or comp.scenario_unit(var)  # signals are in the contract's unit unless they say
     if unit:
@@ -555,7 +567,7 @@ def _event(i, e, components, start, step, steps):
     v = comp.info.variables[var]
     if v.causality == "input":
         kind = "input"
-        if type_family(v.type) not in EXCHANGEABLE:
+        if fmi_values.family(comp.kind(var)) not in RECORDABLE:
             raise ScenarioError(f"{key}.set", f"events cannot set {v.type} inputs")
     elif v.causality in ("parameter", "structuralParameter") and v.variability == "tunable":
         kind = "parameter"
@@ -643,7 +655,7 @@ def _outputs(requested, components, links):
     if requested is not None:
         for i, text in enumerate(requested):
             comp, var = _resolve(text, f"run.outputs[{i}]", components)
-            if type_family(comp.info.variables[var].type) not in EXCHANGEABLE:
+            if fmi_values.family(comp.kind(var)) not in RECORDABLE:
                 raise ScenarioError(f"run.outputs[{i}]", f"{comp.info.variables[var].type} variables cannot be recorded")
             columns.append((f"{comp.name}.{comp.display(var)}", comp.name, var))
     else:
@@ -651,7 +663,7 @@ def _outputs(requested, components, links):
         for comp in components.values():
             for v in comp.info.model_description.modelVariables:
                 wanted = v.causality == "output" or (comp.name, v.name) in driven
-                if wanted and type_family(v.type) in EXCHANGEABLE:
+                if wanted and fmi_values.family(comp.kind(v.name)) in RECORDABLE:
                     columns.append((f"{comp.name}.{comp.display(v.name)}", comp.name, v.name))
     seen, unique = set(), []
     for c in columns:
@@ -674,6 +686,9 @@ def _metrics(specs, components, outputs):
         for field_name in ("of", "ref"):
             if field_name in m:
                 comp, var = _resolve(m[field_name], f"{key}.{field_name}", components)
+                if fmi_values.family(comp.kind(var)) not in SIGNAL_TARGETS:
+                    raise ScenarioError(f"{key}.{field_name}", f"metrics take numbers; '{m[field_name]}' is "
+                                                               f"{comp.info.variables[var].type}")
                 column = f"{comp.name}.{comp.display(var)}"
                 if column not in {c[0] for c in outputs}:
                     outputs.append((column, comp.name, var))

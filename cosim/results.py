@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ScenarioError, close_names
+from .values import csv_kind, hex_cell, quote as csv_quote
 
 
 class Result:
@@ -30,12 +31,23 @@ class Result:
       pacing    None, or {factor, steps, overruns, worst_lateness_s} of a run.real_time run
       step_control  None, or {steps_taken, steps_rejected, smallest_step, ...} of a run.step_control run
       iteration  None, or {iterations, worst_residual, ...} of a run.iterate_loops run
+      kinds     the canonical FMI type of each column (cosim.values; None: all Float64), which says how
+                results.csv writes it
+      exact     {column: exact values} of the columns a float64 does not hold (Int64, UInt64, FMI 3
+                Enumeration: int64/uint64 arrays; String, Binary: object arrays); `data` holds their nearest
+                float64 (NaN for String and Binary), values(name) the exact ones
     """
 
     def __init__(self, columns, time, data, status="ok", error=None, steps=0, simulated_time=0.0, run_time=0.0,
-                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None, pacing=None):
+                 loop_time=0.0, warnings=(), scenario=None, algorithm=None, step=None, metrics=None, pacing=None,
+                 kinds=None, exact=None):
         self.columns = list(columns)
         self.time = time
+        self.kinds = list(kinds) if kinds is not None else None
+        self.exact = dict(exact or {})
+        for name, values in self.exact.items():
+            j = self.columns.index(name)
+            data[:, j] = values.astype(float) if values.dtype != object else np.nan
         self.data = data
         self.status = status
         self.error = error
@@ -67,6 +79,8 @@ class Result:
             return self.time
         if name not in self.columns:
             raise ScenarioError(None, f"'{name}' was not recorded" + close_names(name, self.columns))
+        if name in self.exact:
+            return self.exact[name]
         return self.data[:, self.columns.index(name)]
 
     def __repr__(self):
@@ -74,18 +88,43 @@ class Result:
 
 
 CSV_CHUNK = 8192   # rows formatted per call
+CELL = {"float": "%r", "int": "%d", "float32": "%s", "string": "%s", "binary": "%s"}
+
+
+def _cells(kind, values):
+    """The cells of one column of a chunk as Python objects for its CELL format."""
+    if kind == "float32":
+        return [str(x) for x in np.asarray(values, dtype=np.float32)]
+    if kind == "string":
+        return [csv_quote(x) for x in values]
+    if kind == "binary":
+        return [hex_cell(x) for x in values]
+    return values.tolist()
 
 
 def write_csv(result, path):
-    """results.csv: columns 'time' and '<component>.<variable>', values as '%.12g'. The bytes numpy.savetxt
-    wrote, formatted a chunk of rows per % call instead of one call per row (about 20 % less time)."""
+    """results.csv: columns 'time' and '<component>.<variable>'. Floats in the shortest form that reads back bit
+    for bit (repr), Float32 in the shortest form that reads back as that Float32, integers, Booleans and
+    enumerations as integers, String cells quoted ("" for a quote), Binary as 0x and hex digits. A chunk of rows
+    is formatted per % call."""
     table = np.column_stack([result.time, result.data]) if len(result.time) else np.zeros((0, len(result.columns) + 1))
-    row = ",".join(["%.12g"] * table.shape[1]) + "\n"
+    kinds = ["float"] + [csv_kind(k) for k in result.kinds] if result.kinds else ["float"] * table.shape[1]
+    row = ",".join(CELL[k] for k in kinds) + "\n"
+    typed = [j for j, k in enumerate(kinds) if k in ("float32", "string", "binary")] + \
+        [j for j, name in enumerate(result.columns, start=1) if name in result.exact and kinds[j] == "int"]
     with open(path, "w", encoding="utf-8") as f:
         f.write(",".join(["time"] + result.columns) + "\n")
         for start in range(0, len(table), CSV_CHUNK):
             chunk = table[start:start + CSV_CHUNK]
-            f.write(row * len(chunk) % tuple(chunk.ravel().tolist()))
+            if not typed:
+                f.write(row * len(chunk) % tuple(chunk.ravel().tolist()))
+                continue
+            columns = [chunk[:, j].tolist() for j in range(table.shape[1])]
+            for j in typed:
+                name = result.columns[j - 1]
+                values = result.exact[name][start:start + CSV_CHUNK] if name in result.exact else chunk[:, j]
+                columns[j] = _cells(kinds[j], values)
+            f.write(row * len(chunk) % tuple(x for r in zip(*columns) for x in r))
 
 
 def _json_number(x):

@@ -292,8 +292,8 @@ def _check_plain(node, path):
         for i, v in enumerate(node):
             _check_plain(v, path + [i])
     elif isinstance(node, int) and not isinstance(node, bool):
-        if abs(node) > 2 ** 63:
-            raise ScenarioError(key_path(path), f"{_show(node)} is too large (limit 2**63)")
+        if not -2 ** 63 <= node <= 2 ** 64 - 1:   # the range of FMI's Int64 and UInt64 together
+            raise ScenarioError(key_path(path), f"{_show(node)} is too large (limits -2**63 .. 2**64 - 1)")
     elif not (node is None or isinstance(node, (str, float, bool))):
         raise ScenarioError(key_path(path), f"{type(node).__name__} values are not supported (use strings, "
                                             f"numbers, true/false, lists and mappings)")

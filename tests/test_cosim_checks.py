@@ -83,7 +83,9 @@ def test_output_to_output_and_input_to_input():
 
 def test_type_mismatch():
     data = with_(lambda d: d["connections"].append({"from": "g.count", "to": "t.steer_deg"}))
-    assert error_of(data) == "connections[2]: type mismatch: 'g.count' is Integer, 't.steer_deg' is Real"
+    assert error_of(data) == ("connections[2]: type mismatch: 'g.count' is Integer, 't.steer_deg' is Real; add "
+                              "convert: true to the connection to convert to the input's type (rounded; a value "
+                              "outside its range stops the run)")
 
 
 def test_incompatible_units():

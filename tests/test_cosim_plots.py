@@ -1,5 +1,5 @@
 """Run plots take their axis units from the model descriptions; one PNG per component (or per 8 panels);
-results.csv keeps the bytes numpy.savetxt wrote."""
+results.csv reads back bit for bit."""
 import subprocess
 import sys
 import textwrap
@@ -49,15 +49,17 @@ def test_plot_files_and_sizes_without_pyplot(tmp_path):
 
 
 @pytest.mark.parametrize("rows, cols", [(0, 3), (1, 1), (CSV_CHUNK + 1, 2), (2 * CSV_CHUNK + 5, 4)])
-def test_results_csv_has_the_bytes_numpy_savetxt_writes(tmp_path, rows, cols):
+def test_results_csv_reads_back_bit_for_bit(tmp_path, rows, cols):
     rng = np.random.default_rng(rows)
-    data = rng.normal(size=(rows, cols)) * 10.0 ** rng.integers(-20, 20, size=(rows, cols))
+    data = rng.normal(size=(rows, cols)) * 10.0 ** rng.integers(-300, 300, size=(rows, cols))
     if rows > 3:
         data[1:4, 0] = [np.nan, -np.inf, -0.0]
+        data[0, -1] = 5e-324   # the smallest subnormal
     t = np.arange(rows) * 1e-3
     columns = [f"c.v{i}" for i in range(cols - 1)] + ["c.\u03b8_sw"]   # FMU variable names may be any Unicode
-    write_csv(Result(columns, t, data), tmp_path / "new.csv")
-    table = np.column_stack([t, data]) if rows else np.zeros((0, cols + 1))
-    np.savetxt(tmp_path / "old.csv", table, delimiter=",", header=",".join(["time"] + columns), comments="",
-               fmt="%.12g")
-    assert (tmp_path / "new.csv").read_bytes() == (tmp_path / "old.csv").read_bytes()
+    write_csv(Result(columns, t, data), tmp_path / "r.csv")
+    lines = (tmp_path / "r.csv").read_text(encoding="utf-8").splitlines()
+    assert lines[0] == ",".join(["time"] + columns)
+    back = np.array([[float(x) for x in line.split(",")] for line in lines[1:]]).reshape(rows, cols + 1)
+    table = np.column_stack([t, data])
+    assert np.array_equal(back.view(np.uint64), table.view(np.uint64))   # the same bits, nan and -0.0 included

@@ -42,7 +42,7 @@ def test_schema_is_valid_json_schema_and_accepts_a_full_scenario():
     ("connections:\n  - {from: a.y, to: b.u}\n  - {from: a.y, to: bu}",
      "connections[1].to: expected component.variable, got 'bu'"),
     ("connections:\n  - {from: a.y}", "connections[0].to: required key is missing"),
-    ("connections:\n  - {from: a.y, to: b.u, gain: 2}", "connections[0].gain: unknown key (allowed: from, to, transformation)"),
+    ("connections:\n  - {from: a.y, to: b.u, gain: 2}", "connections[0].gain: unknown key (allowed: convert, from, to, transformation)"),
     ("inputs:\n  - {to: a.u, type: sine, frequency: 2}",
      "inputs[0].frequency: unknown key (allowed: amplitude, freq, offset, phase, start_time, to, type, unit)"),
     ("inputs:\n  - {to: a.u, type: pulse}",
