@@ -22,11 +22,12 @@ class Slave:
     get_name: str
 
 
-def fmu_slave(inst, layout, h, rollback=False):
+def fmu_slave(inst, layout, h, rollback=False, last=None):
     """An FMU instance (cosim.instance) as a slave: its exchange functions (cosim.exchange.Layout) and its doStep
-    of size h (h a one-element list: variable steps); rollback: the algorithm may restore an earlier FMU state."""
+    of size h (h a one-element list: variable steps); rollback: the algorithm may restore an earlier FMU state;
+    last: (t_last, h_last) of a shorter last step."""
     name = inst.name
-    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h, rollback), get=layout.getters[name],
+    return Slave(name=name, set=layout.setters[name], step=inst.stepper(h, rollback, last), get=layout.getters[name],
                  record_get=layout.record_getters[name], set_name=layout.names[(name, "set")],
                  step_name=f"{inst.prefix}DoStep", get_name=layout.names[(name, "get")])
 

@@ -104,8 +104,11 @@ def _validate(args):
     plan = build_plan(_load(args))
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
+    last = f", the last {plan.last_step:g} s" if plan.short_last_step else ""
     print(f"{args.scenario}: ok ({len(plan.components)} components, {len(plan.links)} drivers, "
-          f"{plan.steps} steps of {plan.step:g} s, {plan.algorithm} order {' -> '.join(plan.order)})")
+          f"{plan.steps} steps of {plan.step:g} s{last}, {plan.algorithm} order {' -> '.join(plan.order)})")
+    for key, source in plan.defaults.items():
+        print(f"run.{key} = {getattr(plan, {'stop': 'stop_time'}.get(key, key)):g} from the FMUs: {source}")
     from .kernel import path
     loop, reason = path(plan)
     print(f"stepping loop: {loop} ({reason})")

@@ -63,6 +63,19 @@ class Inputs:
                 np.frombuffer(self.buffer, dtype=np.bool_)
         self.tmp = self.values if ctype is c_double else np.zeros(n)
 
+    def current(self, layout):
+        """The values these inputs would be set to now, as a tuple (to see whether they changed)."""
+        out = []
+        for i in range(self.n):
+            s = self.src[i]
+            if self.stores[i] == 0:
+                out.append(float(layout.store[s] * self.scale[i] + self.offset[i]))
+            elif self.stores[i] == 1:
+                out.append(layout.wide_value(s))
+            else:
+                out.append(layout.objects[s])
+        return tuple(out)
+
     def retarget(self, i, store, slot):
         """Entry i now reads `slot` of `store` unconverted (an event overrode it)."""
         self.stores[i], self.src[i], self.scale[i], self.offset[i] = STORE_IDS[store], slot, 1.0, 0.0
@@ -316,6 +329,8 @@ class Layout:
         self.signal_slot = {id(l): self.signal_first + i for i, l in enumerate(self.signals)}
         self.inputs = {}                # (component, variable) -> (Inputs, index)
         self.setters, self.getters, self.record_getters, self.names = {}, {}, {}, {}
+        self.continuous_setters = {}    # Model Exchange instances: the setter of their continuous inputs only
+        self.discrete_inputs = {}       # ... and the Inputs of their discrete ones (set in event mode)
         for inst in instances:
             self._wire(plan, inst)
         self._recording(plan)
@@ -398,21 +413,30 @@ class Layout:
         """The setter (inputs each step), getter (connected sources) and record getter of one instance."""
         name = inst.name
         entries, checked = {}, {}
+        me = getattr(inst, "model_exchange", False)
+
+        def key_of(v):
+            """The setter group of input v: its access type; for Model Exchange also whether it is continuous
+            (discrete inputs are set in event mode only, cosim.model_exchange)."""
+            key = access(inst.info, v)
+            return key + (inst.info.variables[v].variability == "continuous",) if me else key
         for l in plan.links:
             if l.to[0] == name:
                 where, src = self._source(l)
                 scale, offset = (l.scale, l.offset) if l.source else (1.0, 0.0)
-                key = access(inst.info, l.to[1])
+                key = key_of(l.to[1])
                 entries.setdefault(key, []).append((l.to[1], where, src, scale, offset))
                 # values that need rounding or a range check: signals and declared conversions
                 checked[key] = checked.get(key, False) or l.signal is not None or bool(getattr(l, "convert", False))
         for (c, v), s in self.constant.items():
             if c == name and (c, v) not in self.links_to and any(e.variable == v and e.component == c
                                                                 for e in plan.events):
-                entries.setdefault(access(inst.info, v), []).append((v, self.constant_where[(c, v)], s, 1.0, 0.0))
+                entries.setdefault(key_of(v), []).append((v, self.constant_where[(c, v)], s, 1.0, 0.0))
         fmi3 = inst.version == 3
-        setters = []
-        for (kind, ctype), items in entries.items():
+        setters, continuous = [], []
+        self.discrete_inputs[name] = []
+        for key, items in entries.items():
+            kind, ctype = key[:2]
             rows = [(inst.info.variables[v].valueReference, w, s, k, o) for v, w, s, k, o in items]
             inputs = Inputs(ctype, rows, kind=self.kind(plan, name, items[0][0]), checked=checked.get((kind, ctype)),
                             fmi_version=inst.version)
@@ -420,6 +444,10 @@ class Layout:
                 self.inputs[(name, item[0])] = (inputs, i)
             setters.append(make_setter(inst.raw(f"{inst.prefix}Set{kind}"), inst.handle, inputs, self.store, fmi3,
                                        self, f"{name}: {inst.prefix}Set{kind}"))
+            if me and key[2]:
+                continuous.append(setters[-1])
+            elif me:
+                self.discrete_inputs[name].append(inputs)
         getters, record_getters = [], []
         for (kind, ctype), variables in self.read_groups[name].items():
             vrs = [inst.info.variables[v].valueReference for v in variables]
@@ -431,9 +459,11 @@ class Layout:
             if wired:
                 getters.append(make_getter(fn, inst.handle, wired, ctype, self.store, first, fmi3, self, where))
         self.setters[name] = chain(setters)
+        if me:
+            self.continuous_setters[name] = chain(continuous)
         self.getters[name] = chain(getters)
         self.record_getters[name] = chain(record_getters)
-        self.names[(name, "set")] = inst.prefix + "Set" + "/".join(k for k, _ in entries)
+        self.names[(name, "set")] = inst.prefix + "Set" + "/".join(dict.fromkeys(k[0] for k in entries))
         self.names[(name, "get")] = inst.prefix + "Get" + "/".join(k for k, _ in self.read_groups[name])
 
     def _recording(self, plan):

@@ -16,6 +16,7 @@ from .fmu import type_family
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
 EARLY_RETURN = 101        # pseudo status: an FMI 3 FMU returned early, which the master does not allow
+FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3   # fmi2StatusKind
 FREE_AFTER_FATAL = False  # see Instance.close
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
@@ -63,6 +64,7 @@ class Instance:
         self.instantiated = False
         self.mode = None       # FMI state reached: 'instantiated', 'initialization', 'step'
         self.log_token = None
+        self.terminated_at = None   # FMI 3: lastSuccessfulTime of the doStep that ended the simulation
         self.unzip = None
         self.fmu = None
         try:
@@ -150,24 +152,33 @@ class Instance:
         self.check(name, self.raw(name)(self.handle), t)
         self.mode = "step"   # step mode (CS), or event/continuous-time mode (ME): Terminate is allowed
 
-    def stepper(self, h, rollback=False):
+    def stepper(self, h, rollback=False, last=None):
         """A function t -> status doing one doStep from t (raw call) of size h, or of size h[0] read at each
         call when h is a one-element list (variable steps, cosim.step_control). rollback: the master may set an
-        earlier FMU state afterwards (noSetFMUStatePriorToCurrentPoint is then false)."""
+        earlier FMU state afterwards (noSetFMUStatePriorToCurrentPoint is then false). last: (t_last, h_last),
+        a shorter last step from t_last (a stop off the step grid)."""
         handle = self.handle
         final = 0 if rollback else 1
+        if last is not None:
+            t_last, h_last = last
+            if self.version == 2:
+                do2 = self.raw("fmi2DoStep")
+                return lambda t: do2(handle, t, h_last if t >= t_last else h, final)
+            step3 = self._stepper3(lambda t: h_last if t >= t_last else h, bool(final))
+            return step3
         if isinstance(h, list):
             size = h
             if self.version == 2:
                 do2 = self.raw("fmi2DoStep")
                 return lambda t: do2(handle, t, size[0], final)
-            return self._stepper3(lambda: size[0], bool(final))
+            return self._stepper3(lambda t: size[0], bool(final))
         if self.version == 2:
             do = self.raw("fmi2DoStep")
             return lambda t: do(handle, t, h, final)
-        return self._stepper3(lambda: h, bool(final))
+        return self._stepper3(lambda t: h, bool(final))
 
     def _stepper3(self, size, final):
+        """The FMI 3 doStep from t of size size(t)."""
         handle = self.handle
         do = self.raw("fmi3DoStep")
         event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
@@ -175,13 +186,37 @@ class Instance:
         a, b, c, d = refs
 
         def step(t):
-            status = do(handle, t, size(), final, a, b, c, d)
-            if terminate.value and status <= 1:
+            status = do(handle, t, size(t), final, a, b, c, d)
+            if terminate.value and status <= 2:   # an FMU that ends the simulation may also say discard
+                self.terminated_at = last.value
                 return TERMINATED
             if early.value and status <= 1:   # instantiated with earlyReturnAllowed false
                 return EARLY_RETURN
             return status
         return step
+
+    def termination(self, t, h):
+        """After a doStep from t of size h that returned discard, or TERMINATED: the time the FMU ended the
+        simulation (FMI 2: fmi2Terminated is true; its fmi2LastSuccessfulTime), or None when it did not, or when
+        the last message it logged has status discard or worse (then the step failed)."""
+        if self.log and self.log[-1][0] >= 2:
+            return None   # it explained the step with a discard or error message: a failed step (pythonfmu, for
+            # one, reports fmi2Terminated after every discarded step)
+        if self.version == 3:
+            at = self.terminated_at
+        else:
+            flag, at = c_int(), c_double()
+            try:
+                if self.raw("fmi2GetBooleanStatus")(self.handle, FMI2_TERMINATED, byref(flag)) != 0 or not flag.value:
+                    return None
+                if self.raw("fmi2GetRealStatus")(self.handle, FMI2_LAST_SUCCESSFUL_TIME, byref(at)) != 0:
+                    at = c_double(t + h)
+            except Exception:       # an FMU without the status functions (fmpy finds them all, stubs may fail)
+                return None
+            at = at.value
+        if at is None or not t <= at <= t + h * (1 + 1e-9):
+            at = t + h              # no usable time given: the end of the step
+        return at
 
     def close(self):
         """Terminate (when its state allows) and free the instance.

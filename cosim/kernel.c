@@ -104,6 +104,8 @@ typedef struct {
     int64_t n_slopes;
     /* outcome of the last call */
     int64_t fail_slave, fail_call, fail_status, fail_column;
+    double last_time;            /* lastSuccessfulTime of an FMI 3 doStep that ended the simulation */
+    double last_h, t_stop;       /* the last step's size and the stop time (a stop off the step grid) */
 } Plan;
 
 static int set_inputs(Slave *s, const double *store) {
@@ -181,12 +183,11 @@ static int set_slave(Plan *p, int64_t k, int64_t n) {
     return status;
 }
 
-static int do_step(Slave *s, double t, double h) {
+static int do_step(Slave *s, double t, double h, double *last) {
     if (s->version == 2) return ((fmi2_step_t)s->step)(s->handle, t, h, 1);
     bool event = false, terminate = false, early = false;
-    double last = 0.0;
-    int status = ((fmi3_step_t)s->step)(s->handle, t, h, true, &event, &terminate, &early, &last);
-    if (terminate && status <= 1) return TERMINATED;
+    int status = ((fmi3_step_t)s->step)(s->handle, t, h, true, &event, &terminate, &early, last);
+    if (terminate && status <= 2) return TERMINATED;   /* an FMU that ends the simulation may also say discard */
     return (early && status <= 1) ? EARLY_RETURN : status;
 }
 
@@ -216,11 +217,12 @@ static int failed(Plan *p, int64_t slave, int64_t call, int status) {
 
 static int step_all(Plan *p, int64_t n, double t, int recording) {
     int status;
+    double h = n == p->steps - 1 ? p->last_h : p->h;
     if (p->jacobi) {
         for (int64_t k = 0; k < p->n_slaves; k++)
             if ((status = set_slave(p, k, n)) > 1) return failed(p, k, CALL_SET, status);
         for (int64_t k = 0; k < p->n_slaves; k++)
-            if ((status = do_step(&p->slaves[k], t, p->h)) > 1) return failed(p, k, CALL_STEP, status);
+            if ((status = do_step(&p->slaves[k], t, h, &p->last_time)) > 1) return failed(p, k, CALL_STEP, status);
         for (int64_t k = 0; k < p->n_slaves; k++)
             if ((status = get_slave(p, &p->slaves[k], recording)) > 1) return failed(p, k, CALL_GET, status);
         return SEGMENT_DONE;
@@ -228,7 +230,7 @@ static int step_all(Plan *p, int64_t n, double t, int recording) {
     for (int64_t k = 0; k < p->n_slaves; k++) {
         Slave *s = &p->slaves[k];
         if ((status = set_slave(p, k, n)) > 1) return failed(p, k, CALL_SET, status);
-        if ((status = do_step(s, t, p->h)) > 1) return failed(p, k, CALL_STEP, status);
+        if ((status = do_step(s, t, h, &p->last_time)) > 1) return failed(p, k, CALL_STEP, status);
         if ((status = get_slave(p, s, recording)) > 1) return failed(p, k, CALL_GET, status);
     }
     return SEGMENT_DONE;
@@ -263,7 +265,7 @@ EXPORT const char *kernel_source_hash(void) { return KERNEL_SOURCE_HASH; }
 /* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
 EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
     for (int64_t n = first; n < end; n++) {
-        double t = p->t0 + (double)n * p->h;
+        double t = n == p->steps ? p->t_stop : p->t0 + (double)n * p->h;
         *reached = n;
         if (p->n_sig) {
             const double *values = p->chunk + (n - p->chunk_first) * p->n_sig;
@@ -312,7 +314,7 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
                 else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
             }
             if (s->n_der) set_derivatives(p, s, n);
-            do_step(s, t, p->h);
+            do_step(s, t, p->h, &p->last_time);
             get_slave(p, s, recording);
         }
     }
@@ -326,8 +328,9 @@ EXPORT double kernel_dosteps(int version, void *handle, void *step, double t0, d
     s.version = version;
     s.handle = handle;
     s.step = step;
+    double last = 0.0;
     double begin = seconds();
     for (int64_t n = 0; n < count; n++)
-        if (do_step(&s, t0 + (double)n * h, h) > 1) return -1.0;
+        if (do_step(&s, t0 + (double)n * h, h, &last) > 1) return -1.0;
     return seconds() - begin;
 }

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .instance import access
+from .instance import TERMINATED, access
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
 from .observers import FINITE, LIMIT, Progress
 
@@ -60,7 +60,7 @@ class _Plan(Structure):
                 ("previous", c_void_p), ("rates", c_void_p), ("constant", c_void_p), ("slopes", c_void_p),
                 ("n_slopes", c_int64),
                 ("fail_slave", c_int64), ("fail_call", c_int64), ("fail_status", c_int64),
-                ("fail_column", c_int64)]
+                ("fail_column", c_int64), ("last_time", c_double), ("last_h", c_double), ("t_stop", c_double)]
 
 
 def library_path():
@@ -176,7 +176,8 @@ class CompiledLoop:
                   rec_scale=layout.rec_scale.ctypes.data, rec_offset=layout.rec_offset.ctypes.data,
                   rows=recorder.rows.ctypes.data, row=recorder.row, next_row=0,
                   bound=FINITE if plan.abort_above is None else float(plan.abort_above),
-                  n_sig=len(layout.signals), sig_first=layout.signal_first)
+                  n_sig=len(layout.signals), sig_first=layout.signal_first, last_h=plan.last_step,
+                  t_stop=plan.stop_time)
         for a in (layout.rec_src, layout.rec_scale, layout.rec_offset, recorder.rows, store):
             self._check_array(a)
         self.chunk = np.zeros((SIGNAL_CHUNK, max(len(layout.signals), 1)))
@@ -287,6 +288,8 @@ class CompiledLoop:
         p = self.p
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
+        if p.fail_status == TERMINATED:
+            inst.terminated_at = p.last_time
         function = f"{inst.prefix}DoStep" if call == "step" else self.layout.names[(inst.name, call)]
         if call != "step" and self.layout.derivatives is not None:
             names = self.layout.derivatives.call_names(inst.name, self.layout.names[(inst.name, "set")],
@@ -334,7 +337,7 @@ class CompiledLoop:
         finally:
             self.recorder.row = p.row
         if progress:
-            progress(1.0, t0 + steps * h)
+            progress(1.0, plan.stop_time)
         return steps, None
 
     def floor(self, first, count):

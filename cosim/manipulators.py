@@ -10,6 +10,8 @@ def fill_signals(layout, plan, first, chunk):
     """Evaluate every input signal for ticks first .. first + len(chunk) - 1 into chunk (rows = ticks)."""
     count = min(chunk.shape[0], plan.steps + 1 - first)
     t = plan.start + np.arange(first, first + count) * plan.step
+    if first + count - 1 == plan.steps:
+        t[-1] = plan.stop_time   # the last tick: run.stop, also when it is off the step grid
     for j, l in enumerate(layout.signals):
         chunk[:count, j] = l.signal(t)
 

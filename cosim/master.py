@@ -40,6 +40,7 @@ def simulate(plan, progress=None):
     status, error = "ok", None
     warnings = list(plan.warnings)
     t_now = plan.start
+    simulated = None   # simulated time, when it is not the steps done (an FMU ended the simulation)
     pacer = None
     step_stats = None
     algorithm = None
@@ -54,7 +55,8 @@ def simulate(plan, progress=None):
         # iterated coupling and step control re-run steps from a saved FMU state; step control sets size[0]
         rollback = bool(plan.iterate_loops or plan.step_control)
         size = [plan.step] if plan.step_control else plan.step
-        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, size, rollback)
+        last = (plan.start + (plan.steps - 1) * plan.step, plan.last_step) if plan.short_last_step else None
+        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, size, rollback, last)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
@@ -73,7 +75,14 @@ def simulate(plan, progress=None):
             steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
-        if failure is not None:
+        ended = _ended(failure, plan, by_name, partition, t_now, size)
+        if ended is not None:   # an FMU ended the simulation: a normal end, with the row at that time
+            _end_row(ended, by_name, partition, layout, recorder)
+            who = partition.terminated_by if failure[0] == PARTITION else failure[0]
+            status, error = "terminated", f"{who}: the FMU asked to terminate at t = {ended:.6g}"
+            simulated = ended - plan.start
+            steps_done += 1   # the step it ended in was taken
+        elif failure is not None:
             status, error = _failure(failure, plan, by_name, recorder, columns, t_now)
     except FmiFailure as f:
         status, error = "failed", failure_text(f, f.time)
@@ -83,9 +92,12 @@ def simulate(plan, progress=None):
             inst.close()
     rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
     macro_steps = step_stats["steps_taken"] if step_stats else steps_done   # steps_done counts run.step ticks
+    if simulated is None and steps_done == plan.steps:
+        simulated = plan.stop_time - plan.start   # the last step may be shorter
     kinds = [plan.components[c].kind(v) for _, c, v in plan.outputs]
     result = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
-                    error=error, steps=macro_steps, simulated_time=steps_done * plan.step,
+                    error=error, steps=macro_steps,
+                    simulated_time=steps_done * plan.step if simulated is None else simulated,
                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step, kinds=kinds,
                     exact=recorder.exact(columns, kinds) if recorder else None)
@@ -128,6 +140,30 @@ def _partition(plan, instances, layout):
     return partition
 
 
+def _ended(failure, plan, instances, partition, t_now, size):
+    """The time at which an FMU ended the simulation in the step from t_now (FMI 3 terminateSimulation, FMI 2
+    fmi2Terminated after a discard, Model Exchange terminateSimulation), or None."""
+    if failure is None or isinstance(failure, FmiFailure) or failure[0] == LIMIT:
+        return None
+    who, function, code = failure
+    if who == PARTITION:
+        return partition.terminated_at if code == TERMINATED else None
+    if code == TERMINATED or code == 2 and function.endswith("DoStep"):
+        h = size[0] if isinstance(size, list) else plan.step
+        return instances[who].termination(t_now, h)
+    return None
+
+
+def _end_row(t, instances, partition, layout, recorder):
+    """Read every recorded variable and record the row at time t, where an FMU ended the simulation."""
+    for inst in instances.values():
+        if not inst.dead and not inst.model_exchange:
+            inst.check(layout.names[(inst.name, "get")], layout.record_getters[inst.name](t), t)
+    if partition is not None:
+        partition.record_get(t)
+    recorder.record_at(t)
+
+
 def _failure(failure, plan, instances, recorder, columns, t_now):
     """(status, error text) of a loop that stopped on `failure`: (who, function, status) or an FmiFailure."""
     if isinstance(failure, FmiFailure):
@@ -136,8 +172,6 @@ def _failure(failure, plan, instances, recorder, columns, t_now):
     if who == LIMIT:
         row = recorder.rows[recorder.row - 1]
         return "failed", AbortCheck(plan.abort_above).message(columns[function], row[1 + function], row[0])
-    if code == TERMINATED:
-        return "terminated", f"{who}: the FMU asked to terminate at t = {t_now + plan.step:.6g}"
     if code == EARLY_RETURN:
         return "failed", (f"{who}: fmi3DoStep returned early (earlyReturn) in the step from t = {t_now:.6g}, "
                           f"although the master instantiated it with earlyReturnAllowed false: the master "
@@ -175,7 +209,7 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
     """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure).
 
     pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing)."""
-    t0, h, steps = plan.start, plan.step, plan.steps
+    t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
     events = TimedEvents(plan, instances, layout)
     signals_at = Signals(plan, layout).at if layout.signals else None
     abort = AbortCheck(plan.abort_above)
@@ -188,7 +222,7 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
             if failure:
                 return n, failure
             next_event = events.next
-        t = t0 + n * h
+        t = t0 + n * h if n != steps else t_stop
         if signals_at:
             signals_at(n)
         if n == next_row:
@@ -210,5 +244,5 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
             ticker.at(n / steps, t)
             next_tick = ticker.next
     if progress:
-        progress(1.0, t0 + steps * h)
+        progress(1.0, t_stop)
     return steps, None

@@ -48,7 +48,8 @@ class MeModel:
                        "dx": f"{p}GetDerivatives" if self.version == 2 else "fmi3GetContinuousStateDerivatives",
                        "completed": f"{p}CompletedIntegratorStep", "event_mode": f"{p}EnterEventMode",
                        "continuous_mode": f"{p}EnterContinuousTimeMode",
-                       "update": "fmi2NewDiscreteStates" if self.version == 2 else "fmi3UpdateDiscreteStates"}
+                       "update": "fmi2NewDiscreteStates" if self.version == 2 else "fmi3UpdateDiscreteStates",
+                       "nominals": f"{p}GetNominalsOfContinuousStates"}
         self._fn = {k: inst.raw(v) for k, v in self._names.items()}
 
     def call(self, key, *args, t=None):
@@ -76,6 +77,13 @@ class MeModel:
         if self.nz:
             self.call("z", self.z, self.nz, t=t)
         return self.z_np
+
+    def nominals(self, t):
+        """The nominal values of the continuous states (FMI GetNominalsOfContinuousStates)."""
+        out = (c_double * max(self.nx, 1))()
+        if self.nx:
+            self.call("nominals", out, self.nx, t=t)
+        return np.ctypeslib.as_array(out)[:self.nx].copy()
 
     def completed_step(self, t):
         """(enter event mode, terminate) after an accepted solver step (not called when the FMU says so)."""
@@ -113,7 +121,11 @@ class Partition:
     def __init__(self, plan, instances, layout):
         self.plan, self.layout, self.store = plan, layout, layout.store
         self.models = [MeModel(i) for i in instances]        # in feedthrough order
-        self.setters = [layout.setters[m.name] for m in self.models]
+        # continuous time: the continuous inputs only; event mode: every input (discrete ones may be set only then)
+        self.setters = [layout.continuous_setters[m.name] for m in self.models]
+        self.event_setters = [layout.setters[m.name] for m in self.models]
+        self.discrete = [i for m in self.models for i in layout.discrete_inputs[m.name]]
+        self.discrete_before = self._discrete_values()
         self.getters = [layout.getters[m.name] for m in self.models]
         self.record_getters = [layout.record_getters[m.name] for m in self.models]
         offsets = np.cumsum([0] + [m.nx for m in self.models])
@@ -122,7 +134,8 @@ class Partition:
         self.z_slices = [slice(a, b) for a, b in zip(zoff[:-1], zoff[1:])]
         self.nx, self.nz = int(offsets[-1]), int(zoff[-1])
         names = {m.name for m in self.models}
-        internal = [l for l in plan.links if l.source and l.source[0] in names and l.to[0] in names]
+        internal = [l for l in plan.links if l.source and l.source[0] in names and l.to[0] in names
+                    and layout.where[l.source] == "float"]
         self.loop_slots = np.array(sorted({layout.slot[l.source] for l in internal}), dtype=np.intp)
         self.iterate = len(self.loop_slots) > 0
         me_signals = [l for l in layout.signals if l.to[0] in names]
@@ -130,16 +143,21 @@ class Partition:
         self.signal_functions = [l.signal for l in me_signals]
         self.saved_signals = np.zeros(len(me_signals))
         self.external = np.array(sorted({layout.slot[l.source] for l in plan.links if l.source
-                                         and l.to[0] in names and l.source[0] not in names}
-                                        | {s for (c, _), s in layout.constant.items() if c in names}), dtype=np.intp)
+                                         and l.to[0] in names and l.source[0] not in names
+                                         and layout.where[l.source] == "float"}
+                                        | {s for (c, v), s in layout.constant.items() if c in names
+                                           and layout.constant_where[(c, v)] == "float"}), dtype=np.intp)
         self.external_before = self.store[self.external].copy()
         self.held = any(l.source and l.to[0] in names and l.source[0] not in names for l in plan.links)
         self.breaks = sorted({b for l in me_signals for b in l.breaks}
                              | {plan.start + e.tick * plan.step for e in plan.events if e.component in names})
         self.settings = plan.model_exchange
         self.h = plan.step
+        self.t_last = plan.start + (plan.steps - 1) * plan.step if plan.short_last_step else np.inf
         self.time = plan.start
         self.next_event = np.inf
+        self.terminated_at = None    # the time an FMU ended the simulation (step returned TERMINATED) ...
+        self.terminated_by = None    # ... and its name
         self.solver = None
         self.x = np.zeros(self.nx)
         self.dx = np.zeros(self.nx)
@@ -150,14 +168,19 @@ class Partition:
         for j, f in enumerate(self.signal_functions):
             self.store[self.signal_slots[j]] = f(np.array([t]))[0]
 
-    def propagate(self, t):
-        """Resolve the connections among the ME instances at time t (states and time already set)."""
+    def _discrete_values(self):
+        return [i.current(self.layout) for i in self.discrete]
+
+    def propagate(self, t, event=False):
+        """Resolve the connections among the ME instances at time t (states and time already set). event: the
+        instances are in event mode, and their discrete inputs are set too."""
         store = self.store
         if len(self.signal_slots):
             self._signals_at(t)
+        setters = self.event_setters if event else self.setters
         for sweep in range(self.settings["loop_iterations"]):
             before = store[self.loop_slots] if self.iterate else None
-            for m, set_inputs, get_outputs in zip(self.models, self.setters, self.getters):
+            for m, set_inputs, get_outputs in zip(self.models, setters, self.getters):
                 m.inst.check(self.layout.names[(m.name, "set")], set_inputs(t), t)
                 m.inst.check(self.layout.names[(m.name, "get")], get_outputs(t), t)
             if not self.iterate:
@@ -193,6 +216,14 @@ class Partition:
             self.x[s] = m.get_states(t)
         return self.x
 
+    def absolute_tolerances(self, t):
+        """Per state: solver.atol when given, else rtol x the state's nominal (as fmpy.simulate_fmu)."""
+        atol, rtol = self.settings["atol"], self.settings["rtol"]
+        if atol is not None:
+            return np.full(self.nx, atol)
+        nominals = np.concatenate([m.nominals(t) for m in self.models]) if self.nx else np.zeros(0)
+        return rtol * nominals
+
     # lifecycle -------------------------------------------------------------------------------------------------
     def start(self, t):
         """After exitInitializationMode: event iteration, continuous-time mode, the solver at the initial state."""
@@ -200,23 +231,25 @@ class Partition:
             raise FmiFailure(None, PARTITION, 3, t, detail="an FMU asked to terminate in the initial event iteration")
         self.solver = make_solver(self, t)
         self.external_before = self.store[self.external].copy()
+        self.discrete_before = self._discrete_values()
 
     def _event_iteration(self, t, enter=True):
         """Event mode, discrete updates until none is needed, back to continuous time; the next time event."""
         if enter:
             for m in self.models:
                 m.enter_event_mode(t)
-        self.propagate(t)
+        self.propagate(t, event=True)
         next_event = np.inf
         for _ in range(EVENT_ITERATIONS):
             more = False
             for m in self.models:
                 need, terminate, _, next_time = m.update_discrete(t)
                 if terminate:
+                    self.terminated_by = m.name
                     return True
                 more |= need
                 next_event = min(next_event, next_time)
-            self.propagate(t)
+            self.propagate(t, event=True)
             if not more:
                 break
         else:
@@ -226,6 +259,8 @@ class Partition:
             m.enter_continuous_mode(t)
         self.next_event = next_event
         self.propagate(t)
+        if self.discrete:
+            self.discrete_before = self._discrete_values()   # what the event mode set
         return False
 
     # the slave functions ---------------------------------------------------------------------------------------
@@ -245,10 +280,19 @@ class Partition:
         return 0
 
     def step(self, t):
-        """Integrate from t to t + h; 0, or TERMINATED; FMI failures raise FmiFailure."""
-        t_end = t + self.h
+        """Integrate from t to t + h (to the stop time in a shorter last step); 0, or TERMINATED; FMI failures
+        raise FmiFailure."""
+        t_end = t + self.h if t < self.t_last else self.plan.stop_time
         if len(self.signal_slots):
             self.saved_signals[:] = self.store[self.signal_slots]
+        if self.discrete:
+            now = self._discrete_values()
+            if now != self.discrete_before:   # a discrete input changed: set it in event mode
+                self.discrete_before = now
+                if self._event_iteration(t):
+                    self.terminated_at = t
+                    return TERMINATED
+                self.solver.reset(t, self.states(t))
         external = self.store[self.external]
         if not np.array_equal(external, self.external_before):   # a CS output or an input event moved an input
             self.external_before = external
@@ -266,11 +310,13 @@ class Partition:
             for m in self.models:
                 enter, terminate = m.completed_step(t_reached)
                 if terminate:
+                    self.terminated_at, self.terminated_by = t_reached, m.name
                     return TERMINATED
                 step_event |= enter
             time_event = t_reached >= self.next_event - 1e-12 * max(1.0, abs(t_reached))
             if root or time_event or step_event:
                 if self._event_iteration(t_reached):
+                    self.terminated_at = t_reached
                     return TERMINATED
                 self.solver.reset(t_reached, self.states(t_reached))
             elif self._break_at(t_reached):
@@ -313,7 +359,7 @@ class CVode:
         self.set_stop = CVodeSetStopTime
         settings = partition.settings
         self.failure = None
-        rtol, atol = settings["rtol"], settings["atol"]
+        rtol = settings["rtol"]
 
         def get_x(px, n):
             np.ctypeslib.as_array(px, (n,))[:] = partition.states(self.t) if partition.nx else 1.0
@@ -337,8 +383,8 @@ class CVode:
                 self.failure = self.failure or f
                 out[:] = np.nan
 
-        def nominals(pa, n):   # fmpy sets abstol = nominal * rtol: this makes it atol
-            np.ctypeslib.as_array(pa, (n,))[:] = atol / rtol
+        def nominals(pa, n):   # fmpy sets abstol = nominal * rtol: this makes it the partition's atol per state
+            np.ctypeslib.as_array(pa, (n,))[:partition.nx] = partition.absolute_tolerances(self.t) / rtol
 
         def set_time(time):
             self.t = time
@@ -385,6 +431,7 @@ class ScipySolver:
     def __init__(self, partition, t, name):
         self.p, self.method = partition, self.METHODS[name]
         self.x = partition.states(t).copy()
+        self.atol = partition.absolute_tolerances(t)
         self.segment = None
 
     def advance(self, t, t_out, t_stop):
@@ -393,7 +440,7 @@ class ScipySolver:
         p, s = self.p, self.p.settings
         if self.segment is None or t_out > self.segment.t[-1]:
             self.segment = solve_ivp(lambda time, x: p.derivatives(time, x).copy(), (t, t_stop), self.x,
-                                     method=self.method, rtol=s["rtol"], atol=s["atol"], dense_output=True,
+                                     method=self.method, rtol=s["rtol"], atol=self.atol, dense_output=True,
                                      max_step=s.get("max_step") or np.inf)
             if self.segment.status < 0:
                 raise FmiFailure(None, PARTITION, 3, t, detail=f"solve_ivp({self.method}) failed: {self.segment.message}")

@@ -16,7 +16,8 @@ class Recorder:
     def __init__(self, plan, layout):
         store, src, scale, offset = layout.store, layout.rec_src, layout.rec_scale, layout.rec_offset
         tmp = np.zeros(len(src))
-        self.rows = rows = np.zeros((record_rows(plan.steps, plan.every), len(src)))
+        # one row more than the schedule: the row at the time an FMU ends the simulation (record_at)
+        self.rows = rows = np.zeros((record_rows(plan.steps, plan.every) + 1, len(src)))
         self.row = 0
         steps, every = plan.steps, plan.every
         take, multiply, add = np.take, np.multiply, np.add
@@ -38,6 +39,18 @@ class Recorder:
                     values.append(wide_value(slot) if where == "wide" else objects[slot])
             return -1 if n == steps else min(n + every, steps)
         self.record = record   # a closure: it runs once per recorded tick
+
+        def record_at(t):
+            """Record the stores at time t off the schedule (the end of a run an FMU ended): a new last row, or
+            in place of the last one when it has the same time."""
+            if self.row and rows[self.row - 1, 0] >= t:
+                self.row -= 1
+                for values, _, _ in typed:
+                    del values[self.row:]
+            n = self.row
+            record(-2, t)   # -2: not a scheduled tick
+            return n
+        self.record_at = record_at
 
     def exact(self, columns, kinds):
         """{column name: exact values} of the typed columns: uint64 arrays for UInt64, int64 for the other wide

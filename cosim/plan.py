@@ -132,10 +132,24 @@ class Plan:
     iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
     derivative_links: list = field(default_factory=list)  # links whose input gets derivatives
     input_derivative_order: int = 0   # run.input_derivatives: 0, 1 or 3 (cosim.interpolation)
+    last_step: float = None     # the last step's size: run.step, or shorter when run.stop is off the step grid
+    stop_time: float = None     # the time of the last tick: start + steps * step, or run.stop off the grid
+    defaults: dict = field(default_factory=dict)   # {run key: where its value came from} for keys the FMUs gave
+
+    def __post_init__(self):
+        if self.last_step is None:
+            self.last_step = self.step
+        if self.stop_time is None:
+            self.stop_time = self.start + self.steps * self.step
 
     @property
     def stop(self):
-        return self.start + self.steps * self.step
+        return self.stop_time
+
+    @property
+    def short_last_step(self):
+        """Whether the last step is shorter than run.step (run.stop is not a whole number of steps)."""
+        return self.last_step != self.step
 
     def boundary(self, component, variable):
         """(scale, offset) from the FMU's unit of a variable to the unit results are recorded in."""
@@ -156,9 +170,8 @@ def build_plan(scenario):
         _values(components[name], spec.get("start", {}), f"components.{name}.start", "start")
 
     run = data["run"]
-    start = float(run.get("start", 0.0))
-    step = float(run["step"])
-    steps = round((run["stop"] - start) / step)
+    start, stop, step, defaults = _experiment(run, components)
+    steps, last_step, stop_time = _steps(start, stop, step)
     every = round(run.get("output_interval", step) / step)
     links, drivers = [], {}
     for i, c in enumerate(data.get("connections", [])):
@@ -167,7 +180,7 @@ def build_plan(scenario):
         links.append(_signal(i, s, components, drivers, scenario.base_dir))
     for comp in components.values():
         _check_contract(comp, drivers, links, components)
-    events = [_event(i, e, components, start, step, steps) for i, e in enumerate(data.get("events", []))]
+    events = [_event(i, e, components, start, step, steps, stop_time) for i, e in enumerate(data.get("events", []))]
     for e in events:
         if e.kind == "parameter" and components[e.component].interface == "model_exchange":
             raise ScenarioError(f"{e.key}.set", f"'{e.component}' runs through Model Exchange: events on its "
@@ -189,13 +202,107 @@ def build_plan(scenario):
     derivative = _derivative_links(run, components, links, control, algorithm)
     iterate = iteration.settings(run, algorithm, components, links, order,
                                  derivative if derivative_order == interpolation.HERMITE else None)
+    _check_last_step(last_step, step, run, components, warnings)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
+                last_step=last_step, stop_time=stop_time, defaults=defaults,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
                 iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order)
+
+
+def _experiment(run, components):
+    """(start, stop, step, {key: where it came from}): the scenario's run.start/stop/step, else the FMUs'
+    DefaultExperiment (start and stop: the value every FMU that gives one agrees on; step: the smallest
+    stepSize), else start 0 and for the step fmpy's default for the run's length."""
+    defaults = {}
+
+    def declared(attribute):
+        found = {}
+        for comp in components.values():
+            de = comp.info.model_description.defaultExperiment
+            value = getattr(de, attribute, None) if de is not None else None
+            if value is not None:
+                found[comp.name] = float(value)
+        return found
+
+    def agreed(key, attribute):
+        found = declared(attribute)
+        if len(set(found.values())) > 1:
+            shown = ", ".join(f"{n}: {v:g}" for n, v in found.items())
+            raise ScenarioError(f"run.{key}", f"not given, and the FMUs' DefaultExperiment {attribute} differ "
+                                              f"({shown}); give run.{key}")
+        if found:
+            defaults[key] = f"DefaultExperiment {attribute} of {', '.join(found)}"
+            return next(iter(found.values()))
+        return None
+
+    start = float(run["start"]) if "start" in run else (agreed("start", "startTime") or 0.0)
+    if "stop" in run:
+        stop = float(run["stop"])
+    else:
+        stop = agreed("stop", "stopTime")
+        if stop is None:
+            raise ScenarioError("run.stop", "not given, and no FMU declares a DefaultExperiment stopTime")
+    if "step" in run:
+        step = float(run["step"])
+    else:
+        found = declared("stepSize")
+        if found:
+            step = min(found.values())
+            defaults["step"] = "smallest DefaultExperiment stepSize (" + ", ".join(
+                f"{n}: {v:g}" for n, v in found.items()) + ")"
+        else:
+            me_only = all(c.interface == "model_exchange" for c in components.values())
+            step = _default_step(stop - start, me_only) if stop > start else 1.0
+            defaults["step"] = "no FMU declares a DefaultExperiment stepSize: fmpy's default for the run's length"
+    from .scenario import check_times
+    check_times(start, stop, step, run.get("output_interval", step))
+    return start, stop, step, defaults
+
+
+def _default_step(length, model_exchange):
+    """fmpy.simulate_fmu's output interval for a run of this length: for Model Exchange 10^(round(log10 length)
+    - 3), doubled until at most 1000 steps; for Co-Simulation fmpy.util.auto_interval (500 to 1000 steps)."""
+    if model_exchange:
+        step = 10.0 ** (round(math.log10(length)) - 3)
+        while length / step > 1000:
+            step *= 2
+        return step
+    from fmpy.util import auto_interval
+    return float(auto_interval(length))
+
+
+def _steps(start, stop, step):
+    """(steps, last step's size, time of the last tick). The last step is shorter than `step` when the stop is
+    not a whole number of steps after the start (within 1e-9 of a step it is taken as whole)."""
+    k = (stop - start) / step
+    n = round(k)
+    if n >= 1 and abs(k - n) <= 1e-9 * max(1.0, n):
+        return n, step, start + n * step
+    steps = math.ceil(k)
+    return steps, stop - (start + (steps - 1) * step), stop
+
+
+def _check_last_step(last_step, step, run, components, warnings):
+    """Refuse what does not take a shorter last step; warn about FMUs that may not take it."""
+    if last_step == step:
+        return
+    for option in ("step_control", "iterate_loops"):
+        if option in run:
+            raise ScenarioError("run.stop", f"is not a whole number of run.step after run.start (the last step would "
+                                            f"be {last_step:g} s); run.{option} needs a whole number of steps")
+    if run.get("input_derivatives"):
+        raise ScenarioError("run.stop", f"is not a whole number of run.step after run.start (the last step would be "
+                                        f"{last_step:g} s); run.input_derivatives needs a whole number of steps")
+    for comp in components.values():
+        cs = comp.info.model_description.coSimulation
+        if comp.interface == "co_simulation" and cs is not None and not cs.canHandleVariableCommunicationStepSize:
+            warnings.append(f"components.{comp.name}: {comp.path.name} does not declare "
+                            f"canHandleVariableCommunicationStepSize; its last step is {last_step:g} s, not "
+                            f"run.step ({step:g} s)")
 
 
 def _derivative_links(run, components, links, step_controlled, algorithm):
@@ -240,7 +347,10 @@ def _component(name, spec, base_dir, notes):
         for option in ("backend", "fmi_version"):
             if option in spec:
                 raise ScenarioError(f"{key}.{option}", "only applies to built blocks (block: without fmu:)")
-        path = (Path(base_dir) / spec["fmu"]).resolve()
+        try:
+            path = (Path(base_dir) / spec["fmu"]).resolve()
+        except (ValueError, OSError) as e:   # a NUL byte, a path too long, ...
+            raise ScenarioError(f"{key}.fmu", f"not a usable file path: {e}") from None
         info = read_fmu(path, f"{key}.fmu", interface)
         block_contract = contract(block, f"{key}.block", base_dir) if block else None
     else:
@@ -558,9 +668,8 @@ def _scenario_loop(comp, output, input_, links, components):
     return [f"{comp.name}.{input_}"] + path if path else None
 
 
-def _event(i, e, components, start, step, steps):
+def _event(i, e, components, start, step, steps, stop):
     key = f"events[{i}]"
-    stop = start + steps * step
     if not start <= e["time"] <= stop + 1e-9 * step:
         raise ScenarioError(f"{key}.time", f"{e['time']} is outside the run ({start:g} .. {stop:g})")
     comp, var = _resolve(e["set"], f"{key}.set", components)
@@ -637,9 +746,13 @@ def _model_exchange(components, links, specs):
              if l.source and l.source[0] in me and l.to[0] in me]
     feedthrough = {n: components[n].feedthrough for n in me}
     order = graph.gauss_seidel_order(me, edges, feedthrough)
-    settings = {"solver": chosen.get("method", "cvode"), "rtol": float(chosen.get("rtol", 1e-6)),
-                "atol": float(chosen.get("atol", 1e-10)), "loop_iterations": int(chosen.get("loop_iterations", 50)),
-                "max_step": chosen.get("max_step")}
+    tolerances = [float(components[n].info.model_description.defaultExperiment.tolerance) for n in me
+                  if components[n].info.model_description.defaultExperiment is not None
+                  and components[n].info.model_description.defaultExperiment.tolerance is not None]
+    rtol = chosen.get("rtol", min(tolerances) if tolerances else 1e-6)   # the FMUs' DefaultExperiment tolerance
+    settings = {"solver": chosen.get("method", "cvode"), "rtol": float(rtol),
+                "atol": float(chosen["atol"]) if "atol" in chosen else None,   # None: rtol x each state's nominal
+                "loop_iterations": int(chosen.get("loop_iterations", 50)), "max_step": chosen.get("max_step")}
     key = f"components.{next(iter(given))}.solver.method" if given else "components"
     with_indicators = [n for n in me if components[n].info.model_description.numberOfEventIndicators]
     if settings["solver"] != "cvode" and with_indicators:

@@ -274,6 +274,7 @@ def validate_data(data):
         first = max(errors, key=lambda e: len(e.absolute_path))  # deepest first: it says most
         raise ScenarioError(*_schema_message(first))
     _check_finite(data, [])
+    data.setdefault("run", {})
     _check_run(data["run"])
 
 
@@ -321,8 +322,17 @@ MAX_STEPS = 10 ** 9   # macro steps of one run (about 4 hours of master time at 
 
 
 def _check_run(run):
-    start = run.get("start", 0.0)
-    stop, step = run["stop"], run["step"]
+    """The run numbers the scenario gives; those it leaves out come from the FMUs (cosim.plan) and are checked
+    there with check_times."""
+    if "step" in run and run["step"] <= 0:
+        raise ScenarioError("run.step", f"must be > 0, got {run['step']}")
+    if "stop" in run and "step" in run:
+        check_times(run.get("start", 0.0), run["stop"], run["step"], run.get("output_interval", run["step"]))
+
+
+def check_times(start, stop, step, interval):
+    """run.stop after run.start, at most MAX_STEPS steps, output_interval a whole number of steps. A stop that
+    is not a whole number of steps after the start ends with one shorter step (cosim.plan)."""
     if step <= 0:
         raise ScenarioError("run.step", f"must be > 0, got {step}")
     if stop <= start:
@@ -331,10 +341,6 @@ def _check_run(run):
     if not steps <= MAX_STEPS:
         raise ScenarioError("run.step", f"(run.stop - run.start) / run.step = {steps:.3g} steps, more than the "
                                         f"limit {MAX_STEPS:.0e}; raise run.step or shorten the run")
-    if not is_multiple(stop - start, step):
-        raise ScenarioError("run.stop", f"run.stop - run.start ({stop - start:g}) must be an integer multiple "
-                                        f"of run.step ({step})")
-    interval = run.get("output_interval", step)
     if interval <= 0 or not is_multiple(interval, step):
         raise ScenarioError("run.output_interval", f"must be an integer multiple of run.step ({step}), got {interval}")
 

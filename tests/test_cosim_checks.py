@@ -178,8 +178,9 @@ def test_bad_numbers():
     assert error_of(data) == "run.output_interval: must be an integer multiple of run.step (0.001), got 0.0015"
     data = with_(lambda d: d["run"].update(step=0.001, output_interval=0.0005))
     assert error_of(data) == "run.output_interval: must be an integer multiple of run.step (0.001), got 0.0005"
-    data = with_(lambda d: d["run"].update(step=0.3))
-    assert error_of(data) == "run.stop: run.stop - run.start (1) must be an integer multiple of run.step (0.3)"
+    data = with_(lambda d: d["run"].update(step=0.3))   # 1 s in steps of 0.3 s: three steps, then one of 0.1 s
+    plan = cosim.validate(cosim.from_dict(data))
+    assert (plan.steps, plan.stop, plan.last_step) == (4, 1.0, pytest.approx(0.1, rel=1e-12))
 
 
 def test_interval_multiples_are_tolerance_aware():

@@ -65,8 +65,7 @@ def test_rejections(tmp_path, change, message):
 
 @pytest.mark.parametrize("text, message", [
     ("run: {stop: 1, step: 0.1}\n", "components: required key is missing"),
-    ("components: {a: {fmu: a.fmu}}\n", "run: required key is missing"),
-    ("components: {a: {fmu: a.fmu}}\nrun: {stop: 1}\n", "run.step: required key is missing"),
+    ("components: {a: {fmu: a.fmu}}\nrun: {step: -1}\n", "run.step: must be > 0, got -1"),
     ("components: {a: {fmu: a.fmu}}\nrun: {stop: 1, step: 0.1, algorithm: rk4}\n",
      "run.algorithm: 'rk4' is not one of jacobi, gauss_seidel"),
     ("components: {a: {parameters: {k: 1}}}\nrun: {stop: 1, step: 0.1}\n",
