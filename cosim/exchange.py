@@ -46,7 +46,10 @@ class Inputs:
         self.ctype = ctype
         self.kind = kind                          # canonical FMI type of the inputs (cosim.values)
         self.target = store_of(kind) if ctype is not c_double else "float"
-        self.vr = (c_uint * n)(*[e[0] for e in entries])
+        self.entry_vr = [e[0] for e in entries]
+        vrs = list(dict.fromkeys(self.entry_vr))   # an array's value reference once, for all its values
+        self.nvr = len(vrs)
+        self.vr = (c_uint * self.nvr)(*vrs)
         self.stores = np.array([STORE_IDS[e[1]] for e in entries], dtype=np.int8)
         self.src = np.array([e[2] for e in entries], dtype=np.intp)
         self.scale = np.array([e[3] for e in entries], dtype=float)
@@ -91,7 +94,7 @@ def out_of_range(name, values, inputs, t):
             shown = int(x) if x.is_integer() else x
             what = (f"is not a {inputs.kind} value" if x != x else
                     f"is outside the range of {inputs.kind} ({lo:g} .. {hi:g})")
-            return FmiFailure(None, f"{name}: input value reference {inputs.vr[i]}", 3, t,
+            return FmiFailure(None, f"{name}: input value reference {inputs.entry_vr[i]}", 3, t,
                               detail=f"{shown} {what}; the run stops rather than wrap or clip it")
     return None
 
@@ -103,6 +106,7 @@ def make_setter(fn, handle, inputs, store, fmi3, layout=None, name=""):
     take, multiply, add, copyto, rint = np.take, np.multiply, np.add, np.copyto, np.rint
     vr, n, buf, src, scale, offset, tmp, values = (inputs.vr, inputs.n, inputs.buffer, inputs.src, inputs.scale,
                                                    inputs.offset, inputs.tmp, inputs.values)
+    nvr = inputs.nvr
     convert = inputs.convert
     direct = inputs.ctype is c_double
     integer = inputs.ctype is not c_double and inputs.ctype is not c_float   # integers and Boolean: rounded
@@ -128,7 +132,7 @@ def make_setter(fn, handle, inputs, store, fmi3, layout=None, name=""):
                 if failure:
                     raise failure
             copyto(values, tmp, casting="unsafe")
-        return fn(handle, vr, n, buf, *extra)
+        return fn(handle, vr, nvr, buf, *extra)
     return set_inputs
 
 
@@ -150,7 +154,7 @@ def _check(values, inputs, name, t):
 def _typed_setter(fn, handle, inputs, layout, fmi3, name):
     """The setter of inputs fed from the wide or object store, or of Int64/UInt64/String/Binary inputs: each
     value taken from its own store, exactly."""
-    n, vr = inputs.n, inputs.vr
+    n, vr, nvr = inputs.n, inputs.vr, inputs.nvr
     extra = (n,) if fmi3 else ()
     kind = inputs.kind
 
@@ -174,7 +178,7 @@ def _typed_setter(fn, handle, inputs, layout, fmi3, name):
             def set_strings(t):
                 data = [str(layout.objects[s]).encode("utf-8") for s in inputs.src]
                 buf = (c_char_p * n)(*data)
-                return fn(handle, vr, n, buf, *extra)
+                return fn(handle, vr, nvr, buf, *extra)
             return set_strings
 
         def set_binary(t):
@@ -182,7 +186,7 @@ def _typed_setter(fn, handle, inputs, layout, fmi3, name):
             keep[:] = [(c_uint8 * max(len(d), 1)).from_buffer_copy(d or b"\0") for d in data]
             sizes = (c_size_t * n)(*[len(d) for d in data])
             pointers = (POINTER(c_uint8) * n)(*[cast(b, POINTER(c_uint8)) for b in keep])
-            return fn(handle, vr, n, sizes, pointers, n)
+            return fn(handle, vr, nvr, sizes, pointers, n)
         return set_binary
 
     values, buf = inputs.values, inputs.buffer
@@ -207,7 +211,7 @@ def _typed_setter(fn, handle, inputs, layout, fmi3, name):
         else:
             for i, x in enumerate(raw):
                 values[i] = x
-        return fn(handle, vr, n, buf, *extra)
+        return fn(handle, vr, nvr, buf, *extra)
     return set_numbers
 
 
@@ -215,14 +219,15 @@ class _one:
     """One entry of an Inputs, for an out-of-range message."""
 
     def __init__(self, inputs, i):
-        self.vr, self.kind, self.range = [inputs.vr[i]], inputs.kind, inputs.range
+        self.entry_vr, self.kind, self.range = [inputs.entry_vr[i]], inputs.kind, inputs.range
 
 
-def make_getter(fn, handle, vrs, ctype, store, first, fmi3, layout=None, where="float"):
+def make_getter(fn, handle, vrs, ctype, store, first, fmi3, layout=None, where="float", count=None):
     """A function t -> status reading variables of one access type into their store from slot `first` on, with
-    one raw call."""
-    n = len(vrs)
-    vr = (c_uint * n)(*vrs)
+    one raw call. count: the number of values (more than len(vrs) when there are arrays)."""
+    nvr = len(vrs)
+    n = nvr if count is None else count
+    vr = (c_uint * nvr)(*vrs)
     extra = (n,) if fmi3 else ()
     if where == "object":
         objects = layout.objects
@@ -230,7 +235,7 @@ def make_getter(fn, handle, vrs, ctype, store, first, fmi3, layout=None, where="
             buf = (c_char_p * n)()
 
             def get_strings(t):
-                status = fn(handle, vr, n, buf, *extra)
+                status = fn(handle, vr, nvr, buf, *extra)
                 for i in range(n):
                     objects[first + i] = (buf[i] or b"").decode("utf-8", "replace")
                 return status
@@ -239,7 +244,7 @@ def make_getter(fn, handle, vrs, ctype, store, first, fmi3, layout=None, where="
         pointers = (POINTER(c_uint8) * n)()
 
         def get_binary(t):
-            status = fn(handle, vr, n, sizes, pointers, n)
+            status = fn(handle, vr, nvr, sizes, pointers, n)
             for i in range(n):
                 objects[first + i] = string_at(pointers[i], sizes[i]) if sizes[i] else b""
             return status
@@ -251,22 +256,22 @@ def make_getter(fn, handle, vrs, ctype, store, first, fmi3, layout=None, where="
         copyto = np.copyto
 
         def get_wide(t):
-            status = fn(handle, vr, n, buf, *extra)
+            status = fn(handle, vr, nvr, buf, *extra)
             copyto(view, values)
             return status
         return get_wide
     if ctype is c_double:
         buf = (c_double * n).from_buffer(store, first * 8)  # the FMU writes straight into the store
         if fmi3:
-            return lambda t: fn(handle, vr, n, buf, n)
-        return lambda t: fn(handle, vr, n, buf)
+            return lambda t: fn(handle, vr, nvr, buf, n)
+        return lambda t: fn(handle, vr, nvr, buf)
     buf = (ctype * n)()
     values = np.ctypeslib.as_array(buf) if ctype is not c_bool else np.frombuffer(buf, dtype=np.bool_)
     view = store[first:first + n]
     copyto = np.copyto
 
     def get_values(t):
-        status = fn(handle, vr, n, buf, *extra)
+        status = fn(handle, vr, nvr, buf, *extra)
         copyto(view, values, casting="unsafe")
         return status
     return get_values
@@ -347,14 +352,17 @@ class Layout:
         comps = plan.components
         self.slot = {}                          # (component, variable) -> slot of a read variable
         reads = {name: [] for name in comps}    # per component: connected sources first, then recorded-only
-        for l in plan.links:
-            if l.source and l.source[1] not in reads[l.source[0]]:
-                reads[l.source[0]].append(l.source[1])
+        for l in plan.links:                    # variables, not elements: an array is read whole
+            base = comps[l.source[0]].flat_index(l.source[1])[0] if l.source else None
+            if l.source and base not in reads[l.source[0]]:
+                reads[l.source[0]].append(base)
         self.connected = {name: set(variables) for name, variables in reads.items()}
         for _, c, v in plan.outputs:
-            if comps[c].info.variables[v].causality != "input" and v not in reads[c]:
-                reads[c].append(v)
+            base = comps[c].flat_index(v)[0]
+            if comps[c].info.variables[v].causality != "input" and base not in reads[c]:
+                reads[c].append(base)
         self.read_groups = {}
+        self.sizes = {}                         # (component, variable) -> number of values (arrays: > 1)
         counts = {"float": 1, "wide": 0, "object": 0}
         for name, variables in reads.items():
             groups = {}
@@ -364,9 +372,12 @@ class Layout:
             for group in groups.values():
                 where = store_of(self.kind(plan, name, group[0]))
                 for v in group:
-                    self.slot[(name, v)] = counts[where]
-                    self.where[(name, v)] = where
-                    counts[where] += 1
+                    size = self.sizes[(name, v)] = comps[name].size(v)
+                    for k, e in enumerate(comps[name].elements(v)):
+                        self.slot[(name, e)] = counts[where] + k
+                        self.where[(name, e)] = where
+                    self.slot[(name, v)], self.where[(name, v)] = counts[where], where
+                    counts[where] += size
         return counts
 
     def _constant_slots(self, plan, counts):
@@ -376,6 +387,13 @@ class Layout:
         wanted = [(e.component, e.variable) for e in plan.events if e.kind == "input"]
         wanted += [(c, v) for _, c, v in plan.outputs
                    if comps[c].info.variables[v].causality == "input" and (c, v) not in self.links_to]
+        # an array input is set whole: its elements nothing drives keep their start values in constant slots
+        self.fillers = set()
+        for c, v in list(self.links_to) + [(e.component, e.variable) for e in plan.events if e.kind == "input"]:
+            base, i = comps[c].flat_index(v)
+            if i is not None:
+                self.fillers |= {(c, e) for e in comps[c].elements(base) if (c, e) not in self.links_to}
+        wanted += sorted(self.fillers)
         self.constant_where = {}
         for cv in wanted:
             if cv not in self.constant:
@@ -429,9 +447,15 @@ class Layout:
                 # values that need rounding or a range check: signals and declared conversions
                 checked[key] = checked.get(key, False) or l.signal is not None or bool(getattr(l, "convert", False))
         for (c, v), s in self.constant.items():
-            if c == name and (c, v) not in self.links_to and any(e.variable == v and e.component == c
-                                                                for e in plan.events):
+            if c == name and (c, v) not in self.links_to and ((c, v) in self.fillers or any(
+                    e.variable == v and e.component == c for e in plan.events)):
                 entries.setdefault(key_of(v), []).append((v, self.constant_where[(c, v)], s, 1.0, 0.0))
+        comp = plan.components[name]
+        position = {}
+        for items in entries.values():   # an array's values together, in its row-major order
+            for v, *_ in items:
+                position.setdefault(comp.flat_index(v)[0], len(position))
+            items.sort(key=lambda item: (position[comp.flat_index(item[0])[0]], comp.flat_index(item[0])[1] or 0))
         fmi3 = inst.version == 3
         setters, continuous = [], []
         self.discrete_inputs[name] = []
@@ -454,10 +478,13 @@ class Layout:
             first = self.slot[(name, variables[0])]
             where = self.where[(name, variables[0])]
             fn = inst.raw(f"{inst.prefix}Get{kind}")
-            record_getters.append(make_getter(fn, inst.handle, vrs, ctype, self.store, first, fmi3, self, where))
-            wired = [vr for v, vr in zip(variables, vrs) if v in self.connected[name]]
+            count = sum(self.sizes[(name, v)] for v in variables)
+            record_getters.append(make_getter(fn, inst.handle, vrs, ctype, self.store, first, fmi3, self, where,
+                                              count))
+            wired = [(v, vr) for v, vr in zip(variables, vrs) if v in self.connected[name]]   # a prefix
             if wired:
-                getters.append(make_getter(fn, inst.handle, wired, ctype, self.store, first, fmi3, self, where))
+                getters.append(make_getter(fn, inst.handle, [vr for _, vr in wired], ctype, self.store, first, fmi3,
+                                           self, where, sum(self.sizes[(name, v)] for v, _ in wired)))
         self.setters[name] = chain(setters)
         if me:
             self.continuous_setters[name] = chain(continuous)

@@ -1,4 +1,5 @@
 """Reading FMU model descriptions: variables, types, units, enumerations and output dependencies."""
+import re
 import zipfile
 from pathlib import Path
 
@@ -21,6 +22,57 @@ def type_family(type_name):
     return {"Enumeration": "enum", "Boolean": "bool", "String": "string"}.get(type_name, type_name)
 
 
+ELEMENT = re.compile(r"^(.+)\[\s*(\d+(?:\s*,\s*\d+)*)\s*\]$")
+
+
+def split_element(name):
+    """('y', (2,)) for an array element name 'y[2]' ('A[1,2]': ('A', (1, 2)), 1-based), or (name, None)."""
+    match = ELEMENT.match(name)
+    if not match:
+        return name, None
+    return match.group(1), tuple(int(i) for i in match.group(2).split(","))
+
+
+def element_name(base, index):
+    """'A[1,2]' for base 'A' and the 1-based index (1, 2)."""
+    return f"{base}[{','.join(str(i) for i in index)}]"
+
+
+def array_element(variables, name):
+    """(array, 1-based index) when `name` is an element of an array variable in `variables` ('y[2]'), else
+    (name, None); a variable whose own name has brackets (FMI 2 flat names like 'K[1]') is itself."""
+    if dict.__contains__(variables, name):
+        return name, None
+    base, index = split_element(name)
+    if index is not None and dict.__contains__(variables, base) and dict.__getitem__(variables, base).dimensions:
+        return base, index
+    return name, None
+
+
+class VariableTable(dict):
+    """{name: fmpy ModelVariable}, where an array element's name ('y[2]', 'A[1,2]') gives its array's variable
+    (which value reference to call, its type, causality and unit). Whether the index is within the array's
+    current size is the component's to check (its sizes may be structural parameters, cosim.plan)."""
+
+    def __missing__(self, name):
+        base, index = split_element(name)
+        if index is not None and dict.__contains__(self, base) and dict.__getitem__(self, base).dimensions:
+            return dict.__getitem__(self, base)
+        raise KeyError(name)
+
+    def __contains__(self, name):
+        if dict.__contains__(self, name):
+            return True
+        base, index = split_element(name)
+        return index is not None and dict.__contains__(self, base) and bool(dict.__getitem__(self, base).dimensions)
+
+    def get(self, name, default=None):
+        try:
+            return self[name]
+        except KeyError:
+            return default
+
+
 class FmuInfo:
     """What the master needs from one FMU's modelDescription.xml.
 
@@ -32,7 +84,7 @@ class FmuInfo:
         self.path = Path(path)
         self.model_description = model_description
         self.fmi_version = model_description.fmiMajorVersion
-        self.variables = {v.name: v for v in model_description.modelVariables}
+        self.variables = VariableTable((v.name, v) for v in model_description.modelVariables)
         self.units = unit_definitions(model_description)
         self._inputs = [v.name for v in model_description.modelVariables if v.causality == "input"]
         self._dependencies = {}

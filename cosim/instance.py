@@ -40,7 +40,7 @@ class FmiFailure(Exception):
 
 def access(info, var):
     """(FMI access type name, ctype) used to get/set `var`."""
-    v = info.variables[var]
+    v = info.variables[var]   # an array element's name gives its array's variable
     if info.fmi_version == 2:
         return FMI2_ACCESS[type_family(v.type)]
     return FMI3_ACCESS[v.type]
@@ -119,23 +119,32 @@ class Instance:
             raise FmiFailure(self, function, status, t)
 
     def set_values(self, values, t=None):
-        """Set {variable: typed value} (parameters, start values, events): one call per access type."""
+        """Set {variable: typed value} (parameters, start values, events; an array's value is the list of its
+        values): one call per access type."""
         groups = {}
         for var, value in values.items():
             groups.setdefault(access(self.info, var), []).append((self.info.variables[var].valueReference, value))
         for (kind, ctype), items in groups.items():
-            n = len(items)
-            vrs = (c_uint * n)(*[vr for vr, _ in items])
+            nvr = len(items)
+            vrs = (c_uint * nvr)(*[vr for vr, _ in items])
+            flat = [x for _, v in items for x in (v if isinstance(v, list) else [v])]
+            n = len(flat)
             name = f"{self.prefix}Set{kind}"
             if kind == "Binary":
-                data = [bytes(v) for _, v in items]
+                data = [bytes(v) for v in flat]
                 keep = [c_char_p(d) for d in data]
-                args = (self.handle, vrs, n, (c_size_t * n)(*map(len, data)),
+                args = (self.handle, vrs, nvr, (c_size_t * n)(*map(len, data)),
                         (POINTER(c_uint8) * n)(*[cast(k, POINTER(c_uint8)) for k in keep]), n)
             else:
-                vals = [v.encode("utf-8") if isinstance(v, str) else v for _, v in items]
-                args = (self.handle, vrs, n, (ctype * n)(*vals)) + ((n,) if self.version == 3 else ())
+                vals = [v.encode("utf-8") if isinstance(v, str) else v for v in flat]
+                args = (self.handle, vrs, nvr, (ctype * n)(*vals)) + ((n,) if self.version == 3 else ())
             self.check(name, self.raw(name)(*args), t)
+
+    def configure(self, values, t=None):
+        """Set structural parameters in configuration mode (FMI 3): enter it, set them, exit it."""
+        self.check("fmi3EnterConfigurationMode", self.raw("fmi3EnterConfigurationMode")(self.handle), t)
+        self.set_values(values, t)
+        self.check("fmi3ExitConfigurationMode", self.raw("fmi3ExitConfigurationMode")(self.handle), t)
 
     def setup(self, start, stop, t=None):
         """setupExperiment (FMI 2) and enterInitializationMode."""

@@ -146,6 +146,8 @@ def path(plan):
         kind, ctype = access(plan.components[c].info, v)
         if ctype is not c_double:
             return "python", f"'{c}.{v}' is exchanged as {kind}; the kernel exchanges Real/Float64 only"
+        if plan.components[c].info.variables[v].dimensions:
+            return "python", f"'{c}.{v}' is an element of an array; the kernel exchanges scalars only"
     if library() is None:
         return "python", (f"the kernel library is not built, or was built from another kernel.c ({library_path()}; "
                           f"build it with cosim.kernel.build(compiler), which this project's build step does)")

@@ -116,6 +116,10 @@ def start(plan, instances):
         inst.instantiate()
         values = dict(inst.component.start)
         values.update(inst.component.parameters)
+        structural = {v: x for v, x in values.items() if inst.info.variables[v].causality == "structuralParameter"}
+        if structural and inst.version == 3:   # configuration mode: array sizes, before anything else is set
+            inst.configure(structural, plan.start)
+            values = {v: x for v, x in values.items() if v not in structural}
         if values:
             inst.set_values(values, plan.start)
     layout = Layout(plan, instances)

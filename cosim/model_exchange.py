@@ -13,7 +13,7 @@ changing sign, found by the solver's root finding) and step events (completedInt
 iteration through fmi2NewDiscreteStates / fmi3UpdateDiscreteStates.
 Solvers: CVode through fmpy's SUNDIALS binding (fmpy.sundials), or scipy's solve_ivp (BDF, LSODA, Radau).
 """
-from ctypes import byref, c_bool, c_double, c_int, c_void_p
+from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
 
 import numpy as np
 from fmpy.fmi2 import fmi2EventInfo
@@ -34,6 +34,13 @@ class MeModel:
         md = inst.info.model_description
         self.inst, self.name, self.version = inst, inst.name, inst.version
         self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
+        structural = [v for v in inst.component.parameters
+                      if inst.info.variables[v].causality == "structuralParameter"]
+        if inst.version == 3 and structural:   # the instance's own counts: its arrays were resized
+            counts = [c_size_t(), c_size_t()]
+            for count, name in zip(counts, ("fmi3GetNumberOfContinuousStates", "fmi3GetNumberOfEventIndicators")):
+                inst.check(name, inst.raw(name)(inst.handle, byref(count)))
+            self.nx, self.nz = counts[0].value, counts[1].value
         self.needs_completed_step = bool(md.modelExchange.needsCompletedIntegratorStep)
         self.x = (c_double * max(self.nx, 1))()
         self.dx = (c_double * max(self.nx, 1))()

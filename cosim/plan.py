@@ -5,6 +5,7 @@ names, converts parameter values to their FMI types, works out unit conversions,
 the recorded columns and the Gauss-Seidel order. Every problem raises ScenarioError naming the scenario key.
 """
 import importlib
+import itertools
 import math
 import sys
 from collections.abc import Mapping
@@ -15,7 +16,7 @@ from . import coupling, graph, interpolation
 from . import registry as registries
 from .blocks import built_block_path, contract
 from .errors import ScenarioError, close_names
-from .fmu import read_fmu
+from .fmu import array_element, element_name, read_fmu, split_element
 from .memo import DesignMemo
 from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
@@ -46,8 +47,51 @@ class Component:
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
 
     def variable(self, port):
-        """FMU variable name for a port or variable name."""
-        return self.ports.get(port, port)
+        """FMU variable name for a port or variable name (an element of a mapped array port: 'u[2]' -> 'vu[2]')."""
+        if port in self.ports:
+            return self.ports[port]
+        base, index = split_element(port)
+        if index is not None and base in self.ports and base not in self.info.variables:
+            return element_name(self.ports[base], index)
+        return port
+
+    # arrays (FMI 3 Dimension) --------------------------------------------------------------------------------
+    def shape(self, var):
+        """The current shape of a variable: () for a scalar; an array's dimensions, each its fixed start or the
+        value of the structural parameter it names (this scenario's, else its start)."""
+        v = self.info.variables[array_element(self.info.variables, var)[0]]
+        shape = []
+        for d in v.dimensions:
+            if d.start is not None:
+                shape.append(int(d.start))
+                continue
+            size = next(p for p in self.info.model_description.modelVariables if p.valueReference == d.valueReference)
+            shape.append(int(self.parameters.get(size.name, self.start.get(size.name, int(size.start or 0)))))
+        return tuple(shape)
+
+    def size(self, var):
+        """The number of values of a variable (1 for a scalar)."""
+        return math.prod(self.shape(var))
+
+    def is_array(self, var):
+        """Whether `var` names a whole array (not one of its elements, not a scalar)."""
+        return bool(self.info.variables[var].dimensions) and array_element(self.info.variables, var)[1] is None
+
+    def elements(self, var):
+        """The element names of an array ('y[1]', 'y[2]', ... row-major, 1-based); [var] for a scalar."""
+        if not self.is_array(var):
+            return [var]
+        return [element_name(var, tuple(i + 1 for i in index)) for index in itertools.product(*map(range, self.shape(var)))]
+
+    def flat_index(self, var):
+        """(array name, 0-based row-major index) of an element, or (var, None) for a scalar or a whole array."""
+        base, index = array_element(self.info.variables, var)
+        if index is None:
+            return var, None
+        flat = 0
+        for i, n in zip(index, self.shape(base)):
+            flat = flat * n + (i - 1)
+        return base, flat
 
     def kind(self, var):
         """The canonical FMI type of a variable (cosim.values): Float64, Float32, Int8 ... UInt64, Boolean,
@@ -55,16 +99,26 @@ class Component:
         return fmi_values.canonical(self.info.variables[var], self.info.fmi_version)
 
     def start_value(self, var):
-        """The value an input starts with: the scenario's start (FMU unit), else the model description's."""
-        if var in self.start:
-            return self.start[var]
-        return fmi_values.start_value(self.info.variables[var], self.kind(var))
+        """The value an input (or an element of one) starts with: the scenario's start (FMU unit), else the model
+        description's (an array's start is its values separated by spaces)."""
+        base, i = self.flat_index(var)
+        if i is None:
+            if var in self.start:
+                return self.start[var]
+            return fmi_values.start_value(self.info.variables[var], self.kind(var))
+        if base in self.start:
+            return self.start[base][i]
+        text = (self.info.variables[base].start or "").split()
+        return fmi_values.parse_start(text[i] if len(text) == self.size(base) else None, self.kind(base))
 
     def display(self, variable):
         """Name used in columns and messages: the contract port name when mapped, else the FMU variable."""
+        base, index = array_element(self.info.variables, variable)
         for port, var in self.ports.items():
             if var == variable:
                 return port
+            if index is not None and var == base:
+                return element_name(port, index)
         return variable
 
     def fmu_unit(self, var):
@@ -175,12 +229,13 @@ def build_plan(scenario):
     every = round(run.get("output_interval", step) / step)
     links, drivers = [], {}
     for i, c in enumerate(data.get("connections", [])):
-        links.append(_connection(i, c, components, drivers))
+        links.extend(_connection(i, c, components, drivers))
     for i, s in enumerate(data.get("inputs", [])):
-        links.append(_signal(i, s, components, drivers, scenario.base_dir))
+        links.extend(_signal(i, s, components, drivers, scenario.base_dir))
     for comp in components.values():
         _check_contract(comp, drivers, links, components)
-    events = [_event(i, e, components, start, step, steps, stop_time) for i, e in enumerate(data.get("events", []))]
+    events = [ev for i, e in enumerate(data.get("events", []))
+              for ev in _event(i, e, components, start, step, steps, stop_time)]
     for e in events:
         if e.kind == "parameter" and components[e.component].interface == "model_exchange":
             raise ScenarioError(f"{e.key}.set", f"'{e.component}' runs through Model Exchange: events on its "
@@ -424,11 +479,19 @@ def _coupling(comp, stated, key, notes):
 
 
 def _variable(comp, name, key):
-    """FMU variable for a port/variable name of `comp`, or ScenarioError with close names."""
+    """FMU variable for a port/variable name of `comp` (an array element 'y[2]', 'A[1,2]' is checked against the
+    array's current shape), or ScenarioError with close names."""
     var = comp.variable(name)
     if var not in comp.info.variables:
         raise ScenarioError(key, f"unknown variable '{name}' in component '{comp.name}'"
                             + close_names(name, list(comp.ports) + list(comp.info.variables)))
+    base, index = array_element(comp.info.variables, var)
+    if index is not None:
+        shape = comp.shape(base)
+        if len(index) != len(shape) or not all(1 <= i <= n for i, n in zip(index, shape)):
+            raise ScenarioError(key, f"'{name}' is not an element of '{base}', an array of shape "
+                                     f"{'x'.join(map(str, shape))} here (indices from 1)")
+        var = element_name(base, index)
     return var
 
 
@@ -460,6 +523,12 @@ def _typed(comp, var, value, key):
 
 def _set_value(comp, var, value, key, kind):
     v = comp.info.variables[var]
+    if array_element(comp.info.variables, var)[1] is not None:
+        raise ScenarioError(key, f"set the whole array '{split_element(var)[0]}' (a list of its values): FMI sets "
+                                 f"an array as a whole")
+    if comp.is_array(var):
+        getattr(comp, kind)[var] = _array_value(comp, var, value, key)
+        return
     if kind == "parameters":
         if v.causality not in ("parameter", "structuralParameter"):
             raise ScenarioError(key, f"'{var}' is not a parameter (causality {v.causality}); "
@@ -473,7 +542,31 @@ def _set_value(comp, var, value, key, kind):
     getattr(comp, kind)[var] = comp.to_fmu(var, value) if var in comp.boundary else value
 
 
+def _array_value(comp, var, value, key):
+    """The values of an array parameter or start value: a list (nested lists: row-major) of the array's size."""
+    flat = list(_flatten(value)) if isinstance(value, list) else None
+    size = comp.size(var)
+    if flat is None or len(flat) != size:
+        raise ScenarioError(key, f"'{var}' is an array of shape {'x'.join(map(str, comp.shape(var)))} here: give a "
+                                 f"list of {size} values (nested lists row by row, or flat), got {value!r}")
+    typed = [_typed(comp, var, x, f"{key}[{i}]") for i, x in enumerate(flat)]
+    if var in comp.boundary:
+        typed = [comp.to_fmu(var, x) for x in typed]
+    return typed
+
+
+def _flatten(value):
+    for x in value:
+        if isinstance(x, list):
+            yield from _flatten(x)
+        else:
+            yield x
+
+
 def _values(comp, values, key, kind):
+    # structural parameters first: the sizes of the arrays set after them depend on them
+    values = dict(sorted(values.items(), key=lambda item: comp.info.variables.get(comp.variable(item[0])) is None
+                         or comp.info.variables[comp.variable(item[0])].causality != "structuralParameter"))
     for name, value in values.items():
         var = _variable(comp, name, f"{key}.{name}")
         _set_value(comp, var, value, f"{key}.{name}", kind)
@@ -592,9 +685,20 @@ def _connection(i, c, components, drivers):
         except UnitMismatch as e:
             raise ScenarioError(key, f"incompatible units: {_label(y, c['from'])} [{uy}] -> "
                                      f"{_label(u, c['to'])} [{uu}] ({e})") from None
-    _drive(drivers, b, u, key, c["to"])
-    return Link(key=key, to=(b.name, u), source=(a.name, y), scale=scale, offset=offset,
-                convert=convert and not fmi_values.holds(ky, ku))
+    ys, us = a.elements(y), b.elements(u)   # a whole array connects element by element
+    if len(ys) != len(us):
+        raise ScenarioError(key, f"'{c['from']}' has {len(ys)} values (shape {_shape_text(a, y)}), '{c['to']}' "
+                                 f"{len(us)} (shape {_shape_text(b, u)}); connect arrays of one size, or elements")
+    links = []
+    for ey, eu in zip(ys, us):
+        _drive(drivers, b, eu, key, f"{b.name}.{b.display(eu)}")
+        links.append(Link(key=key, to=(b.name, eu), source=(a.name, ey), scale=scale, offset=offset,
+                          convert=convert and not fmi_values.holds(ky, ku)))
+    return links
+
+
+def _shape_text(comp, var):
+    return "x".join(map(str, comp.shape(var))) or "scalar"
 
 
 def _causality(v):
@@ -622,11 +726,14 @@ def _signal(i, s, components, drivers, base_dir):
                                                f"{_label(var, s['to'])} [{target}] ({e})") from None
     function = make_signal(s, key, base_dir)
     breaks = signal_breaks(s, getattr(function, "times", None))
-    _drive(drivers, comp, var, key, s["to"])
     if scale != 1.0 or offset != 0.0:
         raw = function
         function = lambda t: scale * raw(t) + offset  # noqa: E731 (converted once per chunk, not per step)
-    return Link(key=key, to=(comp.name, var), signal=function, breaks=breaks)
+    links = []
+    for element in comp.elements(var):   # a signal onto a whole array drives every element
+        _drive(drivers, comp, element, key, f"{comp.name}.{comp.display(element)}")
+        links.append(Link(key=key, to=(comp.name, element), signal=function, breaks=breaks))
+    return links
 
 
 def _check_contract(comp, drivers, links, components):
@@ -687,10 +794,15 @@ def _event(i, e, components, start, step, steps, stop):
         raise ScenarioError(f"{key}.set", f"cannot set '{e['set']}': it is {_causality(v)} "
                                           f"(only tunable parameters and inputs change during a run)")
     tick = max(0, math.ceil((e["time"] - start) / step - 1e-9))
-    value = _typed(comp, var, e["value"], f"{key}.value")
-    if var in comp.boundary:
-        value = comp.to_fmu(var, value)  # events are in the contract's unit
-    return Event(key=key, tick=tick, component=comp.name, variable=var, value=value, kind=kind)
+    if comp.is_array(var) and kind == "parameter":
+        raise ScenarioError(f"{key}.set", f"events on array parameters are not supported; '{e['set']}' is an array")
+    events = []
+    for element in comp.elements(var):   # an event on a whole array input sets every element
+        value = _typed(comp, element, e["value"], f"{key}.value")
+        if var in comp.boundary:
+            value = comp.to_fmu(var, value)  # events are in the contract's unit
+        events.append(Event(key=key, tick=tick, component=comp.name, variable=element, value=value, kind=kind))
+    return events
 
 
 # --- order, outputs, metrics ----------------------------------------------------------------------------------
@@ -770,14 +882,17 @@ def _outputs(requested, components, links):
             comp, var = _resolve(text, f"run.outputs[{i}]", components)
             if fmi_values.family(comp.kind(var)) not in RECORDABLE:
                 raise ScenarioError(f"run.outputs[{i}]", f"{comp.info.variables[var].type} variables cannot be recorded")
-            columns.append((f"{comp.name}.{comp.display(var)}", comp.name, var))
+            columns += [(f"{comp.name}.{comp.display(e)}", comp.name, e) for e in comp.elements(var)]
     else:
         driven = {l.to for l in links}
         for comp in components.values():
             for v in comp.info.model_description.modelVariables:
-                wanted = v.causality == "output" or (comp.name, v.name) in driven
-                if wanted and fmi_values.family(comp.kind(v.name)) in RECORDABLE:
-                    columns.append((f"{comp.name}.{comp.display(v.name)}", comp.name, v.name))
+                if getattr(v, "alias", None) is not None:   # an FMI 3 alias: its variable has the column
+                    continue
+                for e in comp.elements(v.name):         # an array: one column per element
+                    wanted = v.causality == "output" or (comp.name, e) in driven
+                    if wanted and fmi_values.family(comp.kind(e)) in RECORDABLE:
+                        columns.append((f"{comp.name}.{comp.display(e)}", comp.name, e))
     seen, unique = set(), []
     for c in columns:
         if c[0] not in seen:
@@ -799,6 +914,9 @@ def _metrics(specs, components, outputs):
         for field_name in ("of", "ref"):
             if field_name in m:
                 comp, var = _resolve(m[field_name], f"{key}.{field_name}", components)
+                if comp.is_array(var):
+                    raise ScenarioError(f"{key}.{field_name}", f"'{m[field_name]}' is an array: a metric takes one "
+                                                               f"element, like {comp.elements(var)[0]}")
                 if fmi_values.family(comp.kind(var)) not in SIGNAL_TARGETS:
                     raise ScenarioError(f"{key}.{field_name}", f"metrics take numbers; '{m[field_name]}' is "
                                                                f"{comp.info.variables[var].type}")

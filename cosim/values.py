@@ -142,7 +142,11 @@ class WrongType(ValueError):
 
 def start_value(v, kind):
     """The model description's start value of a scalar variable as its Python value (0 / '' / b'' if none)."""
-    text = v.start
+    return parse_start(v.start, kind)
+
+
+def parse_start(text, kind):
+    """A start attribute's text (one value) as the Python value of canonical type `kind`."""
     fam = family(kind)
     if fam == "string":
         return text or ""

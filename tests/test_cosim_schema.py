@@ -74,8 +74,9 @@ def test_rejections(tmp_path, change, message):
      "components.a-b: component names are identifiers (letters, digits, _), got 'a-b'"),
     ("components: {a: {fmu: x.fmu, backend: julia}}\nrun: {stop: 1, step: 0.1}\n",
      "components.a.backend: 'julia' is not one of python, native"),
-    ("components: {a: {fmu: x.fmu, parameters: {k: [1, 2]}}}\nrun: {stop: 1, step: 0.1}\n",
-     "components.a.parameters.k: expected number or string or boolean, got [1, 2]"),
+    ("components: {a: {fmu: x.fmu, parameters: {k: {a: 1}}}}\nrun: {stop: 1, step: 0.1}\n",
+     "components.a.parameters.k: expected a number, string or boolean, or a list of them (an array's values), got "
+     "{\"a\": 1}"),
     ("components: {a: {fmu: x.fmu}}\nrun: {stop: 1, step: 0.1}\ncomponets: {}\n",
      "componets: unknown key (allowed: components, connections, description, design, events, inputs, metrics, "
      "name, run)"),
