@@ -334,6 +334,7 @@ class Layout:
         self.signal_slot = {id(l): self.signal_first + i for i, l in enumerate(self.signals)}
         self.inputs = {}                # (component, variable) -> (Inputs, index)
         self.setters, self.getters, self.record_getters, self.names = {}, {}, {}, {}
+        self.clocked_setters, self.clocked_getters = {}, {}   # (component, clock) -> t -> status (cosim.clocks)
         self.continuous_setters = {}    # Model Exchange instances: the setter of their continuous inputs only
         self.discrete_inputs = {}       # ... and the Inputs of their discrete ones (set in event mode)
         for inst in instances:
@@ -359,6 +360,8 @@ class Layout:
         self.connected = {name: set(variables) for name, variables in reads.items()}
         for _, c, v in plan.outputs:
             base = comps[c].flat_index(v)[0]
+            if self.kind(plan, c, v) == "Clock":   # a clock's column counts its ticks (clock_slot)
+                continue
             if comps[c].info.variables[v].causality != "input" and base not in reads[c]:
                 reads[c].append(base)
         self.read_groups = {}
@@ -366,8 +369,10 @@ class Layout:
         counts = {"float": 1, "wide": 0, "object": 0}
         for name, variables in reads.items():
             groups = {}
-            for v in variables:
-                groups.setdefault(access(comps[name].info, v), []).append(v)
+            for v in variables:   # a clocked variable is read when its clock ticks: a group per clock
+                clock = comps[name].clock_of(v) if comps[name].clocked else None
+                key = access(comps[name].info, v) + ((clock,) if clock else ())
+                groups.setdefault(key, []).append(v)
             self.read_groups[name] = groups
             for group in groups.values():
                 where = store_of(self.kind(plan, name, group[0]))
@@ -384,9 +389,14 @@ class Layout:
         """Slots of inputs overridden by events or recorded without a driver; returns the next free slots."""
         comps = plan.components
         self.constant = {}
+        self.clock_slot = {}            # (component, clock) -> float slot counting its ticks (a recorded clock)
+        for _, c, v in plan.outputs:
+            if self.kind(plan, c, v) == "Clock" and (c, v) not in self.clock_slot:
+                self.clock_slot[(c, v)] = counts["float"]
+                counts["float"] += 1
         wanted = [(e.component, e.variable) for e in plan.events if e.kind == "input"]
-        wanted += [(c, v) for _, c, v in plan.outputs
-                   if comps[c].info.variables[v].causality == "input" and (c, v) not in self.links_to]
+        wanted += [(c, v) for _, c, v in plan.outputs if comps[c].info.variables[v].causality == "input"
+                   and (c, v) not in self.links_to and (c, v) not in self.clock_slot]
         # an array input is set whole: its elements nothing drives keep their start values in constant slots
         self.fillers = set()
         for c, v in list(self.links_to) + [(e.component, e.variable) for e in plan.events if e.kind == "input"]:
@@ -433,11 +443,15 @@ class Layout:
         entries, checked = {}, {}
         me = getattr(inst, "model_exchange", False)
 
+        comp = plan.components[name]
+
         def key_of(v):
             """The setter group of input v: its access type; for Model Exchange also whether it is continuous
-            (discrete inputs are set in event mode only, cosim.model_exchange)."""
+            (discrete inputs are set in event mode only, cosim.model_exchange); for a clocked input its clock."""
             key = access(inst.info, v)
-            return key + (inst.info.variables[v].variability == "continuous",) if me else key
+            key = key + (inst.info.variables[v].variability == "continuous",) if me else key
+            clock = comp.clock_of(v) if comp.clocked else None
+            return key + ("clock", clock) if clock else key
         for l in plan.links:
             if l.to[0] == name:
                 where, src = self._source(l)
@@ -457,30 +471,42 @@ class Layout:
                 position.setdefault(comp.flat_index(v)[0], len(position))
             items.sort(key=lambda item: (position[comp.flat_index(item[0])[0]], comp.flat_index(item[0])[1] or 0))
         fmi3 = inst.version == 3
-        setters, continuous = [], []
+        setters, continuous, clocked = [], [], {}
         self.discrete_inputs[name] = []
         for key, items in entries.items():
             kind, ctype = key[:2]
+            clock = key[-1] if len(key) > 2 and key[-2] == "clock" else None
             rows = [(inst.info.variables[v].valueReference, w, s, k, o) for v, w, s, k, o in items]
             inputs = Inputs(ctype, rows, kind=self.kind(plan, name, items[0][0]), checked=checked.get((kind, ctype)),
                             fmi_version=inst.version)
             for i, item in enumerate(items):
                 self.inputs[(name, item[0])] = (inputs, i)
-            setters.append(make_setter(inst.raw(f"{inst.prefix}Set{kind}"), inst.handle, inputs, self.store, fmi3,
-                                       self, f"{name}: {inst.prefix}Set{kind}"))
+            setter = make_setter(inst.raw(f"{inst.prefix}Set{kind}"), inst.handle, inputs, self.store, fmi3, self,
+                                 f"{name}: {inst.prefix}Set{kind}")
+            if clock:   # set only when its clock ticks (cosim.clocks)
+                clocked.setdefault(clock, []).append(setter)
+                continue
+            setters.append(setter)
             if me and key[2]:
                 continuous.append(setters[-1])
             elif me:
                 self.discrete_inputs[name].append(inputs)
+        for clock, functions in clocked.items():
+            self.clocked_setters[(name, clock)] = chain(functions)
         getters, record_getters = [], []
-        for (kind, ctype), variables in self.read_groups[name].items():
+        for key, variables in self.read_groups[name].items():
+            kind, ctype = key[:2]
             vrs = [inst.info.variables[v].valueReference for v in variables]
             first = self.slot[(name, variables[0])]
             where = self.where[(name, variables[0])]
             fn = inst.raw(f"{inst.prefix}Get{kind}")
             count = sum(self.sizes[(name, v)] for v in variables)
-            record_getters.append(make_getter(fn, inst.handle, vrs, ctype, self.store, first, fmi3, self, where,
-                                              count))
+            getter = make_getter(fn, inst.handle, vrs, ctype, self.store, first, fmi3, self, where, count)
+            if len(key) > 2:   # clocked: read when its clock ticks (cosim.clocks)
+                self.clocked_getters[(name, key[2])] = chain([self.clocked_getters[(name, key[2])], getter]) \
+                    if (name, key[2]) in self.clocked_getters else getter
+                continue
+            record_getters.append(getter)
             wired = [(v, vr) for v, vr in zip(variables, vrs) if v in self.connected[name]]   # a prefix
             if wired:
                 getters.append(make_getter(fn, inst.handle, [vr for _, vr in wired], ctype, self.store, first, fmi3,
@@ -491,7 +517,7 @@ class Layout:
         self.getters[name] = chain(getters)
         self.record_getters[name] = chain(record_getters)
         self.names[(name, "set")] = inst.prefix + "Set" + "/".join(dict.fromkeys(k[0] for k in entries))
-        self.names[(name, "get")] = inst.prefix + "Get" + "/".join(k for k, _ in self.read_groups[name])
+        self.names[(name, "get")] = inst.prefix + "Get" + "/".join(dict.fromkeys(k[0] for k in self.read_groups[name]))
 
     def _recording(self, plan):
         """Recorded column j = store[rec_src[j]] * rec_scale[j] + rec_offset[j], in the plan's boundary unit
@@ -505,7 +531,9 @@ class Layout:
         for j, (_, c, v) in enumerate(plan.outputs, start=1):
             k, o = self.record_boundary[(c, v)] = plan.boundary(c, v)
             self.column_kinds.append(self.kind(plan, c, v))
-            if (c, v) in self.slot:
+            if (c, v) in self.clock_slot:
+                where, src = "float", self.clock_slot[(c, v)]
+            elif (c, v) in self.slot:
                 where, src = self.where[(c, v)], self.slot[(c, v)]
             elif (c, v) in self.links_to:
                 l = self.links_to[(c, v)]

@@ -8,7 +8,7 @@ from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c
 from ctypes import c_int8, c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64
 
 from fmpy.fmi2 import FMU2Model, FMU2Slave
-from fmpy.fmi3 import FMU3Model, FMU3Slave
+from fmpy.fmi3 import FMU3Model, FMU3ScheduledExecution, FMU3Slave
 
 from . import loaded
 from .fmu import type_family
@@ -57,7 +57,12 @@ class Instance:
         self.info = info
         self.version = info.fmi_version
         self.prefix = f"fmi{self.version}"
-        self.model_exchange = getattr(component, "interface", "co_simulation") == "model_exchange"
+        self.interface = getattr(component, "interface", "co_simulation")
+        self.model_exchange = self.interface == "model_exchange"
+        self.scheduled = self.interface == "scheduled_execution"   # FMI 3 Scheduled Execution
+        # FMI 3 Co-Simulation with clocks: instantiated with eventModeUsed, doStep may ask for event handling
+        self.clocked = self.interface == "co_simulation" and bool(getattr(component, "clocked", False))
+        self.event_pending = False
         self.log = deque(maxlen=200)
         self.dead = False      # after fatal only freeInstance is allowed
         self.failed = False    # after error: no terminate
@@ -71,6 +76,8 @@ class Instance:
             self.unzip = loaded.extracted(component.path)  # once per process: the binary is loaded once
             if self.model_exchange:
                 cls, identifier = (FMU2Model, FMU3Model)[self.version - 2], md.modelExchange.modelIdentifier
+            elif self.scheduled:
+                cls, identifier = FMU3ScheduledExecution, md.scheduledExecution.modelIdentifier
             else:
                 cls, identifier = (FMU2Slave, FMU3Slave)[self.version - 2], md.coSimulation.modelIdentifier
             self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=identifier,
@@ -96,14 +103,43 @@ class Instance:
                 callbacks, self.log_token = loaded.fmi2_callbacks(self._record)  # this instance's messages only
                 self._callbacks = callbacks  # keep alive
                 self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+            elif self.scheduled:
+                self._instantiate_scheduled()
             else:
+                options = {"eventModeUsed": True} if self.clocked else {}
                 self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
-                                     self._record(status, category, message))
+                                     self._record(status, category, message), **options)
         except Exception as e:
             raise FmiFailure(self, f"{self.prefix}Instantiate", 3, detail=str(e)) from None
         self.handle = self.fmu.component
         self.instantiated = True
         self.mode = "instantiated"
+
+    def _instantiate_scheduled(self):
+        """fmi3InstantiateScheduledExecution with this instance's log; the master reads the output clocks after
+        each activation, so clockUpdate has nothing to do; one thread: no preemption to lock."""
+        from fmpy.fmi3 import (fmi3ClockUpdateCallback, fmi3InstanceEnvironment, fmi3LockPreemptionCallback,
+                               fmi3LogMessageCallback, fmi3UnlockPreemptionCallback)
+        import os
+        fmu = self.fmu
+        self._callbacks = (fmi3LogMessageCallback(lambda env, status, category, message:
+                                                  self._record(status, category, message)),
+                           fmi3ClockUpdateCallback(lambda env: None), fmi3LockPreemptionCallback(lambda: None),
+                           fmi3UnlockPreemptionCallback(lambda: None))
+        resources = os.path.join(fmu.unzipDirectory, "resources") + os.path.sep
+        fmu.component = fmu.fmi3InstantiateScheduledExecution(fmu.instanceName.encode("utf-8"),
+                                                               fmu.guid.encode("utf-8"), resources.encode("utf-8"),
+                                                               False, True, fmi3InstanceEnvironment(),
+                                                               *self._callbacks)
+        if not fmu.component:
+            raise RuntimeError("fmi3InstantiateScheduledExecution returned NULL")
+
+    def set_intervals(self, intervals, t=None):
+        """fmi3SetIntervalDecimal for {clock value reference: interval} (fixed clocks, in initialization mode)."""
+        n = len(intervals)
+        vr = (c_uint * n)(*intervals)
+        values = (c_double * n)(*intervals.values())
+        self.check("fmi3SetIntervalDecimal", self.raw("fmi3SetIntervalDecimal")(self.handle, vr, n, values), t)
 
     def raw(self, name):
         """The raw ctypes FMI function `name` (argtypes set by fmpy)."""
@@ -168,6 +204,10 @@ class Instance:
         a shorter last step from t_last (a stop off the step grid)."""
         handle = self.handle
         final = 0 if rollback else 1
+        if self.scheduled:   # no doStep: its partitions run at their clocks' ticks (cosim.clocks)
+            return lambda t: 0
+        if self.clocked:
+            return self._stepper3(lambda t: h, bool(final), clocked=True)
         if last is not None:
             t_last, h_last = last
             if self.version == 2:
@@ -186,8 +226,8 @@ class Instance:
             return lambda t: do(handle, t, h, final)
         return self._stepper3(lambda t: h, bool(final))
 
-    def _stepper3(self, size, final):
-        """The FMI 3 doStep from t of size size(t)."""
+    def _stepper3(self, size, final, clocked=False):
+        """The FMI 3 doStep from t of size size(t); clocked: it keeps eventHandlingNeeded in event_pending."""
         handle = self.handle
         do = self.raw("fmi3DoStep")
         event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
@@ -196,6 +236,8 @@ class Instance:
 
         def step(t):
             status = do(handle, t, size(t), final, a, b, c, d)
+            if clocked and event.value:
+                self.event_pending = True
             if terminate.value and status <= 2:   # an FMU that ends the simulation may also say discard
                 self.terminated_at = last.value
                 return TERMINATED

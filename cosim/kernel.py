@@ -142,6 +142,9 @@ def path(plan):
         return "python", "run.input_derivatives: 3 interpolates and iterates each step in Python (cosim.interpolation)"
     if plan.iterate_loops:
         return "python", "run.iterate_loops iterates each step's loop in Python (cosim.iteration)"
+    if plan.clocks:
+        clocked = sorted({c.component for c in plan.clocks.values()})
+        return "python", f"FMI 3 clocks are ticked by the Python loop ({', '.join(clocked)}; cosim.clocks)"
     for c, v in _exchanged(plan):
         kind, ctype = access(plan.components[c].info, v)
         if ctype is not c_double:

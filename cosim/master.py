@@ -18,6 +18,7 @@ from .interpolation import with_derivatives
 from .manipulators import Signals, TimedEvents, signals_into_store
 from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
+from .clocks import make_scheduler
 from .pacing import make_pacer
 from .results import Result
 from . import iteration, step_control
@@ -52,6 +53,7 @@ def simulate(plan, progress=None):
         if warning:
             warnings.append(warning)
         partition = _partition(plan, by_name, layout)
+        clocks = make_scheduler(plan, by_name, layout, partition)   # None without FMI 3 clocks
         # iterated coupling and step control re-run steps from a saved FMU state; step control sets size[0]
         rollback = bool(plan.iterate_loops or plan.step_control)
         size = [plan.step] if plan.step_control else plan.step
@@ -72,7 +74,7 @@ def simulate(plan, progress=None):
         elif compiled is not None:
             steps_done, failure = compiled(progress)
         else:
-            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
+            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer, clocks)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         ended = _ended(failure, plan, by_name, partition, t_now, size)
@@ -126,6 +128,9 @@ def start(plan, instances):
     recorder = Recorder(plan, layout)
     for inst in instances:
         inst.setup(plan.start, plan.stop, plan.start)
+        intervals = {c.vr: c.interval for c in plan.clocks.values() if c.component == inst.name and c.set_interval}
+        if intervals:   # fixed clocks the scenario sets, in initialization mode
+            inst.set_intervals(intervals, plan.start)
     warning = _initialize(plan, instances, layout)
     for inst in instances:
         inst.exit_initialization(plan.start)
@@ -209,10 +214,11 @@ def _initialize(plan, instances, layout):
             f"(largest change {float(np.max(change)):.3g})")
 
 
-def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
+def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None):
     """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure).
 
-    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing)."""
+    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing).
+    clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded."""
     t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
     events = TimedEvents(plan, instances, layout)
     signals_at = Signals(plan, layout).at if layout.signals else None
@@ -220,6 +226,7 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
     ticker = Progress(progress, steps)
     step, record, rows = algorithm.step, recorder.record, recorder.rows
     next_row, next_event, next_tick = 0, events.next, ticker.next
+    next_clock = clocks.next if clocks is not None else -1
     for n in range(steps + 1):
         if n == next_event:
             failure = events.apply(n)
@@ -229,6 +236,11 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
         t = t0 + n * h if n != steps else t_stop
         if signals_at:
             signals_at(n)
+        if n == next_clock:
+            failure = clocks.tick(n, t)
+            if failure:
+                return n, failure
+            next_clock = clocks.next
         if n == next_row:
             next_row = record(n, t)
             failure = abort.check(rows[recorder.row - 1])

@@ -165,6 +165,7 @@ class Partition:
         self.next_event = np.inf
         self.terminated_at = None    # the time an FMU ended the simulation (step returned TERMINATED) ...
         self.terminated_by = None    # ... and its name
+        self.reset_pending = False   # a clocked event happened: the solver restarts at the next step
         self.solver = None
         self.x = np.zeros(self.nx)
         self.dx = np.zeros(self.nx)
@@ -240,8 +241,22 @@ class Partition:
         self.external_before = self.store[self.external].copy()
         self.discrete_before = self._discrete_values()
 
-    def _event_iteration(self, t, enter=True):
-        """Event mode, discrete updates until none is needed, back to continuous time; the next time event."""
+    def clocked_event(self, t, prepare, finish):
+        """An event the master starts at t (input clocks ticking, cosim.clocks): every instance enters event mode,
+        prepare() sets the clocks and clocked inputs, the discrete states are updated, finish() reads the clocked
+        outputs; back to continuous time, and the solver restarts at the next step. True: an FMU ended the
+        simulation."""
+        for m in self.models:
+            m.enter_event_mode(t)
+        self.propagate(t, event=True)
+        prepare()
+        ended = self._event_iteration(t, enter=False, finish=finish)
+        self.reset_pending = True
+        return ended
+
+    def _event_iteration(self, t, enter=True, finish=None):
+        """Event mode, discrete updates until none is needed, back to continuous time; the next time event.
+        finish: called after the updates, still in event mode."""
         if enter:
             for m in self.models:
                 m.enter_event_mode(t)
@@ -262,6 +277,8 @@ class Partition:
         else:
             raise FmiFailure(None, PARTITION, 3, t,
                              detail=f"the event iteration did not settle in {EVENT_ITERATIONS} iterations")
+        if finish is not None:
+            finish()
         for m in self.models:
             m.enter_continuous_mode(t)
         self.next_event = next_event
@@ -292,6 +309,9 @@ class Partition:
         t_end = t + self.h if t < self.t_last else self.plan.stop_time
         if len(self.signal_slots):
             self.saved_signals[:] = self.store[self.signal_slots]
+        if self.reset_pending:   # a clocked event at t changed the discrete states (cosim.clocks)
+            self.reset_pending = False
+            self.solver.reset(t, self.states(t))
         if self.discrete:
             now = self._discrete_values()
             if now != self.discrete_before:   # a discrete input changed: set it in event mode

@@ -24,7 +24,7 @@ from .signals import make_signal, signal_breaks
 from .units import UnitMismatch, conversion
 from . import values as fmi_values
 
-RECORDABLE = {"float", "int", "enum", "bool", "string", "binary"}   # cosim.values families
+RECORDABLE = {"float", "int", "enum", "bool", "string", "binary", "clock"}   # cosim.values families; a clock: ticks
 SIGNAL_TARGETS = {"float", "int", "enum", "bool"}                   # what an input signal may drive
 
 
@@ -39,12 +39,18 @@ class Component:
     ports: dict = field(default_factory=dict)       # contract port -> FMU variable
     parameters: dict = field(default_factory=dict)  # FMU variable -> typed value
     start: dict = field(default_factory=dict)
-    interface: str = "co_simulation"                # or "model_exchange": integrated in the ME partition
+    interface: str = "co_simulation"                # or "model_exchange" (the ME partition), "scheduled_execution"
     feedthrough: dict = field(default_factory=dict)  # FMU output -> FMU inputs it depends on directly
     boundary: dict = field(default_factory=dict)     # FMU variable -> (scale, offset) to the contract unit
     assumed: dict = field(default_factory=dict)      # FMU variable without a unit -> contract unit assumed
     forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
+    clocked: bool = False     # it has FMI 3 clocks (cosim.clocks): Co-Simulation in event mode
+
+    def clock_of(self, var):
+        """The clock a clocked variable belongs to (FMI 3 `clocks`), or None."""
+        from .clocks import clock_of
+        return clock_of(self, array_element(self.info.variables, var)[0])
 
     def variable(self, port):
         """FMU variable name for a port or variable name (an element of a mapped array port: 'u[2]' -> 'vu[2]')."""
@@ -189,6 +195,7 @@ class Plan:
     last_step: float = None     # the last step's size: run.step, or shorter when run.stop is off the step grid
     stop_time: float = None     # the time of the last tick: start + steps * step, or run.stop off the grid
     defaults: dict = field(default_factory=dict)   # {run key: where its value came from} for keys the FMUs gave
+    clocks: dict = field(default_factory=dict)     # {(component, clock): cosim.clocks.Clock}
 
     def __post_init__(self):
         if self.last_step is None:
@@ -228,8 +235,9 @@ def build_plan(scenario):
     steps, last_step, stop_time = _steps(start, stop, step)
     every = round(run.get("output_interval", step) / step)
     links, drivers = [], {}
+    clock_links = []   # connections of clocks: (key, (component, output clock), (component, input clock))
     for i, c in enumerate(data.get("connections", [])):
-        links.extend(_connection(i, c, components, drivers))
+        links.extend(_connection(i, c, components, drivers, clock_links))
     for i, s in enumerate(data.get("inputs", [])):
         links.extend(_signal(i, s, components, drivers, scenario.base_dir))
     for comp in components.values():
@@ -241,6 +249,9 @@ def build_plan(scenario):
             raise ScenarioError(f"{e.key}.set", f"'{e.component}' runs through Model Exchange: events on its "
                                                 f"parameters are not supported, only on its inputs")
     events.sort(key=lambda e: e.tick)
+    from .clocks import plan_clocks
+    clocks = plan_clocks(components, data["components"], clock_links, step)
+    _check_clocked(clocks, components, run, last_step, step)
 
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
     # a direct-feedthrough loop is iterated with run.iterate_loops, and under order 3, which iterates every loop
@@ -260,7 +271,7 @@ def build_plan(scenario):
     _check_last_step(last_step, step, run, components, warnings)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
                 steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
-                last_step=last_step, stop_time=stop_time, defaults=defaults,
+                last_step=last_step, stop_time=stop_time, defaults=defaults, clocks=clocks,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
@@ -339,6 +350,32 @@ def _steps(start, stop, step):
         return n, step, start + n * step
     steps = math.ceil(k)
     return steps, stop - (start + (steps - 1) * step), stop
+
+
+def _check_clocked(clocks, components, run, last_step, step):
+    """Mark the clocked components (their clocked outputs change at clock ticks only: no direct feedthrough in
+    the steps); refuse what does not combine with clocks, in one line each."""
+    clocked = sorted({c.component for c in clocks.values()})
+    for name in clocked:
+        comp = components[name]
+        comp.clocked = True
+        for y in comp.info.outputs:
+            if comp.interface == "scheduled_execution" or comp.clock_of(y) is not None:
+                comp.feedthrough[y] = set()
+
+    if not clocked:
+        for name, comp in components.items():
+            if comp.interface == "scheduled_execution":
+                raise ScenarioError(f"components.{name}.interface", f"scheduled_execution runs model partitions at "
+                                                                   f"clock ticks; {comp.path.name} has no clocks")
+        return
+    for option in ("step_control", "iterate_loops", "input_derivatives"):
+        if run.get(option):
+            raise ScenarioError(f"run.{option}", f"does not combine with FMI 3 clocks ({', '.join(clocked)}): clocks "
+                                                 f"tick on the fixed communication grid")
+    if last_step != step:
+        raise ScenarioError("run.stop", f"is not a whole number of run.step after run.start; clocks ({', '.join(clocked)}) "
+                                        f"tick on the fixed communication grid")
 
 
 def _check_last_step(last_step, step, run, components, warnings):
@@ -652,11 +689,17 @@ def _drive(drivers, comp, var, key, text):
     drivers[(comp.name, var)] = key
 
 
-def _connection(i, c, components, drivers):
+def _connection(i, c, components, drivers, clock_links):
     key = f"connections[{i}]"
     a, y = _resolve(c["from"], f"{key}.from", components)
     b, u = _resolve(c["to"], f"{key}.to", components)
     vy, vu = a.info.variables[y], b.info.variables[u]
+    if "Clock" in (vy.type, vu.type):   # a clock ticks another: no value flows (cosim.clocks)
+        if vy.type != vu.type:
+            raise ScenarioError(key, f"type mismatch: '{c['from']}' is {vy.type}, '{c['to']}' is {vu.type}")
+        _drive(drivers, b, u, key, c["to"])
+        clock_links.append((key, (a.name, y), (b.name, u)))
+        return []
     if vy.causality != "output":
         raise ScenarioError(f"{key}.from", f"cannot connect from '{c['from']}': it is {_causality(vy)}, not an output")
     if vu.causality != "input":
@@ -781,6 +824,9 @@ def _event(i, e, components, start, step, steps, stop):
         raise ScenarioError(f"{key}.time", f"{e['time']} is outside the run ({start:g} .. {stop:g})")
     comp, var = _resolve(e["set"], f"{key}.set", components)
     v = comp.info.variables[var]
+    if v.type == "Clock":
+        raise ScenarioError(f"{key}.set", f"'{e['set']}' is a clock: clocks tick, they are not set (connect an output "
+                                          f"clock to a triggered input clock)")
     if v.causality == "input":
         kind = "input"
         if fmi_values.family(comp.kind(var)) not in RECORDABLE:
