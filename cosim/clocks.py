@@ -81,6 +81,9 @@ def plan_clocks(components, specs, clock_links, step):
                                      f"(clocks tick in event mode); run it as interface: scheduled_execution or "
                                      f"model_exchange if it offers them")
         for v in variables:
+            if v.dimensions:
+                raise ScenarioError(key, f"clock '{v.name}' of {comp.path.name} is an array of clocks; arrays of "
+                                         f"clocks are not supported")
             a = comp.info.clock(v.name)
             variability = a.get("intervalVariability") or v.intervalVariability or "triggered"
             c = Clock(component=name, name=v.name, vr=v.valueReference, causality=v.causality, variability=variability,

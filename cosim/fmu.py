@@ -88,6 +88,7 @@ class FmuInfo:
         self.units = unit_definitions(model_description)
         self._inputs = [v.name for v in model_description.modelVariables if v.causality == "input"]
         self._clocks = None
+        self.entries = None   # the archive's file names (read_fmu)
         self._dependencies = {}
         for unknown in model_description.outputs:
             deps = unknown.dependencies
@@ -167,7 +168,11 @@ def read_fmu(path, key=None, interface="co_simulation"):
         raise ScenarioError(key, f"invalid modelDescription.xml in {path.name}: {problems[0]}") from None
     except Exception as e:  # not a zip, no modelDescription.xml, unsupported version, ...
         raise ScenarioError(key, f"cannot read FMU {path.name}: {e}") from None
+    if md.fmiMajorVersion not in (2, 3):
+        raise ScenarioError(key, f"{path.name} is an FMI {md.fmiVersion} FMU; the master runs FMI 2.0 and 3.0")
     info = FmuInfo(path, md)
+    with zipfile.ZipFile(path) as zf:
+        info.entries = set(zf.namelist())
     _CACHE[stamp] = info
     return _offers(info, interface, key)
 
@@ -186,7 +191,23 @@ def _offers(info, interface, key):
                    if element is not None]
         hint = f"; it offers interface: {' or '.join(offered)}" if offered else ""
         raise ScenarioError(key, f"{info.path.name} is not a co-simulation FMU{hint}")
+    element = {"model_exchange": md.modelExchange, "scheduled_execution": getattr(md, "scheduledExecution", None)
+               }.get(interface, md.coSimulation)
+    binary = binary_path(info.fmi_version, element.modelIdentifier)
+    if info.entries is not None and binary not in info.entries:
+        shipped = sorted({e.split("/")[1] for e in info.entries if e.startswith("binaries/") and e.count("/") >= 2})
+        what = (f"binaries for {', '.join(shipped)} only" if shipped else
+                "sources only" if any(e.startswith("sources/") for e in info.entries) else "no binaries")
+        raise ScenarioError(key, f"{info.path.name} has no binary for this platform ({binary}): it ships {what}; "
+                                 f"build the binary first (fmpy.util.compile_platform_binary builds one from sources)")
     return info
+
+
+def binary_path(fmi_version, identifier):
+    """Where an FMU keeps its shared library for this platform."""
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+    folder = platform if fmi_version == 2 else platform_tuple
+    return f"binaries/{folder}/{identifier}{sharedLibraryExtension}"
 
 
 def describe(path):

@@ -223,6 +223,7 @@ def build_plan(scenario):
     notes = []
     components = {name: _component(name, spec, scenario.base_dir, notes)
                   for name, spec in data["components"].items()}
+    _check_instances(components, notes)
     designed = _design(data.get("design"), components, scenario.base_dir)
     for (comp, var), (key, value) in designed.items():  # first: explicit parameters below win over the hook
         _set_value(components[comp], var, value, key, "parameters")
@@ -463,6 +464,24 @@ def _component(name, spec, base_dir, notes):
     _coupling(comp, spec.get("feedthrough"), key, notes)
     comp.input_order = _input_order(spec, comp.contract, key)
     return comp
+
+
+def _check_instances(components, notes):
+    """What the FMUs' interfaces declare about instances: once per process, an execution tool."""
+    first = {}
+    for comp in components.values():
+        md = comp.info.model_description
+        element = {"model_exchange": md.modelExchange, "scheduled_execution": getattr(md, "scheduledExecution", None)
+                   }.get(comp.interface, md.coSimulation)
+        if element.canBeInstantiatedOnlyOncePerProcess:
+            if comp.path in first:
+                raise ScenarioError(f"components.{comp.name}", f"{comp.path.name} declares "
+                                                               f"canBeInstantiatedOnlyOncePerProcess, and components."
+                                                               f"{first[comp.path]} already instantiates it")
+            first[comp.path] = comp.name
+        if element.needsExecutionTool:
+            notes.append(f"components.{comp.name}: {comp.path.name} declares needsExecutionTool: the tool it "
+                         f"needs must be installed where this runs")
 
 
 def _input_order(spec, contract_, key):
@@ -831,7 +850,11 @@ def _event(i, e, components, start, step, steps, stop):
         kind = "input"
         if fmi_values.family(comp.kind(var)) not in RECORDABLE:
             raise ScenarioError(f"{key}.set", f"events cannot set {v.type} inputs")
-    elif v.causality in ("parameter", "structuralParameter") and v.variability == "tunable":
+    elif v.causality == "structuralParameter":
+        raise ScenarioError(f"{key}.set", f"cannot set '{e['set']}' during the run: it is a structural parameter, "
+                                          f"set in configuration mode before initialization (components.{comp.name}."
+                                          f"parameters)")
+    elif v.causality == "parameter" and v.variability == "tunable":
         kind = "parameter"
     elif v.causality in ("parameter", "structuralParameter"):
         raise ScenarioError(f"{key}.set", f"cannot set '{e['set']}' after initialization: it is a {v.variability} "

@@ -200,9 +200,24 @@ def _signals(plan, log):
     return held, sampled, ticks, columns
 
 
+def _refuse_what_ssp_cannot_say(plan):
+    """SSP 1.0 connectors are scalars of the FMI 2 types, and it has no clocks: refuse those plans in one line."""
+    if plan.clocks:
+        raise ScenarioError("export-ssp", f"SSP 1.0 has no clocks; components "
+                                          f"{', '.join(sorted({c.component for c in plan.clocks.values()}))} are clocked")
+    used = {l.to for l in plan.links} | {l.source for l in plan.links if l.source} | {(c, v) for _, c, v in plan.outputs}
+    for c, v in sorted(used):
+        var = plan.components[c].info.variables[v]
+        if var.dimensions:
+            raise ScenarioError("export-ssp", f"SSP 1.0 connectors are scalars; '{c}.{v}' is an element of an array")
+        if var.type == "Binary":
+            raise ScenarioError("export-ssp", f"SSP 1.0 has no Binary connectors; '{c}.{v}' is Binary")
+
+
 def export_ssp(plan, out):
     """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines)."""
     out = Path(out)
+    _refuse_what_ssp_cannot_say(plan)
     scenario = plan.scenario
     log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
            f"step {plan.step:g} s ({plan.algorithm} here; the SSP leaves the master algorithm to the tool)"]
