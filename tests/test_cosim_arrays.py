@@ -69,8 +69,8 @@ def test_the_default_sizes_match_fmpy(fmu, interface):
     theirs = dict(zip(np.round(ref["time"], 9), ref["y"][:, 0]))
     ours = r.values("m.y[1]")
     gap = max(abs(y - theirs[round(t, 9)]) for t, y in zip(r.time, ours))
-    # measured: 3e-16 in Co-Simulation (fmpy steps (n + 1) h - n h), 3.6e-8 in Model Exchange (one CVode each,
-    # rtol 1e-6 here against fmpy's 1e-5 default, different stops)
+    # measured: 3.3e-16 in Co-Simulation (fmpy steps (n + 1) h - n h); 1.0e-5 in Model Exchange: CVode at rtol
+    # 1e-6 here (2.8e-6 from the exact solution) against fmpy's default 1e-5 (9.6e-6 from it)
     assert gap < (1e-12 if interface == "co_simulation" else 2e-5)
 
 
@@ -87,7 +87,7 @@ def test_structural_sizes_m_n_r_2_against_the_closed_form(fmu, interface):
     assert r.status == "ok", r.error
     assert r.columns == ["m.u[1]", "m.u[2]", "m.y[1]", "m.y[2]"]
     y = closed_form(r.time, right=interface == "model_exchange")
-    # Co-Simulation: RK4 in 1 ms substeps (measured 8e-14); Model Exchange: CVode at rtol 1e-10 (measured 3e-10)
+    # Co-Simulation: RK4 in 1 ms substeps (measured 4.0e-13); Model Exchange: CVode at rtol 1e-10 (4.3e-10)
     tolerance = 1e-11 if interface == "co_simulation" else 1e-8
     np.testing.assert_allclose(r.values("m.y[1]"), y[:, 0], rtol=0, atol=tolerance)
     np.testing.assert_allclose(r.values("m.y[2]"), y[:, 1], rtol=0, atol=tolerance)

@@ -73,7 +73,7 @@ def test_the_same_inputs_in_fmpy(types):
     common = sorted(set(ours) & set(theirs))
     assert len(common) == 21
     gap = max(abs(ours[t] - theirs[t]) for t in common)
-    assert gap < 1e-9   # measured: 4.4e-16 (FMI 2) and 4.4e-16 (FMI 3)
+    assert gap < 1e-9   # measured: 8.9e-16 (FMI 2 and FMI 3)
     np.testing.assert_allclose([theirs[t] for t in common], closed_form(np.array(common)), atol=1e-9)
 
 
