@@ -34,12 +34,13 @@ def scenario(ecu, interface, **ecu_entry):
             "run": {"stop": 0.1, "step": 0.001}}
 
 
-def closed_form(t, assist=0.002, h=0.001):
+def closed_form(t, assist=0.002, h=0.001, shift=0.0):
     """The fixture's outputs at the communication points t (after the ticks there): tick counts and the
     partitions' values, computed tick by tick from their definitions."""
     n = np.rint(t / h).astype(int)
     fast = n + 1
-    assist_ticks = n // round(assist / h) + 1
+    a, s = round(assist / h), round(shift / h)
+    assist_ticks = np.where(n >= s, (n - s) // a + 1, 0)
     supervisor = n // 10 + 1
     alarms = supervisor // 3
     alarm_ticks = [10 * (3 * k - 1) for k in range(1, 100)]          # ticks of the 3rd, 6th, ... supervisor tick
@@ -48,7 +49,7 @@ def closed_form(t, assist=0.002, h=0.001):
     for k in range(n[-1] + 1):
         torque = min(k * h / 0.05, 1.0)                               # the ramp, sampled at the tick
         c = c + 0.5 * (torque - c)
-        if k % round(assist / h) == 0:
+        if k >= s and (k - s) % a == 0:
             cmd = 2.0 * c
         current.append(c)
         command.append(cmd)
@@ -83,9 +84,10 @@ def test_the_three_interfaces_give_the_same_ticks_and_values(ecu):
 
 @pytest.mark.parametrize("interface", INTERFACES)
 def test_the_scenario_sets_a_fixed_clock(ecu, interface):
-    r = cosim.run(scenario(ecu, interface, clocks={"assist": {"interval": 0.004}}))
+    r = cosim.run(scenario(ecu, interface, clocks={"assist": {"interval": 0.004, "shift": 0.003}}))
     assert r.status == "ok", r.error
-    expected = closed_form(r.time, assist=0.004)
+    expected = closed_form(r.time, assist=0.004, shift=0.003)
+    assert list(r.values("ecu.assist_ticks")[:8]) == [0, 0, 0, 1, 1, 1, 1, 2]   # at 3, 7, 11 ms, ...
     np.testing.assert_array_equal(r.values("ecu.assist_ticks"), expected["assist_ticks"])
     np.testing.assert_array_equal(r.values("ecu.command"), expected["command"])
 
@@ -172,3 +174,42 @@ def test_fmpy_never_ticks_these_clocks(ecu):
         assert r["fast_ticks"][-1] == 0 and r["supervisor_ticks"][-1] == 0   # no partition ever ran
     with pytest.raises(Exception, match="fmi_type must be one of"):
         fmpy.simulate_fmu(str(ecu), fmi_type="ScheduledExecution")
+
+
+def test_the_clocked_ecu_partition_drives_the_steering_column(ecu, fmu_dir, tmp_path):
+    """The scenario of docs/cosim.md ("Clocks"): the native FMI 3 steering column with the clocked ECU as its
+    assist controller. Each interface runs it the same; the ECU's command is its partitions' recurrence over the
+    torsion torque it sampled."""
+    text = f"""
+components:
+  column: {{block: SteeringColumn, fmi_version: 3}}
+  ecu:
+    fmu: {ecu}
+    interface: INTERFACE
+    clocks: {{assist: {{interval: 0.002}}}}
+    parameters: {{assist_gain: 0.5}}
+connections:
+  - {{from: column.tau_torsion, to: ecu.torque}}
+  - {{from: ecu.command, to: column.tau_motor, transformation: {{factor: 1.0}}}}
+  - {{from: ecu.alarm, to: ecu.ack}}
+inputs:
+  - {{to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 1.0}}
+run: {{stop: 2.0, step: 0.001, outputs: [column.omega_sw, ecu.torque, ecu.command, ecu.alarm]}}
+"""
+    runs = {}
+    for interface in INTERFACES:
+        path_ = Path(tmp_path) / f"{interface}.yaml"
+        path_.write_text(text.replace("INTERFACE", interface))
+        r = runs[interface] = cosim.run(path_)
+        assert r.status == "ok", (interface, r.error)
+    first = runs["scheduled_execution"]
+    for r in runs.values():
+        assert all(np.array_equal(r.values(c), first.values(c)) for c in first.columns)
+    c, cmd, expected = 0.0, 0.0, []
+    for k, torque in enumerate(first.values("ecu.torque")):   # the torsion torque each fast tick sampled
+        c = c + 0.5 * (torque - c)
+        if k % 2 == 0:
+            cmd = 0.5 * c
+        expected.append(cmd)
+    assert np.array_equal(first.values("ecu.command"), expected)
+    assert first.values("ecu.alarm")[-1] == 67 and np.max(np.abs(first.values("column.omega_sw"))) > 0.1
