@@ -223,7 +223,7 @@ def build_plan(scenario):
     notes = []
     components = {name: _component(name, spec, scenario.base_dir, notes)
                   for name, spec in data["components"].items()}
-    _check_instances(components, notes)
+    _check_instances(components)
     designed = _design(data.get("design"), components, scenario.base_dir)
     for (comp, var), (key, value) in designed.items():  # first: explicit parameters below win over the hook
         _set_value(components[comp], var, value, key, "parameters")
@@ -466,8 +466,8 @@ def _component(name, spec, base_dir, notes):
     return comp
 
 
-def _check_instances(components, notes):
-    """What the FMUs' interfaces declare about instances: once per process, an execution tool."""
+def _check_instances(components):
+    """What the FMUs' interfaces declare about instances: once per process."""
     first = {}
     for comp in components.values():
         md = comp.info.model_description
@@ -479,9 +479,6 @@ def _check_instances(components, notes):
                                                                f"canBeInstantiatedOnlyOncePerProcess, and components."
                                                                f"{first[comp.path]} already instantiates it")
             first[comp.path] = comp.name
-        if element.needsExecutionTool:
-            notes.append(f"components.{comp.name}: {comp.path.name} declares needsExecutionTool: the tool it "
-                         f"needs must be installed where this runs")
 
 
 def _input_order(spec, contract_, key):
