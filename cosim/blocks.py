@@ -1,14 +1,20 @@
-"""Block port contracts (<contracts_dir>/<Block>.yaml), built-block FMU paths and the drop-in check.
+"""Block port contracts (<contracts_dir>/<Block>.yaml), their profiles, built-block FMU paths and the drop-in check.
 
 Where contracts and built blocks live is the project's business: see cosim.registry.
+
+A contract may declare `profiles`: named sets of ports an FMU of the block may implement (an assist controller
+offers the command, a torque observer the estimates too). A profile lists the `outputs` it needs, any `inputs`
+it needs beyond the contract's required ones, the profile it `extends`, and the acceptance `requirements`
+`certify` checks. A contract without profiles has one, COMPLETE: every output and the required inputs.
 """
 import copy
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
 from . import registry as registries
-from .errors import ScenarioError
+from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
 from .units import UnitMismatch, conversion
 
@@ -49,6 +55,66 @@ def contract(block, key, base_dir=None):
     return copy.deepcopy(contracts[block])
 
 
+COMPLETE = "complete"   # the one profile of a contract that declares none
+
+
+@dataclass
+class Profile:
+    """One profile of a contract, with what it extends folded in."""
+    name: str
+    description: str = ""
+    inputs: tuple = ()          # input ports an FMU of the profile must have (the contract's required ones first)
+    outputs: tuple = ()         # output ports it must have
+    requirements: list = field(default_factory=list)   # acceptance requirements: {case, metric, min/max, ...}
+
+
+def profiles(spec):
+    """{name: Profile} of a contract (dict), parents folded in; ScenarioError for a malformed profiles table."""
+    block = spec.get("block", "?")
+    where = f"contract {block}: profiles"
+    required = tuple(p["name"] for p in spec.get("inputs", []) if p.get("required"))
+    table = spec.get("profiles")
+    if table is None:
+        return {COMPLETE: Profile(COMPLETE, "every port of the contract", required,
+                                  tuple(p["name"] for p in spec.get("outputs", [])))}
+    if not isinstance(table, dict) or not table:
+        raise ScenarioError(where, "expected a mapping of profile names to {outputs, inputs, extends, requirements}")
+    inputs = {p["name"] for p in spec.get("inputs", [])}
+    outputs = {p["name"] for p in spec.get("outputs", [])}
+    resolved = {}
+
+    def resolve(name, chain=()):
+        if name in resolved:
+            return resolved[name]
+        if name in chain:
+            raise ScenarioError(f"{where}.{name}.extends", f"profiles extend each other in a cycle: "
+                                                           f"{' -> '.join(chain + (name,))}")
+        entry = table[name] if isinstance(table.get(name), dict) else None
+        if entry is None:
+            raise ScenarioError(f"{where}.{name}", "expected a mapping {outputs, inputs, extends, requirements}")
+        parent = Profile(name)
+        if entry.get("extends") is not None:
+            if entry["extends"] not in table:
+                raise ScenarioError(f"{where}.{name}.extends", f"unknown profile '{entry['extends']}'"
+                                    + close_names(str(entry["extends"]), table))
+            parent = resolve(entry["extends"], chain + (name,))
+        for key, known in (("inputs", inputs), ("outputs", outputs)):
+            for port in entry.get(key) or []:
+                if port not in known:
+                    raise ScenarioError(f"{where}.{name}.{key}", f"'{port}' is not an {key[:-1]} of block {block}"
+                                        + close_names(str(port), known))
+        own_inputs = [u for u in entry.get("inputs") or [] if u not in required]
+        resolved[name] = Profile(
+            name, entry.get("description", ""),
+            tuple(dict.fromkeys(required + parent.inputs + tuple(own_inputs))),
+            tuple(dict.fromkeys(parent.outputs + tuple(entry.get("outputs") or []))),
+            list(parent.requirements) + list(entry.get("requirements") or []))
+        return resolved[name]
+    for name in table:
+        resolve(name)
+    return {name: resolved[name] for name in table}
+
+
 def built_block_path(block, backend, fmi_version, key, base_dir=None):
     """Where the project builds `block` for `backend` (None: its default) and `fmi_version` (None: the first)."""
     reg = registries.required(key, base_dir)
@@ -83,19 +149,43 @@ def parse_port_map(text):
     return ports
 
 
-def check_block(block, fmu_path, ports=None):
-    """Compare an FMU against a block contract, port by port, and its feedthrough against the contract's.
+@dataclass
+class BlockCheck:
+    """The drop-in check of an FMU against a block contract.
 
-    Returns (verdict, rows, notes): verdict 'drop-in', 'unverified' (a mapped port declares no unit) or 'not';
-    each row is a dict with port, direction, variable, present, causality, type, unit, contract_unit, status
-    ('ok', 'unverified' or 'FAIL') and problem; notes are lines about the coupling (undeclared or forbidden
-    feedthrough).
+    verdict: 'drop-in' (some profile met), 'unverified' (met, but a port it needs declares no unit) or 'not';
+    rows: one dict per contract port (port, direction, variable, present, causality, type, unit, contract_unit,
+    status 'ok' / 'unverified' / 'absent' (not needed by every profile) / 'FAIL', problem); notes: lines about
+    the coupling (undeclared or forbidden feedthrough); profiles: {name: [what the FMU lacks for it]}, empty
+    for a profile it meets; met: the profiles met, in the contract's order.
     """
+    verdict: str
+    rows: list
+    notes: list
+    profiles: dict
+    declared: bool = True     # False: the contract declares no profiles (its one profile is COMPLETE)
+
+    @property
+    def met(self):
+        return [name for name, lacks in self.profiles.items() if not lacks]
+
+
+def check_block(block, fmu_path, ports=None, profile=None):
+    """Compare an FMU against a block contract, port by port, profile by profile, and its feedthrough against the
+    contract's; a BlockCheck. profile: judge the verdict on that profile only."""
     from . import coupling
     spec = contract(block, "block")
+    available = profiles(spec)
+    if profile is not None and profile not in available:
+        raise ScenarioError("--profile", f"block {block} has no profile '{profile}' (profiles: "
+                                         f"{', '.join(available)})" + close_names(profile, available))
     info = read_fmu(fmu_path, "FMU")
     ports = ports or {}
     coupling.check_port_map(ports, spec, "--ports")
+    needed_by = {}
+    for name, prof in available.items():
+        for port in prof.inputs + prof.outputs:
+            needed_by.setdefault(port, []).append(name)
     rows = []
     for direction, entries in (("input", spec["inputs"]), ("output", spec["outputs"])):
         for port in entries:
@@ -120,10 +210,12 @@ def check_block(block, fmu_path, ports=None):
                 row["status"] = "FAIL" if problems else "ok"
                 if not problems and not row["unit"] and row["contract_unit"]:
                     row.update(status="unverified", problem=f"no unit declared; assumed {row['contract_unit']}")
-            elif direction == "input" and not port.get("required", False):
-                row.update(status="ok", problem="optional input absent")
-            else:
+            elif len(needed_by.get(name, [])) == len(available):
                 row["problem"] = "missing"
+            elif name in needed_by:
+                row.update(status="absent", problem=f"missing; needed by profile {', '.join(needed_by[name])}")
+            else:
+                row.update(status="ok", problem=f"optional {direction} absent")
             rows.append(row)
     notes = []
     _, undeclared, forbidden = coupling.feedthrough(info, spec, ports)
@@ -135,23 +227,36 @@ def check_block(block, fmu_path, ports=None):
         closes = f"; it would close the loop {' -> '.join(loop)} with no delay in {block}" if loop else ""
         notes.append(f"FAIL: output '{output}' depends directly on input '{input_}', which the contract "
                      f"does not allow ({coupling.describe_allowed(spec, [output])}){closes}")
-    if any(r["status"] == "FAIL" for r in rows) or any(n.startswith("FAIL") for n in notes):
+    broken = [r["port"] for r in rows if r["status"] == "FAIL" and r["present"]]
+    if any(n.startswith("FAIL") for n in notes):
+        broken.append("feedthrough")
+    by_port = {r["port"]: r for r in rows}
+    lacks = {}
+    for name, prof in available.items():
+        missing = [p for p in prof.inputs + prof.outputs if not by_port[p]["present"]]
+        lacks[name] = ([f"no {by_port[p]['direction']} {p}" for p in missing]
+                       + [f"port {p} fails" for p in broken if p != "feedthrough"]
+                       + (["a forbidden feedthrough"] if "feedthrough" in broken else []))
+    judged = [profile] if profile else list(available)
+    met = [name for name in judged if not lacks[name]]
+    if not met:
         verdict = "not"
-    elif any(r["status"] == "unverified" for r in rows):
+    elif any(by_port[p]["status"] == "unverified" for name in met for p in
+             available[name].inputs + available[name].outputs):
         verdict = "unverified"
     else:
         verdict = "drop-in"
-    return verdict, rows, notes
+    return BlockCheck(verdict, rows, notes, lacks, declared="profiles" in spec)
 
 
 VERDICTS = {"drop-in": "is a drop-in", "not": "is NOT a drop-in",
             "unverified": "is a drop-in only if its unverified ports are in the contract's units (unverified)"}
 
 
-def format_check(block, fmu_path, verdict, rows, notes=()):
+def format_check(block, fmu_path, check):
     """The check-block report as text."""
     table = [("port", "dir", "fmu variable", "present", "causality", "type", "unit (contract)", "result")]
-    for r in rows:
+    for r in check.rows:
         unit = f"{r['unit'] or '-'} ({r['contract_unit'] or '-'})"
         result = r["status"]
         if r["problem"]:
@@ -160,6 +265,12 @@ def format_check(block, fmu_path, verdict, rows, notes=()):
                       r["causality"] or "-", r["type"] or "-", unit, result))
     widths = [max(len(row[i]) for row in table) for i in range(len(table[0]) - 1)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(row[:-1], widths)) + "  " + row[-1] for row in table]
-    lines += list(notes)
-    lines.append(f"{Path(fmu_path).name} {VERDICTS[verdict]} for block {block}")
+    lines += list(check.notes)
+    if check.declared:
+        width = max(len(name) for name in check.profiles)
+        lines.append("profile".ljust(width) + "  result")
+        for name, lacks in check.profiles.items():
+            lines.append(name.ljust(width) + "  " + ("met" if not lacks else f"not met: {'; '.join(lacks)}"))
+    met = f", profile {', '.join(check.met)}" if check.declared and check.verdict != "not" else ""
+    lines.append(f"{Path(fmu_path).name} {VERDICTS[check.verdict]} for block {block}{met}")
     return "\n".join(lines)

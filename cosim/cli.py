@@ -128,13 +128,14 @@ def _add_check_block(p):
     p.add_argument("block", help="block name with a contract in the block registry's contracts folder")
     p.add_argument("fmu")
     p.add_argument("--ports", help="port map: YAML/JSON file or inline contract=fmu_var,...")
+    p.add_argument("--profile", help="judge the verdict on this profile of the contract only")
 
 
 def _check_block(args):
     from .blocks import check_block, format_check, parse_port_map
-    verdict, rows, notes = check_block(args.block, args.fmu, parse_port_map(args.ports))
-    print(format_check(args.block, args.fmu, verdict, rows, notes))
-    return 0 if verdict == "drop-in" else 1
+    check = check_block(args.block, args.fmu, parse_port_map(args.ports), args.profile)
+    print(format_check(args.block, args.fmu, check))
+    return 0 if check.verdict == "drop-in" else 1
 
 
 # certify ---------------------------------------------------------------------------------------------------------

@@ -12,14 +12,17 @@ cosim knows no folder of any project. A project declares its blocks in its pypro
     build_command = "make fmus"             # optional: named when a built block is missing
     [tool.cosim.blocks.backends]            # backend -> FMU path under `fmus` and the FMI versions built
     native = {path = "native/fmi{fmi_version}/{block}.fmu", fmi_versions = [2, 3]}
+    [tool.cosim.blocks.implementations]     # optional: what the project's own FMU of a block offers beyond
+    MyEcu = {design_hook = "pkg.design:gains", design_selector = "mode"}   # its contract (see Implementation)
 
 Paths are relative to that pyproject.toml. The registry is found from the scenario's folder, then from the
 working directory, walking up to the first pyproject.toml with a [tool.cosim.blocks] table; use(registry)
 injects one from Python instead.
 """
 import os
+import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .errors import ScenarioError
@@ -32,6 +35,17 @@ class Backend:
 
 
 @dataclass
+class Implementation:
+    """What the project's own FMU of a block offers that the block's contract does not say.
+
+    design_hook: 'module:function' that a component's `design: {args}` calls when it names no function;
+    design_selector: the Enumeration parameter whose item names select the design an equivalence case of
+    `certify` is of (an FMU without it is certified on the designs given with --design only)."""
+    design_hook: str = None
+    design_selector: str = None
+
+
+@dataclass
 class Registry:
     contracts_dir: Path
     fmu_dir: Path
@@ -40,6 +54,7 @@ class Registry:
     python_path: list = field(default_factory=list)
     build_command: str = None  # how the project builds its blocks, named when one is missing
     source: str = "python"     # where it was configured, for messages
+    implementations: dict = field(default_factory=dict)   # block -> Implementation
 
     def built_path(self, block, backend, fmi_version):
         """Path of a built block FMU; fmi_version None means the backend's first version."""
@@ -93,9 +108,20 @@ def _from_pyproject(path):
     default = table.get("default_backend", next(iter(backends), None))
     if default is not None and default not in backends:
         raise ScenarioError(where, f"default_backend '{default}' is not one of the backends ({', '.join(backends)})")
+    implementations = {}
+    for block, spec in table.get("implementations", {}).items():
+        keys = {f.name for f in fields(Implementation)}
+        if not isinstance(spec, dict) or set(spec) - keys or not all(isinstance(v, str) for v in spec.values()):
+            raise ScenarioError(f"{where} implementations.{block}", f"expected a table of strings with keys "
+                                                                     f"{', '.join(sorted(keys))}")
+        hook = spec.get("design_hook")
+        if hook is not None and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.]*:[A-Za-z_][A-Za-z0-9_]*", hook):
+            raise ScenarioError(f"{where} implementations.{block}.design_hook",
+                                f"expected 'package.module:callable', got '{hook}'")
+        implementations[block] = Implementation(**spec)
     return Registry(contracts_dir=folder("contracts"), fmu_dir=folder("fmus"), backends=backends,
                     default_backend=default, python_path=[root / p for p in table.get("python_path", [])],
-                    build_command=table.get("build_command"), source=where)
+                    build_command=table.get("build_command"), source=where, implementations=implementations)
 
 
 def registry(base_dir=None):

@@ -64,9 +64,9 @@ def test_certify_refuses_a_forbidden_feedthrough_and_warns_on_missing_units(fmu_
 
 def test_check_block_on_vendor_fmus(fmu_dir):
     fmus = vendor_fmus()
-    verdict, _, notes = check_block("SteeringColumn", fmus["column_nodeps"])
-    assert verdict == "drop-in"
-    assert notes == ["warning: no output dependencies declared for theta_sw, omega_sw, alpha_sw, theta_s, omega_s, "
+    check = check_block("SteeringColumn", fmus["column_nodeps"])
+    assert check.verdict == "drop-in"
+    assert check.notes == ["warning: no output dependencies declared for theta_sw, omega_sw, alpha_sw, theta_s, omega_s, "
                      "torsion, tau_torsion, delta, delta_dot; the master couples them with the contract's "
                      "feedthrough (theta_sw <- none; omega_sw <- none; alpha_sw <- tau_driver; theta_s <- none; "
                      "omega_s <- none; torsion <- none; tau_torsion <- none; delta <- none; delta_dot <- none)"]

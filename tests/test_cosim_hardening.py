@@ -96,14 +96,15 @@ def test_design_hook_results(tmp_path, capsys):
         def array_value(): return {"K[1]": np.zeros(3)}
         def leave(): sys.exit(0)
     """))
-    expected = {"array": "design.function: hooks13:array returned ndarray, expected a dict",
-                "array_value": "design.function (returned 'K[1]'): expected a number, string or boolean, got "
+    key = "components.ecu.design.function"
+    expected = {"array": f"{key}: hooks13:array returned ndarray, expected a dict",
+                "array_value": f"{key} (returned 'K[1]'): expected a number, string or boolean, got "
                                "ndarray of shape (3,)",
-                "leave": "design.function: hooks13:leave raised SystemExit: 0"}
+                "leave": f"{key}: hooks13:leave raised SystemExit: 0"}
     for function, message in expected.items():
-        hook, args = '"models.ecu:design_parameters"', "args: {q1: 3.0, q2: 12.0, r: 1.0, observer_poles: [-300.0, -330.0, -360.0]}"
-        assert hook in BASE and args in BASE  # the shipped scenario still has the hook this test replaces
-        text = BASE.replace(hook, f'"hooks13:{function}"').replace(args, "args: {}")
+        design = "design: {args: {q1: 3.0, q2: 12.0, r: 1.0, observer_poles: [-300.0, -330.0, -360.0]}}"
+        assert design in BASE  # the shipped scenario still has the design this test replaces
+        text = BASE.replace(design, f'design: {{function: "hooks13:{function}", args: {{}}}}')
         code, err = _cli(capsys, "validate", _scenario(tmp_path, text))
         assert code == 2 and err.startswith("error: " + message), err
 
@@ -200,7 +201,7 @@ import cosim, yaml
 def rss_kb():
     return int(next(l for l in open("/proc/self/status") if l.startswith("VmRSS")).split()[1])
 data = yaml.safe_load(open("cosim/scenarios/torque_estimation.yaml"))
-data.pop("design")   # the ECU's default gains: the LQR design would dominate the time of this test
+data["components"]["ecu"].pop("design")   # the ECU's default gains: the LQR design would dominate the time of this test
 data["run"]["stop"] = 0.01
 scenario = cosim.from_dict(data, base_dir="cosim/scenarios")
 for _ in range(10):

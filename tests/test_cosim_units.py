@@ -125,17 +125,20 @@ def contract_dir(tmp_path, monkeypatch):
 def test_check_block_api(tmp_path, monkeypatch):
     contract_dir(tmp_path, monkeypatch)
     fmus = fixture_fmus()
-    verdict, rows, notes = cosim.check_block("FixtureTire", fmus["tire_deg"],
-                                             {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
-    assert verdict == "drop-in" and notes == []
+    check = cosim.check_block("FixtureTire", fmus["tire_deg"],
+                              {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
+    verdict, rows = check.verdict, check.rows
+    assert verdict == "drop-in" and check.notes == [] and check.met == ["complete"]
     assert [(r["port"], r["variable"], r["present"], r["status"]) for r in rows] == [
         ("delta", "steer_deg", True, "ok"), ("delta_dot", "steer_rate", True, "ok"), ("v", "v", False, "ok"),
         ("tau_load", "torque", True, "ok")]
-    verdict, rows, _ = cosim.check_block("FixtureTire", fmus["tire_kg"],
-                                         {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
+    check = cosim.check_block("FixtureTire", fmus["tire_kg"],
+                              {"delta": "steer_deg", "delta_dot": "steer_rate", "tau_load": "torque"})
+    verdict, rows = check.verdict, check.rows
     assert verdict == "not"
     assert rows[0]["problem"] == "unit [kg] incompatible with [rad] (different dimensions)"
-    verdict, rows, _ = cosim.check_block("FixtureTire", fmus["tire_rad"])
+    check = cosim.check_block("FixtureTire", fmus["tire_rad"])
+    verdict, rows = check.verdict, check.rows
     assert verdict == "not"
     assert rows[3]["problem"] == "missing"  # tau_load is called tau there
 

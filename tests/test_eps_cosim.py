@@ -86,12 +86,13 @@ def test_jacobi_observer_loop_converges_only_at_small_steps(fmu_dir):
 
 @pytest.mark.parametrize("block", ["SteeringColumn", "LuGreTire", "EpsEcu"])
 def test_built_blocks_are_drop_ins_for_their_contracts(fmu_dir, block):
-    verdict, rows, notes = cosim.check_block(block, fmu_dir / "python" / f"{block}.fmu")
-    assert verdict == "drop-in" and notes == [], (rows, notes)
+    check = cosim.check_block(block, fmu_dir / "python" / f"{block}.fmu")
+    assert check.verdict == "drop-in" and check.notes == [], (check.rows, check.notes)
+    assert check.met == list(check.profiles)   # every profile of the contract
 
 
 def test_golden_check_detects_a_changed_design(fmu_dir):
-    columns, rows = golden.run_decimated("closed_loop_lqr", overrides={"design.args.q1": 4.0})
+    columns, rows = golden.run_decimated("closed_loop_lqr", overrides={"components.ecu.design.args.q1": 4.0})
     assert max(golden.deviation("closed_loop_lqr", columns, rows).values()) > 1
 
 

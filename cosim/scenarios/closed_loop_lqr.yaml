@@ -7,6 +7,7 @@ components:
   ecu:
     block: EpsEcu
     parameters: {mode: state_feedback}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0}}   # args of EpsEcu's design hook
 connections:
   - {from: column.omega_sw, to: ecu.omega_sw_meas}
   - {from: column.omega_s, to: ecu.omega_s_meas}
@@ -15,10 +16,6 @@ connections:
   - {from: ecu.tau_motor, to: column.tau_motor}
 inputs:
   - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
-design:
-  function: "models.ecu:design_parameters"
-  args: {q1: 3.0, q2: 12.0, r: 1.0}
-  apply_to: ecu
 run:
   stop: 20.0
   step: 0.001

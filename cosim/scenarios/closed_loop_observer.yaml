@@ -8,6 +8,7 @@ components:
   ecu:
     block: EpsEcu
     parameters: {mode: observer_known_inputs}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0, observer_poles: [-300.0, -330.0, -360.0]}}
 connections:
   - {from: column.omega_s, to: ecu.omega_s_meas}
   - {from: column.tau_torsion, to: ecu.tau_torsion_meas}
@@ -15,10 +16,6 @@ connections:
 inputs:
   - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
   - {to: ecu.tau_driver_known, type: driver_profile, amplitude: 1.0, t_release: 16.0}
-design:
-  function: "models.ecu:design_parameters"
-  args: {q1: 3.0, q2: 12.0, r: 1.0, observer_poles: [-300.0, -330.0, -360.0]}
-  apply_to: ecu
 run:
   stop: 20.0
   step: 0.001

@@ -12,9 +12,11 @@ components:
   ecu_lqr:
     block: EpsEcu
     parameters: {mode: state_feedback}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0}}
   ecu_assist:
     block: EpsEcu
     parameters: {mode: assist_preserving}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0}}
 connections:
   - {from: column_lqr.omega_sw, to: ecu_lqr.omega_sw_meas}
   - {from: column_lqr.omega_s, to: ecu_lqr.omega_s_meas}
@@ -28,9 +30,6 @@ inputs:
   - {to: column_open.tau_driver, type: step, height: 0.1}
   - {to: column_lqr.tau_driver, type: step, height: 0.1}
   - {to: column_assist.tau_driver, type: step, height: 0.1}
-design:
-  - {function: "models.ecu:design_parameters", args: {q1: 3.0, q2: 12.0, r: 1.0}, apply_to: ecu_lqr}
-  - {function: "models.ecu:design_parameters", args: {q1: 3.0, q2: 12.0, r: 1.0}, apply_to: ecu_assist}
 run:
   stop: 8.0
   step: 0.001

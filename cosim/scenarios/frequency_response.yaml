@@ -10,6 +10,7 @@ components:
   ecu:
     block: EpsEcu
     parameters: {mode: state_feedback}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0}}   # args of EpsEcu's design hook
 connections:
   - {from: column_lqr.omega_sw, to: ecu.omega_sw_meas}
   - {from: column_lqr.omega_s, to: ecu.omega_s_meas}
@@ -19,10 +20,6 @@ connections:
 inputs:
   - {to: column_open.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 100.0, duration: 60.0}
   - {to: column_lqr.tau_driver, type: chirp, amplitude: 0.1, f0: 0.05, f1: 100.0, duration: 60.0}
-design:
-  function: "models.ecu:design_parameters"
-  args: {q1: 3.0, q2: 12.0, r: 1.0}
-  apply_to: ecu
 run:
   stop: 60.0
   step: 0.001

@@ -9,6 +9,7 @@ components:
   ecu:
     block: EpsEcu
     parameters: {mode: extended_observer}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0, extended_poles: [-200.0, -220.0, -240.0, -260.0, -280.0]}}
 connections:
   - {from: column.delta, to: tire.delta}
   - {from: column.delta_dot, to: tire.delta_dot}
@@ -19,10 +20,6 @@ connections:
 inputs:
   - {to: column.tau_driver, type: driver_profile, amplitude: 1.0, t_release: 16.0}
   - {to: tire.v, type: constant, value: 2.7777777777777777}
-design:
-  function: "models.ecu:design_parameters"
-  args: {q1: 3.0, q2: 12.0, r: 1.0, extended_poles: [-200.0, -220.0, -240.0, -260.0, -280.0]}
-  apply_to: ecu
 run:
   stop: 20.0
   step: 0.001
