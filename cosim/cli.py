@@ -140,17 +140,27 @@ def _check_block(args):
 
 # certify ---------------------------------------------------------------------------------------------------------
 def _add_certify(p):
-    p.add_argument("block", help="block name with a contract and reference cases")
+    p.add_argument("block", help="block name with a contract and certification cases")
     p.add_argument("fmu")
     p.add_argument("--ports", help="port map: YAML/JSON file or inline contract=fmu_var,...")
+    p.add_argument("--design", action="append", metavar="NAME",
+                   help="a design the FMU implements as configured: run its equivalence case (repeatable)")
+    p.add_argument("--set", action="append", metavar="PARAMETER=VALUE",
+                   help="an FMU parameter for every case (contract units for ports; value parsed as YAML)")
+    p.add_argument("--out", help="write the certificate here: certificate.json and junit.xml")
 
 
 def _certify(args):
     from .blocks import parse_port_map
-    from .certify import certify, format_certify
-    results = certify(args.block, args.fmu, parse_port_map(args.ports))
-    print(format_certify(args.block, args.fmu, results))
-    return 0 if all(r.passed for r in results) else 1
+    from .certify import certify, format_certify, write_certificate
+    from .scenario import parse_override
+    parameters = dict(parse_override(item) for item in args.set or [])
+    cert = certify(args.block, args.fmu, parse_port_map(args.ports), args.design, parameters)
+    print(format_certify(cert))
+    if args.out:
+        for path in write_certificate(cert, args.out):
+            print(f"-> {path}")
+    return 0 if cert.passed else 1
 
 
 # bench -----------------------------------------------------------------------------------------------------------
@@ -295,7 +305,8 @@ COMMANDS = {
     "validate": ("check a scenario without running it", _add_validate, _validate),
     "info": ("show an FMU's variables and capabilities", _add_info, _info),
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
-    "certify": ("run a block's reference cases on an FMU and compare its outputs", _add_certify, _certify),
+    "certify": ("run a block's certification cases on an FMU: equivalence and acceptance, by profile",
+                _add_certify, _certify),
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),
     "export-ssp": ("write the scenario as an SSP 1.0 archive (FMUs, parameter sets, signal source)",
                    _add_export_ssp, _export_ssp),

@@ -1,7 +1,10 @@
-"""Generic metrics over recorded variables: rms, max_abs, mean, final, overshoot, rms_error, max_error, lag."""
+"""Generic metrics over recorded variables: rms, max_abs, mean, final, overshoot, rms_error, max_error, lag,
+relative_rms_error, ratio, sign_changes, settle_time, transfer_peak_db."""
 import math
 
 import numpy as np
+
+from . import analysis
 
 
 def _window(time, spec):
@@ -66,7 +69,26 @@ def metric(spec, result):
     if kind == "overshoot":     # how far x goes past its final value, in the direction it moved in the window
         direction = np.sign(x[-1] - x[0])
         return float(max(0.0, np.max(direction * (x - x[-1]))))
+    if kind == "sign_changes":  # NaN when x is 0 throughout
+        return float(analysis.sign_changes(x, spec.get("deadband", 0.01)))
+    if kind == "settle_time":   # from the window's start until |x| stays within the band; NaN: never in the window
+        return analysis.settle_time(result.time[mask], x, spec.get("fraction", 0.01))
     r = result.values(spec["ref"])[mask]
+    if kind == "relative_rms_error":
+        scale = math.sqrt(float(np.mean(r * r)))
+        return float(np.sqrt(np.mean((x - r) ** 2))) / scale if scale > 0 else math.nan
+    if kind == "ratio":         # mean of x over mean of ref in the window (a steady-state gain)
+        mean_ref = float(np.mean(r))
+        return float(np.mean(x)) / mean_ref if mean_ref != 0 else math.nan
+    if kind == "transfer_peak_db":  # peak of |X/R| in the band over |X/R| at `at` (spectra of the two records)
+        t = result.time[mask]
+        if len(t) < 3:
+            return math.nan
+        f, H = analysis.transfer_function(r, x, float(t[1] - t[0]))
+        in_band = np.abs(analysis.band(f, H, *spec["band"])[1])
+        if not len(in_band):
+            return math.nan
+        return float(analysis.db(np.max(in_band)) - analysis.db(analysis.value_at(f, H, spec["at"])))
     if kind == "rms_error":
         return float(np.sqrt(np.mean((x - r) ** 2)))
     if kind == "max_error":

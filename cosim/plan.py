@@ -712,5 +712,8 @@ def _metrics(specs, components, outputs):
         window = m.get("window")
         if window and window[1] <= window[0]:
             raise ScenarioError(f"{key}.window", f"end must be > start, got {window}")
+        band = m.get("band")
+        if band and band[1] <= band[0]:
+            raise ScenarioError(f"{key}.band", f"upper frequency must be > lower, got {band}")
         resolved.append(m)
     return resolved

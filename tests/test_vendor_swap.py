@@ -12,7 +12,9 @@ import cosim
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "vendor"))
-from kit import TIRE_PORTS, vendor_fmus  # noqa: E402
+sys.path.insert(0, str(ROOT / "tests" / "fixtures"))
+from kit import ECU_PORTS, TIRE_PORTS, vendor_fmus  # noqa: E402
+from cosim_testkit import run_cli  # noqa: E402
 
 SCENARIOS = ROOT / "cosim" / "scenarios"
 CLOSED_LOOPS = ("closed_loop_lqr", "closed_loop_observer", "torque_estimation")
@@ -138,3 +140,51 @@ def test_feedthrough_key_is_for_components_without_a_contract(fmu_dir):
         cosim.validate(swapped("closed_loop_lqr", "column", entry))
     assert str(e.value) == ("components.column.feedthrough: a component with block: takes its feedthrough from the "
                             "contract of SteeringColumn; remove feedthrough:")
+
+
+ECU_ENTRY_TEXT = """  ecu:
+    block: EpsEcu
+    parameters: {mode: state_feedback}
+    design: {args: {q1: 3.0, q2: 12.0, r: 1.0}}   # args of EpsEcu's design hook
+"""
+
+
+def _swap_ecu_in_file(tmp_path, entry_text):
+    """closed_loop_lqr.yaml with only its ecu entry replaced, as a user edits it."""
+    text = (SCENARIOS / "closed_loop_lqr.yaml").read_text()
+    assert ECU_ENTRY_TEXT in text   # the shipped entry this test replaces
+    path = tmp_path / "closed_loop_lqr.yaml"
+    path.write_text(text.replace(ECU_ENTRY_TEXT, entry_text))
+    return path
+
+
+def _columns(folder):
+    lines = (folder / "results.csv").read_text().splitlines()
+    return lines[0].split(","), np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
+
+
+def test_vendor_ecu_swaps_into_closed_loop_lqr_by_its_component_entry(fmu_dir, tmp_path):
+    """ACME's ECU (deg/s, deg, kN.m, its own gains, no mode, no estimates) replaces our ECU by its entry only:
+    our design travels with our entry, so nothing of ours is written into the vendor's FMU."""
+    ports = ", ".join(f"{k}: {v}" for k, v in ECU_PORTS.items())
+    scenario = _swap_ecu_in_file(tmp_path, f"  ecu: {{fmu: {vendor_fmus()['ecu']}, block: EpsEcu, ports: {{{ports}}}}}\n")
+    ours, theirs = tmp_path / "ours", tmp_path / "theirs"
+    for path, out in ((SCENARIOS / "closed_loop_lqr.yaml", ours), (scenario, theirs)):
+        r = run_cli("run", path, "--quiet", "--no-plots", "--out", out)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+    (ha, a), (hb, b) = _columns(ours), _columns(theirs)
+    assert ha == hb and "ecu.tau_motor" in ha          # the contract's names, in N.m
+    scale = np.max(np.abs(a), axis=0)
+    assert np.all(np.abs(a - b) <= 1e-6 * scale)        # measured: 1.7e-12 of tau_motor's maximum, at most
+
+
+def test_our_design_left_on_a_vendor_ecu_is_not_applied_and_says_so(fmu_dir, tmp_path):
+    ports = ", ".join(f"{k}: {v}" for k, v in ECU_PORTS.items())
+    scenario = _swap_ecu_in_file(tmp_path, f"  ecu:\n    fmu: {vendor_fmus()['ecu']}\n    block: EpsEcu\n"
+                                           f"    ports: {{{ports}}}\n    design: {{args: {{q1: 3.0, q2: 12.0, r: 1.0}}}}\n")
+    r = run_cli("validate", scenario)
+    assert r.returncode == 0
+    assert r.stderr.splitlines() == [
+        "warning: components.ecu.design: models.ecu:design_parameters sets 31 parameters (K[1], K[2], K[3], ...), "
+        "none of which acme_ecu.fmu has: the design is for another implementation; not applied"]
+    assert_same_columns(original("closed_loop_lqr"), cosim.run(cosim.load_scenario(scenario)))
