@@ -320,14 +320,15 @@ def format_certify(cert):
                          + (f" ({r.problem})" if r.problem else ""))
             lines += [f"  note: {n}" for n in r.notes]
             width = max((len(c.name) for c in r.checks), default=0)
+            unit_width = max((len(c.unit) for c in r.checks), default=0)
             for c in r.checks:
                 verdict = "ok" if c.passed else "FAIL"
                 if kind == "equivalence":
                     lines.append(f"  {c.name.ljust(width)}  max error {c.value:9.3g}  tolerance {c.bound:>9}  "
                                  f"{c.unit:6s} {verdict}  ({c.detail})")
                 else:
-                    lines.append(f"  {c.name.ljust(width)}  {c.value:9.4g} {c.unit:10s} required {c.bound:16s} "
-                                 f"{verdict}")
+                    lines.append(f"  {c.name.ljust(width)}  {c.value:9.4g} {c.unit.ljust(unit_width)}  required "
+                                 f"{c.bound}  {verdict}")
     for name, _, reason in cert.not_run:
         lines.append(f"not run: case {name} ({reason})")
     passed = sum(r.passed for r in cert.results)
