@@ -13,7 +13,7 @@ from pathlib import Path
 
 from . import coupling, graph, interpolation
 from . import registry as registries
-from .blocks import built_block_path, contract
+from .blocks import built_block_path, contract, profiles
 from .errors import ScenarioError, close_names
 from .fmu import read_fmu, type_family
 from .memo import DesignMemo
@@ -300,9 +300,19 @@ def _coupling(comp, stated, key, notes):
 
 
 def _variable(comp, name, key):
-    """FMU variable for a port/variable name of `comp`, or ScenarioError with close names."""
+    """FMU variable for a port/variable name of `comp`, or ScenarioError with close names (for a contract port
+    the FMU lacks: the profiles that need it and those the FMU meets)."""
     var = comp.variable(name)
     if var not in comp.info.variables:
+        if comp.contract and name in coupling.ports(comp.contract):
+            known = profiles(comp.contract)
+            needing = [n for n, p in known.items() if name in p.inputs + p.outputs]
+            met = [n for n, p in known.items() if all(comp.variable(q) in comp.info.variables
+                                                      for q in p.inputs + p.outputs)]
+            raise ScenarioError(key, f"'{name}' is a port of block {comp.block} that {comp.path.name} does not "
+                                     f"have" + (f" (needed by profile {', '.join(needing)}; the FMU meets "
+                                                f"{', '.join(met) or 'none'})" if needing else "")
+                                + ("" if var == name else f" (mapped to '{var}')"))
         raise ScenarioError(key, f"unknown variable '{name}' in component '{comp.name}'"
                             + close_names(name, list(comp.ports) + list(comp.info.variables)))
     return var

@@ -188,3 +188,12 @@ def test_our_design_left_on_a_vendor_ecu_is_not_applied_and_says_so(fmu_dir, tmp
         "warning: components.ecu.design: models.ecu:design_parameters sets 31 parameters (K[1], K[2], K[3], ...), "
         "none of which acme_ecu.fmu has: the design is for another implementation; not applied"]
     assert_same_columns(original("closed_loop_lqr"), cosim.run(cosim.load_scenario(scenario)))
+
+
+def test_a_scenario_that_records_estimates_needs_the_observer_profile(fmu_dir):
+    """torque_estimation records the torque estimates: a state-feedback ECU is refused by what it lacks."""
+    entry = {"fmu": str(vendor_fmus()["ecu"]), "block": "EpsEcu", "ports": dict(ECU_PORTS)}
+    with pytest.raises(cosim.ScenarioError) as e:
+        cosim.validate(swapped("torque_estimation", "ecu", entry))
+    assert str(e.value) == ("run.outputs[6]: 'tau_driver_hat' is a port of block EpsEcu that acme_ecu.fmu does not "
+                            "have (needed by profile torque_observer; the FMU meets assist_controller)")
