@@ -87,6 +87,7 @@ class Certificate:
     results: list              # [CaseResult] of the cases run
     not_run: list              # [(case, kind, reason)]
     problem: str = ""          # why nothing could run (not a drop-in for any profile)
+    declared: bool = True      # False: the contract declares no profiles (its one is blocks.COMPLETE)
 
     @property
     def passed(self):
@@ -268,12 +269,13 @@ def certify(block, fmu_path, ports=None, designs=None, parameters=None):
     cases = load_cases(block)
     given = set(designs or ())
     known_designs = {c.design for c in cases if c.design}
-    for d in sorted(given - known_designs):
-        raise ScenarioError("--design", f"block {block} has no equivalence case of design '{d}' (designs: "
+    unknown = sorted(given - known_designs)
+    if unknown:
+        raise ScenarioError("--design", f"block {block} has no equivalence case of design '{unknown[0]}' (designs: "
                                         f"{', '.join(sorted(known_designs)) or 'none'})")
     check = check_block(block, fmu_path, ports)
     digest = hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest()
-    cert = Certificate(block, str(fmu_path), digest, check.profiles, [], [])
+    cert = Certificate(block, str(fmu_path), digest, check.profiles, [], [], declared=check.declared)
     if not check.met:
         reasons = "; ".join(f"{name}: {', '.join(lacks)}" for name, lacks in check.profiles.items())
         cert.problem = f"{Path(fmu_path).name} meets no profile of block {block} ({reasons})"
@@ -303,8 +305,9 @@ def format_certify(cert):
     """The certify report as text."""
     lines = [f"warning: {w}" for w in dict.fromkeys(w for r in cert.results for w in r.warnings)]
     met = [name for name, lacks in cert.profiles.items() if not lacks]
-    lines.append("profiles: " + ", ".join(f"{name} ({'met' if not lacks else 'not met'})"
-                                          for name, lacks in cert.profiles.items()))
+    if cert.declared:
+        lines.append("profiles: " + ", ".join(f"{name} ({'met' if not lacks else 'not met'})"
+                                              for name, lacks in cert.profiles.items()))
     if cert.problem:
         lines.append(f"error: {cert.problem}")
     for kind in ("equivalence", "acceptance"):
@@ -315,7 +318,7 @@ def format_certify(cert):
                      "acceptance cases (closed loop with the reference plant; the contract's requirements):")
         for r in results:
             tags = ", ".join(t for t in (f"design {r.design}" if r.design else "",
-                                         f"profile {r.profile}" if len(cert.profiles) > 1 else "") if t)
+                                         f"profile {r.profile}" if cert.declared else "") if t)
             lines.append(f"case {r.name}{f' ({tags})' if tags else ''}: {'pass' if r.passed else 'FAIL'}"
                          + (f" ({r.problem})" if r.problem else ""))
             lines += [f"  note: {n}" for n in r.notes]
@@ -332,7 +335,7 @@ def format_certify(cert):
     for name, _, reason in cert.not_run:
         lines.append(f"not run: case {name} ({reason})")
     passed = sum(r.passed for r in cert.results)
-    profile_text = f" (profile {', '.join(met)})" if met and len(cert.profiles) > 1 else ""
+    profile_text = f" (profile {', '.join(met)})" if met and cert.declared else ""
     lines.append(f"{Path(cert.fmu).name} {'passes' if cert.passed else 'FAILS'} {passed} of {len(cert.results)} "
                  f"cases of block {cert.block}{profile_text}")
     return "\n".join(lines)
