@@ -132,6 +132,9 @@ def start(plan, instances):
         if intervals:   # fixed clocks the scenario sets, in initialization mode
             inst.set_intervals(intervals, plan.start)
     warning = _initialize(plan, instances, layout)
+    by_name = {inst.name: inst for inst in instances}
+    for (name, _), get_clocked in layout.clocked_getters.items():   # clocked outputs start at their initial values
+        by_name[name].check(layout.names[(name, "get")], get_clocked(plan.start), plan.start)
     for inst in instances:
         inst.exit_initialization(plan.start)
     for inst in instances:
