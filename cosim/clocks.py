@@ -20,10 +20,9 @@ each of its events: one tick after that interval), triggered (when a connected o
 Every interval and shift must be a whole number of run.step (what the plan knows is checked before the run).
 A clock column in results.csv counts the clock's ticks so far.
 """
-from ctypes import POINTER, byref, c_bool, c_double, c_int, c_uint
+from ctypes import byref, c_bool, c_double, c_int, c_uint
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from .errors import ScenarioError
 from .instance import TERMINATED, FmiFailure

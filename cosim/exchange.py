@@ -40,7 +40,7 @@ class Inputs:
     rounded and range-checked for the input's type (input signals and `convert: true` connections into
     integers, Float32 or Boolean)."""
 
-    def __init__(self, ctype, entries, kind="Float64", checked=False, fmi_version=2):
+    def __init__(self, ctype, entries, kind="Float64", checked=False):
         n = len(entries)
         self.n = n
         self.ctype = ctype
@@ -477,8 +477,7 @@ class Layout:
             kind, ctype = key[:2]
             clock = key[-1] if len(key) > 2 and key[-2] == "clock" else None
             rows = [(inst.info.variables[v].valueReference, w, s, k, o) for v, w, s, k, o in items]
-            inputs = Inputs(ctype, rows, kind=self.kind(plan, name, items[0][0]), checked=checked.get((kind, ctype)),
-                            fmi_version=inst.version)
+            inputs = Inputs(ctype, rows, kind=self.kind(plan, name, items[0][0]), checked=checked.get(key))
             for i, item in enumerate(items):
                 self.inputs[(name, item[0])] = (inputs, i)
             setter = make_setter(inst.raw(f"{inst.prefix}Set{kind}"), inst.handle, inputs, self.store, fmi3, self,

@@ -4,7 +4,6 @@ The fixture (tests/fixtures/cosim_fixture_types.c) copies each input to the outp
 same FMU with the same start values; every numeric column agrees exactly (fmpy records no String or Binary,
 which are checked against the values set)."""
 import csv
-import shutil
 import sys
 from pathlib import Path
 
