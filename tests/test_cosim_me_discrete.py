@@ -95,3 +95,15 @@ def test_the_fixture_refuses_a_discrete_input_in_continuous_time(types):
             in " ".join(inst.errors())
     finally:
         inst.close()
+
+
+def test_a_discrete_input_outside_its_range_stops_the_run_in_model_exchange(types):
+    version, fmu = types
+    target = "Int32_input" if version == 2 else "UInt8_input"
+    data = {"components": {"m": {"fmu": str(fmu), "interface": "model_exchange"}},
+            "inputs": [{"to": f"m.{target}", "type": "step", "height": -1.0 if version == 3 else 2.0 ** 31,
+                        "start_time": 0.5}],
+            "run": {"stop": 1.0, "step": 0.1}}
+    r = cosim.run(data)
+    assert r.status == "failed"
+    assert "is outside the range of " + ("Int32" if version == 2 else "UInt8") in r.error
