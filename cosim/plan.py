@@ -164,6 +164,7 @@ def build_plan(scenario):
     # a direct-feedthrough loop is iterated with run.iterate_loops, and under order 3, which iterates every loop
     iterated = "iterate_loops" in run or run.get("input_derivatives") == interpolation.HERMITE
     order, warnings = _order(components, links, algorithm, iterate=iterated)
+    _sampling(components, links, order, algorithm, data["components"], scenario.base_dir)
     me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)
@@ -643,6 +644,34 @@ def _order(components, links, algorithm, iterate=False):
     if algorithm == "jacobi":
         return names, warnings
     return graph.gauss_seidel_order(names, edges, feedthrough), warnings
+
+
+SAMPLING = ("start_of_step", "end_of_step")   # the items of an implementation's sampling parameter
+
+
+def _sampling(components, links, order, algorithm, specs, base_dir):
+    """Set the sampling parameter the block registry names for a component's implementation (one with the items
+    of SAMPLING): end_of_step when the component is stepped after every component that drives the inputs it
+    samples, those no output depends on directly (Gauss-Seidel), so they are the values at the end of the step;
+    start_of_step otherwise (Jacobi, or such a source stepped after it). A value the scenario gives wins."""
+    project = registries.registry(base_dir)
+    if project is None:
+        return
+    position = {name: i for i, name in enumerate(order)}
+    for comp in components.values():
+        implementation = project.implementations.get(comp.block) if comp.block else None
+        var = implementation.sampling_parameter if implementation else None
+        if not var or var not in comp.info.variables or comp.interface != "co_simulation":
+            continue
+        items = comp.info.enumeration_items(var)
+        if not set(SAMPLING) <= set(items) or var in specs[comp.name].get("parameters", {}):
+            continue
+        feeding = set().union(*comp.feedthrough.values()) if comp.feedthrough else set()
+        sources = {l.source[0] for l in links if l.source and l.to[0] == comp.name and l.to[1] not in feeding}
+        slave = {n: (PARTITION if c.interface == "model_exchange" else n) for n, c in components.items()}
+        after = algorithm == "gauss_seidel" and bool(sources) and all(
+            position[slave[s]] < position[comp.name] for s in sources)
+        comp.parameters[var] = items[SAMPLING[1] if after else SAMPLING[0]]
 
 
 def _model_exchange(components, links, specs):

@@ -40,9 +40,13 @@ class Implementation:
 
     design_hook: 'module:function' that a component's `design: {args}` calls when it names no function;
     design_selector: the Enumeration parameter whose item names select the design an equivalence case of
-    `certify` is of (an FMU without it is certified on the designs given with --design only)."""
+    `certify` is of (an FMU without it is certified on the designs given with --design only);
+    sampling_parameter: an Enumeration parameter with the items start_of_step and end_of_step, telling the FMU
+    when the inputs of a step were sampled; the master sets it from how it exchanges the component (see
+    cosim.plan, `sampling`) unless the scenario does."""
     design_hook: str = None
     design_selector: str = None
+    sampling_parameter: str = None
 
 
 @dataclass

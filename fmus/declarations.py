@@ -113,6 +113,11 @@ ECU_NOISE = [
         "tau_torsion_meas sample the observers read (Co-Simulation; 0 = none)", 0.0, min=0.0),
     Var("noise_seed", "parameter", "1", "Seed of the sensor noise (an integer; same seed, same samples)", 1.0),
 ]
+ECU_SAMPLING = Var(
+    "sampling", "parameter", "1", "When the inputs set before a step from t to t + h were sampled (Co-Simulation): "
+    "start_of_step (at t, the FMI reading, any master: the observers run to t, the outputs are for t + h with one "
+    "sample of computational delay on the command) or end_of_step (at t + h, as a Gauss-Seidel master gives them "
+    "when the column steps first)", ecu.SAMPLING[0], enum=ecu.SAMPLING)
 
 
 def _column():
@@ -144,7 +149,7 @@ def _ecu():
             variability="tunable", enum=ecu.MODE_NAMES)]
         + ecu_gain_vars(ecu_default())
         + params_vars(describe(ColumnParams))
-        + ecu_design_vars(ecu_default()) + ECU_NOISE)
+        + ecu_design_vars(ecu_default()) + ECU_NOISE + [ECU_SAMPLING])
 
 
 class _BuiltOnFirstRead(Mapping):

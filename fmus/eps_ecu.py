@@ -25,7 +25,8 @@ class EpsEcu(BlockSlave):
             Le=np.array([[getattr(self, f"Le_{i}_{j}") for j in (1, 2)] for i in range(1, 6)]),
             Ld=np.array([[getattr(self, f"Ld_{i}_{j}") for j in (1, 2)] for i in range(1, 8)]),
             k_ff=self.k_ff)
-        self.stepper = ecu.EcuStepper(p, design, (self.noise_omega_s, self.noise_tau_torsion), self.noise_seed)
+        self.stepper = ecu.EcuStepper(p, design, (self.noise_omega_s, self.noise_tau_torsion), self.noise_seed,
+                                      ecu.SAMPLING[int(self.sampling) - 1])
         if not keep_state:
             self.z = self.stepper.initial(self._mode(), self._sensors(), self._measured(), self._known())
 

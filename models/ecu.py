@@ -55,10 +55,19 @@ MODE_DESCRIPTIONS = {
 
 # Layout of the internal state vector (the C FMU uses the same offsets); "tick": samples taken so far;
 # "x_meas_rate", "known_rate": d/dt of the measured state and of the known torques at the end of the last step
-# (their input derivatives' polynomials there; 0 after a held step).
+# (their input derivatives' polynomials there; 0 after a held step); for the start-of-step form (SAMPLING):
+# "u_prev", "known_prev": the command and the known torques over the step before, "primed": 1 after a step,
+# "h": the length of the last step (the estimates' prediction over it).
 LAYOUT = {"x3": (0, 3), "xe": (3, 5), "xd": (8, 7), "u": (15, 1), "x_meas": (16, 3), "y_prev": (19, 2),
-          "tick": (21, 1), "x_meas_rate": (22, 3), "known_rate": (25, 2)}
-N_INTERNAL = 27
+          "tick": (21, 1), "x_meas_rate": (22, 3), "known_rate": (25, 2), "u_prev": (27, 1), "known_prev": (28, 2),
+          "primed": (30, 1), "h": (31, 1)}
+N_INTERNAL = 32
+# When the inputs set before a step from t to t + h were sampled. start_of_step: at t, as FMI reads a
+# co-simulation step (any master, Jacobi, libcosim): the ECU filters its observers up to t and its outputs are
+# for t + h (the command from the estimate at t, one sample of computational delay; the estimates predicted to
+# t + h). end_of_step: at t + h, as a Gauss-Seidel master gives them when the column steps first: the observers
+# run to t + h and the command is the estimate's there. The FMUs default to start_of_step.
+SAMPLING = ("start_of_step", "end_of_step")
 N_OBSERVER = sum(LAYOUT[key][1] for key in ("x3", "xe", "xd"))  # the observers x3, xe, xd: z[0:15]
 # the inputs of the polynomial step, in this order: known torques, sensors, measured state
 POLY_INPUTS = ("tau_driver_known", "tau_load_known", "omega_s", "tau_torsion", "omega_sw", "omega_s", "torsion")
@@ -94,6 +103,14 @@ def mode_by_name(name):
     return MODES[MODE_NAMES.index(name)]
 
 
+def prediction_models(p: ColumnParams):
+    """{name: (A, B)} of the models that carry the estimates over a step (start-of-step form): the column with
+    inputs [u, tau_v, tau_a]; the extended and the decoupled state with input u."""
+    A, B, G, _ = column.state_space(p)
+    return {"column": (A, np.hstack([B, G])), "extended": control.extended_matrices(p),
+            "decoupled": control.decoupled_matrices(p)}
+
+
 def observer_systems(p: ColumnParams, d: control.EcuDesign):
     """{name: (F, Bin, B1)}: x' = F x + Bin v with v = [u, w..., y...], B1 the sensor columns of Bin.
 
@@ -113,15 +130,21 @@ def observer_systems(p: ColumnParams, d: control.EcuDesign):
 class EcuStepper:
     """The ECU's internal state z (``LAYOUT``) stepped over communication steps."""
 
-    def __init__(self, p: ColumnParams, design: control.EcuDesign, noise_rms=(0.0, 0.0), noise_seed=1):
+    def __init__(self, p: ColumnParams, design: control.EcuDesign, noise_rms=(0.0, 0.0), noise_seed=1,
+                 sampling="end_of_step"):
         """noise_rms: standard deviations of Gaussian noise added to each sensor sample (omega_s [rad/s],
-        tau_torsion [N.m]), seeded by noise_seed; a sampled-sensor model, so Co-Simulation only."""
+        tau_torsion [N.m]), seeded by noise_seed; a sampled-sensor model, so Co-Simulation only. sampling: one of
+        SAMPLING, when the inputs of a step were sampled (Co-Simulation)."""
+        if sampling not in SAMPLING:
+            raise ValueError(f"sampling = {sampling!r}: must be one of {', '.join(SAMPLING)}")
         self.noise_rms = tuple(float(x) for x in noise_rms)
         self.noise_seed = int(noise_seed)
+        self.sampling = sampling
         self.K = np.asarray(design.K, float).ravel()
         self.k_ff = float(design.k_ff)
         self.systems = observer_systems(p, design)
-        self._h = self._h_ramp = self._poly_key = None
+        self.models = prediction_models(p)
+        self._h = self._h_ramp = self._poly_key = self._h_predict = None
 
     @staticmethod
     def part(z, name):
@@ -169,12 +192,18 @@ class EcuStepper:
         rates: None, or the input derivatives (sensor rates, measured-state rates, known-torque rates) of a step
         whose inputs are linear over it; see ``step_linear``. derivatives: the input derivatives by order, a list
         of such triples for orders 1, 2 (, 3): one is rates, more is ``step_poly``."""
+        if self.sampling == "start_of_step":   # a sample is a value: input derivatives play no part
+            return self.step_sampled(mode, z, sensors, measured, known_torques, h)
         if derivatives is not None and len(derivatives) > 1:
             return self.step_poly(mode, z, sensors, measured, known_torques, h, derivatives)
         if derivatives is not None:
             rates = derivatives[0]
         if rates is not None:
             return self.step_linear(mode, z, sensors, measured, known_torques, h, *rates)
+        return self.step_held(mode, z, sensors, measured, known_torques, h)
+
+    def step_held(self, mode, z, sensors, measured, known_torques, h):
+        """z after a step with the inputs held, the sensors ramping from their last sample to `sensors`."""
         if h != self._h:
             self._steps = {name: column.foh_discretize(F, Bin, B1, h) for name, (F, Bin, B1) in self.systems.items()}
             self._h = h
@@ -193,6 +222,51 @@ class EcuStepper:
         self.part(z, "known_rate")[:] = 0.0
         self.sample(mode, z, sensors, measured, known_torques)
         return z
+
+    def step_sampled(self, mode, z, sensors, measured, known_torques, h):
+        """z after a step whose inputs are the samples at its start t (sampling start_of_step).
+
+        The observers take the held step over the interval before, from the sample before to this one, with the
+        command and the known torques the plant had then; the command for t + h is the mode's command from the
+        estimate at t (the plant applies the present command over this step: one sample of computational delay).
+        The first step has no interval before: it takes the inputs as the sample at the start (they may have
+        changed since initialization), and the observers keep their initial estimate."""
+        z = z.copy()
+        first = LAYOUT["u"][0]
+        applied = z[first]          # the command the plant applies over this step
+        if z[LAYOUT["primed"][0]]:
+            z[first] = z[LAYOUT["u_prev"][0]]
+            z = self.step_held(mode, z, sensors, measured, tuple(self.part(z, "known_prev")), h)
+        else:
+            self.sample(mode, z, self.noisy(sensors, z[LAYOUT["tick"][0]]), measured, known_torques)
+        z[LAYOUT["primed"][0]] = 1.0
+        z[LAYOUT["u_prev"][0]] = applied
+        self.part(z, "known_prev")[:] = known_torques
+        z[first] = self.command(mode, z, known_torques)
+        z[LAYOUT["h"][0]] = h
+        return z
+
+    def predicted(self, mode, z, known_torques):
+        """z with its estimates at the end of the step just taken (start_of_step): each observer and the measured
+        state advanced over the step by its model, with the command the plant applies and the torques the
+        mode has (held)."""
+        if self.sampling != "start_of_step" or not z[LAYOUT["primed"][0]]:
+            return z
+        h = z[LAYOUT["h"][0]]
+        if h != self._h_predict:
+            self._predict = {name: column.zoh_discretize(A, B, h) for name, (A, B) in self.models.items()}
+            self._h_predict = h
+        u = z[LAYOUT["u_prev"][0]]
+        ahead = z.copy()
+        for name, key in (("known_inputs", "x3"), ("measured", "x_meas")):
+            torques = known_torques if name == "known_inputs" else self.torques(mode, z, *known_torques)
+            Phi, Gamma = self._predict["column"]
+            self.part(ahead, key)[:] = Phi @ self.part(z, key) + Gamma @ np.array([u, *torques])
+        for name in ("extended", "decoupled"):
+            Phi, Gamma = self._predict[name]
+            key = OBSERVER_STATE[name]
+            self.part(ahead, key)[:] = Phi @ self.part(z, key) + Gamma[:, 0] * u
+        return ahead
 
     def step_linear(self, mode, z, sensors, measured, known_torques, h, sensor_rates, measured_rates, known_rates):
         """z after a step whose inputs start at the given values with the given slopes (input derivatives).
@@ -336,7 +410,7 @@ class EcuStepper:
             first = LAYOUT[OBSERVER_STATE[mode.torques]][0]
             tau_rates = (dx[i - first], dx[j - first])
         u_rate = 0.0
-        if mode.command:
+        if mode.command and self.sampling == "end_of_step":   # start_of_step holds the command: rate 0
             u_rate = -float(self.K @ x_rate)
             if mode.feedforward:
                 u_rate -= self.k_ff * tau_rates[0]
@@ -344,6 +418,8 @@ class EcuStepper:
                 "tau_driver_hat": tau_rates[0], "tau_load_hat": tau_rates[1]}
 
     def outputs(self, mode, z, known_torques):
+        """The outputs after a step: for sampling start_of_step the estimates predicted to the step's end."""
+        z = self.predicted(mode, z, known_torques)
         x = self.estimate(mode, z)
         tau_v, tau_a = self.torques(mode, z, *known_torques)
         return {"tau_motor": z[LAYOUT["u"][0]], "omega_sw_hat": x[0], "omega_s_hat": x[1], "torsion_hat": x[2],

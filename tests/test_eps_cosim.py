@@ -3,6 +3,7 @@ import functools
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -73,15 +74,43 @@ def test_jacobi_converges_for_state_feedback(fmu_dir):
     assert errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
 
 
-def test_jacobi_observer_loop_converges_only_at_small_steps(fmu_dir):
-    """Under Jacobi the ECU reads sensors one step old: the fast observer loop fails at 1 ms
-    (documented), and converges as the step shrinks below 0.5 ms."""
+def _metric_runs(name, algorithm):
+    scenario = cosim.load_scenario(SCENARIOS / f"{name}.yaml", [f"run.algorithm={algorithm}"])
+    return cosim.run(scenario)
+
+
+@pytest.mark.parametrize("name", ["closed_loop_observer", "torque_estimation"])
+def test_observer_loops_run_under_jacobi_at_1ms(fmu_dir, name):
+    """Only run.algorithm changes: the master gives our ECU sampling start_of_step (its inputs are the samples at
+    the step's start), the form whose observers run to the sample and whose command carries one sample of delay.
+    omega_sw stays within 5 % of RMS of the Gauss-Seidel run (measured 0.14 % and 0.16 %), the estimate errors
+    within 1.5x (measured at most 1.27x)."""
+    gs, jacobi = _metric_runs(name, "gauss_seidel"), _metric_runs(name, "jacobi")
+    assert jacobi.ok, jacobi.error
+    a, b = gs.values("column.omega_sw"), jacobi.values("column.omega_sw")
+    assert np.sqrt(np.mean((a - b) ** 2)) <= 0.05 * np.sqrt(np.mean(a * a))
+    errors = [k for k in gs.metrics if k.endswith("rms_error")]
+    assert errors and all(jacobi.metrics[k] <= 1.5 * gs.metrics[k] for k in errors), (gs.metrics, jacobi.metrics)
+
+
+def test_jacobi_observer_loop_converges_first_order(fmu_dir):
+    """The start-of-step form under Jacobi against the reference: 0.70, 0.36, 0.18 % at 2, 1, 0.5 ms (Gauss-Seidel:
+    0.37, 0.19, 0.096 %). At 4 ms it diverges: one sample of delay on the command is 4 ms, against the LQR's
+    fastest pole at -292 1/s."""
     ref = _released_at_4s("observer_known_inputs")
-    coarse = cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=1e-3, algorithm="jacobi"))
-    assert not coarse.ok and "the run diverged" in coarse.error
     errs = [column_rel_rms(cosim.run(_scenario("closed_loop_observer", stop=6.0, release=4.0, step=h,
-                                         algorithm="jacobi")), ref) for h in (2.5e-4, 1.25e-4)]
-    assert errs[1] < errs[0] < 0.01, errs
+                                               algorithm="jacobi")), ref) for h in (2e-3, 1e-3, 5e-4)]
+    assert errs[0] < 0.01 and errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
+
+
+def test_the_end_of_step_form_under_jacobi_diverges(fmu_dir):
+    """Why the form follows the exchange: forced to end_of_step under Jacobi, the ECU takes sensors one step old
+    for this step's end, and the fast observer loop diverges at 1 ms (before the sampling parameter, every
+    Jacobi run of this loop did)."""
+    scenario = _scenario("closed_loop_observer", stop=6.0, release=4.0, step=1e-3, algorithm="jacobi")
+    scenario.data["components"]["ecu"]["parameters"]["sampling"] = "end_of_step"
+    coarse = cosim.run(scenario)
+    assert not coarse.ok and "the run diverged" in coarse.error
 
 
 @pytest.mark.parametrize("block", ["SteeringColumn", "LuGreTire", "EpsEcu"])

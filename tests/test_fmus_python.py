@@ -90,11 +90,13 @@ def test_tire_torque_matches_models(python_fmus):
 
 
 def _replay(path, ref, signals, mode, t_end):
-    """Recorded sensors fed as the ECU sees them under Gauss-Seidel: those at the end of each cycle."""
+    """Recorded sensors fed as the ECU sees them under Gauss-Seidel: those at the end of each cycle (sampling
+    end_of_step, 2)."""
     names = list(signals)
     inp = np.array(list(zip(ref.t[:-1], *(ref[signals[n]][1:] for n in names))),
                    dtype=[("time", float)] + [(n, float) for n in names])
-    return simulate_fmu(str(path), input=inp, output_interval=1e-3, stop_time=t_end - 1e-3, start_values={"mode": mode},
+    return simulate_fmu(str(path), input=inp, output_interval=1e-3, stop_time=t_end - 1e-3,
+                        start_values={"mode": mode, "sampling": 2},
                         output=["tau_motor", "tau_driver_hat", "tau_load_hat", "omega_sw_hat"])
 
 
@@ -283,7 +285,8 @@ def test_two_instances_stay_independent_and_all_blocks_share_a_process(python_fm
         tire.fmu.doStep(0, 1e-3)
         assert tire.get("M_st") < 0
         ecu.set("omega_s_meas", 0.1)
-        ecu.fmu.doStep(0, 1e-3)
+        for i in range(2):   # sampling start_of_step: the sample at t = 0 enters the estimate one step later
+            ecu.fmu.doStep(i * 1e-3, 1e-3)
         assert ecu.get("omega_s_hat") != 0
     finally:
         for s in (a, b, tire, ecu):

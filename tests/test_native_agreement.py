@@ -14,6 +14,8 @@ sys.path.insert(0, str(Path(__file__).parent / "native"))
 import native_support as ns  # noqa: E402
 from models import ecu, profiles  # noqa: E402
 
+END_OF_STEP = ecu.SAMPLING.index("end_of_step") + 1   # the ECU's sampling item these tests drive it in
+
 RTOL = 1e-9
 H = 1e-3
 N = 2000  # 2 s at 1 ms
@@ -67,7 +69,7 @@ def closed_loop(paths, mode, speed=5 * KMH, n=N, h=H):
     col, tire, ecu = (ns.Fmu(paths[b]) for b in ns.BLOCKS)
     col.init()
     tire.init()
-    ecu.init(mode=mode)
+    ecu.init(mode=mode, sampling=END_OF_STEP)
     c_out = ["theta_sw", "omega_sw", "alpha_sw", "theta_s", "omega_s", "torsion", "tau_torsion", "delta",
              "delta_dot"]
     t_out, e_out = ns.outputs_of("LuGreTire"), ns.outputs_of("EpsEcu")
@@ -131,7 +133,7 @@ ECU_STEPS = {name: N if name in ("off", "state_feedback") else 25 for name in MO
 def test_ecu_block_agrees_with_python(python_fmus, mode):
     _, recorded = python_loop(python_fmus, mode)
     nat, py = both(python_fmus, "EpsEcu", lambda t: recorded[int(round(t / H))],
-                   params={"mode": MODES[mode]}, n=ECU_STEPS[mode])
+                   params={"mode": MODES[mode], "sampling": END_OF_STEP}, n=ECU_STEPS[mode])
     assert ns.rel_err(nat, py).max() < RTOL_REPLAY.get(mode, RTOL)
 
 
@@ -152,7 +154,7 @@ def test_ecu_mode_is_tunable_during_the_run(python_fmus):
     results = []
     for path in (python_fmus["EpsEcu"], ns.native_fmus()["EpsEcu", 2]):
         f = ns.Fmu(path)
-        f.init(mode=4)
+        f.init(mode=4, sampling=END_OF_STEP)
         rows = []
         for i in range(400):
             if i == 200:

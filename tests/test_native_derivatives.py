@@ -16,6 +16,8 @@ sys.path.insert(0, str(Path(__file__).parent / "native"))
 import native_support as ns  # noqa: E402
 from models import column, control, ecu, tire  # noqa: E402
 
+END_OF_STEP = ecu.SAMPLING.index("end_of_step") + 1   # the ECU's sampling item these tests drive it in
+
 INPUTS = ("tau_driver", "tau_load", "tau_motor")
 W0 = {"tau_driver": 0.8, "tau_load": -1.5, "tau_motor": 0.05}
 RATE = {"tau_driver": 3.0, "tau_load": -20.0, "tau_motor": 1.5}
@@ -188,7 +190,7 @@ def test_ecu_ramp_step_and_output_derivatives_match_python(mode):
     start = dict(zip(ECU_IN, [0.2, 0.1, 0.005, 0.5, 0.3, 0.2]))
     f = ns.Fmu(ns.native_fmus()["EpsEcu", 2])
     f.set(**start)
-    f.init(mode=ecu.MODE_NAMES.index(mode) + 1)
+    f.init(mode=ecu.MODE_NAMES.index(mode) + 1, sampling=END_OF_STEP)
     stepper = ecu.EcuStepper(p, d)
     z = stepper.initial(m, np.array([start["omega_s_meas"], start["tau_torsion_meas"]]),
                         np.array([start["omega_sw_meas"], start["omega_s_meas"], start["torsion_meas"]]),

@@ -16,9 +16,11 @@ from scipy.linalg import expm
 
 sys.path.insert(0, str(Path(__file__).parent / "native"))
 import native_support as ns  # noqa: E402
-from models import column, control  # noqa: E402
+from models import column, control, ecu  # noqa: E402
 from models.column import ColumnParams  # noqa: E402
 from models.tire import TireModel, TireParams  # noqa: E402
+
+END_OF_STEP = ecu.SAMPLING.index("end_of_step") + 1   # the ECU's sampling item these tests drive it in
 
 CVODE_RTOL = 1e-10
 RTOL = 1e-6
@@ -78,7 +80,7 @@ def test_ecu_me_equals_cs_when_the_command_is_constant(version, mode):
     path = ns.native_fmus()["EpsEcu", version]
     outs = ns.outputs_of("EpsEcu")
     me = me_run(path, 0.2, outs, {**ECU_INPUTS, "mode": mode})
-    cs = cs_run(path, 0.2, outs, {**ECU_INPUTS, "mode": mode}, ECU_INPUTS)
+    cs = cs_run(path, 0.2, outs, {**ECU_INPUTS, "mode": mode, "sampling": END_OF_STEP}, ECU_INPUTS)
     assert np.max(np.abs(cs[:, 4])) > 0.5  # the extended observer estimates the driver torque
     assert ns.rel_err(me, cs).max() < RTOL
 

@@ -20,6 +20,8 @@ import native_support as ns  # noqa: E402
 from models import column, control, ecu, tire  # noqa: E402
 from models.polynomial import taylor_at  # noqa: E402
 
+END_OF_STEP = ecu.SAMPLING.index("end_of_step") + 1   # the ECU's sampling item these tests drive it in
+
 P = column.ColumnParams()
 COL_IN = ("tau_driver", "tau_load", "tau_motor")
 COL_STATE = ("theta_sw", "theta_s", "omega_sw", "omega_s")
@@ -352,7 +354,7 @@ def test_native_ecu_matches_models_over_polynomial_steps(mode):
     start = np.array([0.2, 0.1, 0.005, 0.5, 0.3, 0.2])
     f = ns.Fmu(ns.native_fmus()["EpsEcu", 2])
     f.set(**dict(zip(ECU_IN, start)))
-    f.init(mode=ecu.MODE_NAMES.index(mode) + 1)
+    f.init(mode=ecu.MODE_NAMES.index(mode) + 1, sampling=END_OF_STEP)
     stepper = ecu.EcuStepper(P, control.design_ecu(P))
     w = start[POLY_OF_ECU_IN]
     z = stepper.initial(m, *split(w)[:2], tuple(split(w)[2]))
@@ -407,7 +409,7 @@ def test_native_orders_outside_1_to_3_are_refused(block, name, order):
 
 def test_native_ecu_noise_needs_held_or_order_1_inputs():
     f = ns.Fmu(ns.native_fmus()["EpsEcu", 2])
-    f.init(noise_omega_s=0.01)
+    f.init(noise_omega_s=0.01, sampling=END_OF_STEP)
     f.fmu.setRealInputDerivatives([f.vr("omega_s_meas")], [1], [0.5])
     f.step(0.0, 1e-3)   # order 1: the sampled-sensor model still applies
     f.fmu.setRealInputDerivatives([f.vr("omega_s_meas")], [2], [0.5])

@@ -135,9 +135,9 @@ accuracy_notes: |
   in the step. With order-1 input derivatives (run.input_derivatives: 1) the LQR loop converges second order; the
   observer loops gain a factor of about 9 at 1 ms but diverge at 2 ms: the ramp of the command
   u = -K x_hat extrapolates the ECU's inner loop x_hat -> u -> x_hat (eigenvalues near -660 +- 3100j 1/s),
-  stable only up to about 1.2 ms (docs/cosim.md). Under Jacobi the ECU reads sensors one step old: state
-  feedback still converges, but the observer loops (poles -300..-360 rad/s) diverge at 0.5 ms and
-  above and converge only below; use Gauss-Seidel, or a step of 0.25 ms with Jacobi.
+  stable only up to about 1.2 ms (docs/cosim.md). Under Jacobi the ECU reads its inputs as the samples
+  at the step's start (sampling start_of_step, chosen by the master): a sampled controller with one
+  sample of computational delay, first order like Gauss-Seidel and about twice its error.
   Run torque_me is torque_estimation with column, tire and ECU all through Model Exchange, one ODE under
   CVode (rtol 1e-8, compared with a reference at rtol 1e-11): no input is held, so its error is the
   solvers' tolerance, not a coupling error; its step column is the recording interval only.

@@ -136,6 +136,7 @@ def ecu_mode_table():
     out += [f"enum {{ ECU_{name.upper()} = {first}, ECU_N_{name.upper()} = {n} }};" for name, (first, n) in lay.items()]
     out.append("enum { " + ", ".join(f"MODE_{m.name.upper()} = {i + 1}" for i, m in enumerate(ecu.MODES)) + " };")
     out.append(f"#define ECU_N_MODES {len(ecu.MODES)}")
+    out.append("enum { " + ", ".join(f"SAMPLING_{name.upper()} = {i + 1}" for i, name in enumerate(ecu.SAMPLING)) + " };")
     rows = [(-1, (-1, -1), 0, 0)] + [(ecu.ESTIMATE_OFFSET[m.estimate], ecu.TORQUE_OFFSET[m.torques],
                                       int(m.command), int(m.feedforward)) for m in ecu.MODES]
     out.append("static const int ECU_ESTIMATE_AT[] = {" + ", ".join(str(r[0]) for r in rows) + "};")

@@ -23,6 +23,11 @@
  * u(t) = -K x_hat(t), and each observer with the observers the command reads is one linear system driven by the
  * input polynomials, stepped exactly (eps_poly, cached per mode and step size); output derivatives at the end of
  * the step from the end state and the inputs and rates there (kept in x: known_rate, x_meas_rate).
+ * sampling = start_of_step (models/ecu.py step_sampled): the inputs are the samples at the step's start t; the
+ * observers take the held step over the interval before (the sample before to this one, with the command and the
+ * known torques of then), the command for t + h is the mode's from the estimate at t, and the estimate outputs
+ * are the observers advanced to t + h by their zero-order-hold models (predicted). Input derivatives play no
+ * part (a sample is a value) and the command, held until the next sample, has derivative 0.
  * Model Exchange: the same observers in continuous time with u computed at every instant.
  */
 #include <math.h>
@@ -50,8 +55,16 @@ typedef struct {
     double Phi[ECU_N_OBS * ECU_N_OBS], Gamma[(EPS_MAX_ORDER + 1) * ECU_N_OBS * ECU_N_POLY_IN];
 } PolyBlock;
 
+/* a zero-order-hold model that carries an estimate over one step (sampling start_of_step) */
+typedef struct {
+    int n, m;
+    double A[49], B[21], Phi[49], Gamma[21];
+} Model;
+
 typedef struct {
     Observer known, ext, dec;
+    Model column, extended, decoupled;   /* models/ecu.py prediction_models */
+    double h_predict;    /* step size of the models' cached discretization; 0 = none */
     double h;            /* step size of the cached discretizations; 0 = none */
     double h_ramp;       /* the same for the ramps of every input */
     double h_poly;       /* the same for the polynomial step of mode poly_mode */
@@ -108,6 +121,20 @@ static void setup(const double *v, void *work)
     Ad[3 * 7 + 4] = Ad[5 * 7 + 6] = 1.0;
     two_sensor_observer(&w->ext, 5, Ae, Be, Le, k);
     two_sensor_observer(&w->dec, 7, Ad, Bd, Ld, k);
+    w->column.n = w->column.m = 3;
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) w->column.A[i * 3 + j] = A[i][j];
+        w->column.B[i * 3 + 0] = B[i];
+        w->column.B[i * 3 + 1] = G[i][0];
+        w->column.B[i * 3 + 2] = G[i][1];
+    }
+    w->extended.n = 5;
+    w->decoupled.n = 7;
+    w->extended.m = w->decoupled.m = 1;
+    memcpy(w->extended.A, Ae, sizeof Ae);
+    memcpy(w->extended.B, Be, sizeof Be);
+    memcpy(w->decoupled.A, Ad, sizeof Ad);
+    memcpy(w->decoupled.B, Bd, sizeof Bd);
     w->h = 0.0;
 }
 
@@ -226,7 +253,7 @@ static void output_rates(const double *v, const EcuWork *w, const double *x, con
     r[4] = d < 0 ? known_rate[0] : rate[d];
     r[5] = l < 0 ? known_rate[1] : rate[l];
     r[0] = 0.0;
-    if (ECU_COMMAND_ON[mode]) {
+    if (ECU_COMMAND_ON[mode] && (int)v[VR_sampling] == SAMPLING_END_OF_STEP) {   /* start_of_step holds u */
         r[0] = -(v[VR_K_1] * xr[0] + v[VR_K_2] * xr[1] + v[VR_K_3] * xr[2]);
         if (ECU_FEEDFORWARD[mode]) r[0] -= v[VR_k_ff] * r[4];
     }
@@ -380,15 +407,26 @@ static int step_poly(const double *v, const double *dv, int order, EcuWork *w, d
     return 0;
 }
 
+static int step_held(const double *v, EcuWork *w, double *x, double h, char *msg, size_t len);
+static int step_sampled(const double *v, EcuWork *w, double *x, double h, char *msg, size_t len);
+
 static int step(const double *v, const double *dv, int order, void *work, double *x, double h, char *msg,
                 size_t len)
 {
     EcuWork *w = (EcuWork *)work;
+    if ((int)v[VR_sampling] == SAMPLING_START_OF_STEP)   /* a sample is a value: input derivatives play no part */
+        return step_sampled(v, w, x, h, msg, len);
     if (order >= 2) return step_poly(v, dv, order, w, x, h, msg, len);
     if (order == 1) {
         if (step_linear(v, dv, w, x, h) != 0) return snprintf(msg, len, "out of memory for the first-order hold"), 1;
         return 0;
     }
+    return step_held(v, w, x, h, msg, len);
+}
+
+/* models/ecu.py EcuStepper.step_held: the inputs held, the sensors ramping from their last sample */
+static int step_held(const double *v, EcuWork *w, double *x, double h, char *msg, size_t len)
+{
     Observer *obs[3] = {&w->known, &w->ext, &w->dec};
     double y[2];
     if (h != w->h) {
@@ -412,10 +450,76 @@ static int step(const double *v, const double *dv, int order, void *work, double
     return 0;
 }
 
-static void outputs(double *v, const void *work, const double *x)
+/* the models' zero-order-hold steps of length h (cached) */
+static int prediction(EcuWork *w, double h)
 {
-    (void)work;
+    Model *models[3] = {&w->column, &w->extended, &w->decoupled};
+    if (h == w->h_predict) return 0;
+    for (int i = 0; i < 3; i++)
+        if (eps_zoh(models[i]->n, models[i]->m, models[i]->A, models[i]->B, h, models[i]->Phi, models[i]->Gamma) != 0)
+            return 1;
+    w->h_predict = h;
+    return 0;
+}
+
+/* models/ecu.py EcuStepper.step_sampled */
+static int step_sampled(const double *v, EcuWork *w, double *x, double h, char *msg, size_t len)
+{
+    const double applied = x[ECU_U];   /* the command the plant applies over this step */
+    if (x[ECU_PRIMED] != 0.0) {
+        double before[EPS_N_VARS];   /* the sensors now, the known torques of the step before */
+        memcpy(before, v, sizeof before);
+        before[VR_tau_driver_known] = x[ECU_KNOWN_PREV];
+        before[VR_tau_load_known] = x[ECU_KNOWN_PREV + 1];
+        x[ECU_U] = x[ECU_U_PREV];
+        if (step_held(before, w, x, h, msg, len) != 0) return 1;
+    } else {   /* the first step: the inputs now are the sample at the start */
+        double y[2];
+        read_sensors(v, x[ECU_TICK], y);
+        sample(v, x, y);
+    }
+    x[ECU_PRIMED] = 1.0;
+    x[ECU_U_PREV] = applied;
+    x[ECU_KNOWN_PREV] = v[VR_tau_driver_known];
+    x[ECU_KNOWN_PREV + 1] = v[VR_tau_load_known];
+    x[ECU_U] = command(v, x);
+    x[ECU_H] = h;
+    if (prediction(w, h) != 0) return snprintf(msg, len, "out of memory for the prediction"), 1;
+    return 0;
+}
+
+/* ahead = one estimate carried over the step by its model: Phi x + Gamma in */
+static void carry(const Model *m, const double *x, const double *in, double *ahead)
+{
+    double a[7], b[7];
+    eps_matvec(m->n, m->n, m->Phi, x, a);
+    eps_matvec(m->n, m->m, m->Gamma, in, b);
+    for (int i = 0; i < m->n; i++) ahead[i] = a[i] + b[i];
+}
+
+/* models/ecu.py EcuStepper.predicted: the estimates at the end of the step just taken (start_of_step). The
+ * models' steps are a cache of the work (rebuilt here after a setup, say when an FMU state with other parameters
+ * is restored); were there no memory for them, the estimates would stay those of the step's start. */
+static void predicted(const double *v, EcuWork *w, const double *x, double *ahead)
+{
     const int mode = (int)v[VR_mode];
+    const double u = x[ECU_U_PREV];
+    memcpy(ahead, x, EPS_N_X * sizeof(double));
+    if ((int)v[VR_sampling] != SAMPLING_START_OF_STEP || x[ECU_PRIMED] == 0.0 || prediction(w, x[ECU_H]) != 0) return;
+    const double known[3] = {u, v[VR_tau_driver_known], v[VR_tau_load_known]};
+    const double torques[3] = {u, torque_at(v, x, ECU_DRIVER_TORQUE_AT[mode], VR_tau_driver_known),
+                               torque_at(v, x, ECU_LOAD_TORQUE_AT[mode], VR_tau_load_known)};
+    carry(&w->column, x + ECU_X3, known, ahead + ECU_X3);
+    carry(&w->column, x + ECU_X_MEAS, torques, ahead + ECU_X_MEAS);
+    carry(&w->extended, x + ECU_XE, &u, ahead + ECU_XE);
+    carry(&w->decoupled, x + ECU_XD, &u, ahead + ECU_XD);
+}
+
+static void outputs(double *v, const void *work, const double *now)
+{
+    const int mode = (int)v[VR_mode];
+    double x[EPS_N_X];
+    predicted(v, (EcuWork *)work, now, x);   /* the work is the instance's own: its cache may be filled here */
     const double *xh = x + ECU_ESTIMATE_AT[mode];
     v[VR_tau_motor] = x[ECU_U];
     v[VR_omega_sw_hat] = xh[0];
