@@ -163,6 +163,22 @@ def _certify(args):
     return 0 if cert.passed else 1
 
 
+# blocks ----------------------------------------------------------------------------------------------------------
+def _add_blocks(p):
+    p.add_argument("--out", help="write the catalog to this file (default: print it)")
+
+
+def _blocks(args):
+    from .catalog import catalog
+    text = catalog()
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"-> {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
 # bench -----------------------------------------------------------------------------------------------------------
 def _add_bench(p):
     p.add_argument("scenario")
@@ -305,6 +321,8 @@ COMMANDS = {
     "validate": ("check a scenario without running it", _add_validate, _validate),
     "info": ("show an FMU's variables and capabilities", _add_info, _info),
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
+    "blocks": ("the block catalog: every block's ports, profiles and design hook, as Markdown", _add_blocks,
+               _blocks),
     "certify": ("run a block's certification cases on an FMU: equivalence and acceptance, by profile",
                 _add_certify, _certify),
     "bench": ("time the master against the bare doStep cost", _add_bench, _bench),

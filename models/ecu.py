@@ -446,7 +446,19 @@ def design_parameters(q1=control.PAPER_WEIGHTS[0], q2=control.PAPER_WEIGHTS[1], 
                       **column_params):
     """ECU parameters {FMU variable name: value} for LQR weights and observer poles.
 
-    This is the scenario ``design:`` hook: ``function: models.ecu:design_parameters``.
+    The design hook of this project's EpsEcu FMUs (a component's ``design: {args: {...}}``). It returns the gains
+    K, L, Le, Ld and k_ff (and the column parameters given, which the observers' models use).
+
+    Args:
+        q1: LQR weight on the hand-wheel and motor speed difference (x1 - x2)^2, 1.
+        q2: LQR weight on the torsion x3^2, 1/rad^2.
+        r: LQR weight on the motor torque u^2, > 0.
+        observer_poles: the known-input observer's 3 poles, 1/s, each < 0.
+        extended_poles: the extended observer's 5 poles, 1/s, each < 0.
+        wheel_poles: the decoupled observer's 4 wheel-side poles (torsion sensor), 1/s.
+        motor_poles: the decoupled observer's 3 motor-side poles (motor speed sensor), 1/s.
+        column_params: any parameter of models.column.ColumnParams (Jv, Jm, k, N1, N2, Bv, Bm, ...): the column
+            the design is for (default: the paper's).
     """
     poles = tuple(tuple(float(x) for x in group)
                   for group in (observer_poles, extended_poles, wheel_poles, motor_poles))

@@ -262,3 +262,10 @@ def test_cases_exercise_the_physics():
     header, ref = read_csv(cases_dir("LuGreTire") / "standstill_ref.csv")
     assert np.max(np.abs(ref[:, header.index("dut.M_st")])) > 1.0  # N.m of sticking torque at v = 0
     assert np.max(np.abs(ref[:, header.index("dut.M_sa")])) == 0.0
+
+
+def test_the_block_catalog_in_docs_is_current():
+    """docs/blocks.md is what `cosim blocks` writes from the contracts and the registry's implementations."""
+    from cosim.catalog import catalog
+    assert catalog() == (ROOT / "docs" / "blocks.md").read_text()
+    assert "| observer_poles | [-300, -330, -360] | the known-input observer's 3 poles, 1/s, each < 0. |" in catalog()
