@@ -18,6 +18,7 @@ working directory, walking up to the first pyproject.toml with a [tool.cosim.blo
 injects one from Python instead.
 """
 import os
+import string
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,29 +58,95 @@ def use(registry):
 
 
 _PARSED = {}  # (path, mtime, size) -> parsed pyproject.toml: a scenario's checks look the registry up per component
+KEYS = {"contracts": str, "fmus": str, "contracts_env": str, "fmus_env": str, "python_path": list,
+        "default_backend": str, "build_command": str, "backends": dict}
+PATTERN_FIELDS = ("block", "fmi_version")   # the only replacement fields of a backend's path pattern
+FMI_VERSIONS = (2, 3)
 
 
 def _parsed(path):
     stat = path.stat()
     stamp = (str(path), stat.st_mtime_ns, stat.st_size)
     if stamp not in _PARSED:
-        with open(path, "rb") as f:
-            _PARSED[stamp] = tomllib.load(f)
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise ScenarioError(str(path), f"is not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset "
+                                           f"{e.start})") from None
+        except OSError as e:
+            raise ScenarioError(str(path), f"cannot read: {e.strerror}") from None
+        try:
+            _PARSED[stamp] = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(str(path), f"invalid TOML: {e}") from None
+        except RecursionError:
+            raise ScenarioError(str(path), "invalid TOML: nested too deeply") from None
     return _PARSED[stamp]
 
 
-def _from_pyproject(path):
+def _table(data, path):
+    """The [tool.cosim.blocks] table of a parsed pyproject.toml, or None; a non-table on the way is an error."""
+    node = data
+    for i, part in enumerate(("tool", "cosim", "blocks")):
+        node = node.get(part) if isinstance(node, dict) else None
+        if node is None:
+            return None
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{path} [{'.'.join(('tool', 'cosim', 'blocks')[:i + 1])}]",
+                                f"must be a table, got {type(node).__name__} {node!r}"[:200])
+    return node
+
+
+def check_pattern(pattern, where):
+    """A backend path pattern may use {block} and {fmi_version} only, with no format spec, conversion,
+    attribute or index (a pattern is data, never evaluated)."""
     try:
-        table = _parsed(path).get("tool", {}).get("cosim", {}).get("blocks")
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(str(path), f"invalid TOML: {e}") from None
+        fields = list(string.Formatter().parse(pattern))
+    except ValueError as e:
+        raise ScenarioError(where, f"path pattern {pattern!r} is malformed ({e}); use {{block}} and "
+                                   f"{{fmi_version}}, and {{{{ }}}} for literal braces") from None
+    for _, field_name, spec, conversion in fields:
+        if field_name is None:
+            continue
+        if field_name not in PATTERN_FIELDS or spec or conversion:
+            shown = "{" + field_name + (f"!{conversion}" if conversion else "") + (f":{spec}" if spec else "") + "}"
+            raise ScenarioError(where, f"path pattern {pattern!r}: {shown} is not allowed; the only fields are "
+                                       f"{{block}} and {{fmi_version}}")
+
+
+def _check_table(table, where):
+    """Types and values of every key of a [tool.cosim.blocks] table; each problem names its key."""
+    for key, value in table.items():
+        if key not in KEYS:
+            raise ScenarioError(f"{where} {key}", f"unknown key (allowed: {', '.join(KEYS)})")
+        if not isinstance(value, KEYS[key]):
+            raise ScenarioError(f"{where} {key}", f"must be a {KEYS[key].__name__.replace('str', 'string')}, "
+                                                  f"got {type(value).__name__}")
+    for i, p in enumerate(table.get("python_path", [])):
+        if not isinstance(p, str):
+            raise ScenarioError(f"{where} python_path[{i}]", f"must be a string (a folder), got {type(p).__name__}")
+    for name, spec in table.get("backends", {}).items():
+        key = f"{where} backends.{name}"
+        if not isinstance(spec, dict) or not isinstance(spec.get("path"), str):
+            raise ScenarioError(key, "needs path = \"<pattern with {block} and {fmi_version}>\"")
+        unknown = sorted(set(spec) - {"path", "fmi_versions"})
+        if unknown:
+            raise ScenarioError(f"{key}.{unknown[0]}", "unknown key (allowed: path, fmi_versions)")
+        check_pattern(spec["path"], f"{key}.path")
+        versions = spec.get("fmi_versions", [2])
+        if (not isinstance(versions, list) or not versions
+                or any(isinstance(v, bool) or v not in FMI_VERSIONS for v in versions)):
+            raise ScenarioError(f"{key}.fmi_versions", f"must be a non-empty list of FMI versions "
+                                                       f"{' and '.join(map(str, FMI_VERSIONS))}, got {versions!r}"[:200])
+
+
+def _from_pyproject(path):
+    table = _table(_parsed(path), path)
     if table is None:
         return None
     root = path.parent
     where = f"{path} [tool.cosim.blocks]"
-    for name, spec in table.get("backends", {}).items():
-        if not isinstance(spec, dict) or not isinstance(spec.get("path"), str):
-            raise ScenarioError(f"{where} backends.{name}", "needs path = \"<pattern with {block} and {fmi_version}>\"")
+    _check_table(table, where)
 
     def folder(key):
         env = table.get(f"{key}_env")
