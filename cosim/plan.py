@@ -42,6 +42,7 @@ class Component:
     assumed: dict = field(default_factory=dict)      # FMU variable without a unit -> contract unit assumed
     forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
+    isolate: bool = False     # run the FMU in a worker process of its own (cosim.isolation)
 
     def variable(self, port):
         """FMU variable name for a port or variable name."""
@@ -118,6 +119,7 @@ class Plan:
     iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
     derivative_links: list = field(default_factory=list)  # links whose input gets derivatives
     input_derivative_order: int = 0   # run.input_derivatives: 0, 1 or 3 (cosim.interpolation)
+    timeout: float = None        # run.timeout: wall seconds before the run stops at a step boundary (cosim.stopping)
 
     @property
     def stop(self):
@@ -169,6 +171,7 @@ def build_plan(scenario):
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
     _check_record_size(steps, every, len(outputs))
+    _check_wall_time(run, start, start + steps * step, model_exchange)
     from . import iteration, step_control   # here: they import the observers, which import this module
     control = step_control.settings(run, step, every, components)
     derivative_order = run.get("input_derivatives") or 0
@@ -181,7 +184,8 @@ def build_plan(scenario):
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
-                iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order)
+                iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order,
+                timeout=run.get("timeout"))
 
 
 def _derivative_links(run, components, links, step_controlled, algorithm):
@@ -201,6 +205,22 @@ def _derivative_links(run, components, links, step_controlled, algorithm):
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
+MAX_PACED_SECONDS = 1e7       # wall time of a run.real_time run (about 116 days)
+MAX_SOLVER_STEPS = 10 ** 9    # (run.stop - run.start) / solver.max_step of the Model Exchange partition
+
+
+def _check_wall_time(run, start, stop, model_exchange):
+    """Pacing and the ME solver's max_step must leave a run that ends: both are bounded."""
+    factor = run.get("real_time")
+    if factor is not None and not (stop - start) / factor <= MAX_PACED_SECONDS:
+        raise ScenarioError("run.real_time", f"a factor of {factor:g} paces the {stop - start:g} s run over "
+                                             f"{(stop - start) / factor:.3g} s of wall time, more than the limit "
+                                             f"{MAX_PACED_SECONDS:.0e} s (about 116 days)")
+    max_step = (model_exchange or {}).get("max_step")
+    if max_step is not None and not (stop - start) / max_step <= MAX_SOLVER_STEPS:
+        raise ScenarioError(model_exchange["key"] + ".max_step",
+                            f"(run.stop - run.start) / max_step = {(stop - start) / max_step:.3g} solver steps at "
+                            f"least, more than the limit {MAX_SOLVER_STEPS:.0e}; raise max_step")
 
 
 def record_rows(steps, every):
@@ -246,6 +266,7 @@ def _component(name, spec, base_dir, notes):
                                 + close_names(var, info.variables))
     _coupling(comp, spec.get("feedthrough"), key, notes)
     comp.input_order = _input_order(spec, comp.contract, key)
+    comp.isolate = bool(spec.get("isolate", False))
     return comp
 
 
@@ -357,7 +378,32 @@ def _set_value(comp, var, value, key, kind):
     if v.variability == "constant":
         raise ScenarioError(key, f"'{var}' is a constant")
     value = _typed(comp, var, value, key)
-    getattr(comp, kind)[var] = comp.to_fmu(var, value) if var in comp.boundary else value
+    value = comp.to_fmu(var, value) if var in comp.boundary else value
+    _check_bounds(comp, var, value, key)
+    getattr(comp, kind)[var] = value
+
+
+POSITIVE_MIN = math.ulp(0.0)   # a declared min of 5e-324, the smallest double above 0, says "must be > 0"
+
+
+def _check_bounds(comp, var, value, key):
+    """A number must lie within the min and max its FMU declares for `var` (value in the FMU's unit)."""
+    v = comp.info.variables[var]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or type_family(v.type) not in ("float", "int"):
+        return
+    unit = f" (in the FMU's unit {comp.fmu_unit(var)})" if var in comp.boundary else ""
+    for attribute, outside, word in (("min", lambda b: value < b, "below the minimum"),
+                                     ("max", lambda b: value > b, "above the maximum")):
+        try:
+            bound = float(getattr(v, attribute))
+        except (TypeError, ValueError):
+            continue
+        if outside(bound) and attribute == "min" and bound == POSITIVE_MIN:
+            raise ScenarioError(key, f"{value!r}{unit} is not > 0, as {comp.path.name} declares for '{var}' "
+                                     f"(min = {bound!r}, the smallest double above 0)")
+        if outside(bound):
+            raise ScenarioError(key, f"{value!r}{unit} is {word} {bound:g} that {comp.path.name} declares for "
+                                     f"'{var}'")
 
 
 def _values(comp, values, key, kind):
@@ -569,6 +615,7 @@ def _event(i, e, components, start, step, steps):
     value = _typed(comp, var, e["value"], f"{key}.value")
     if var in comp.boundary:
         value = comp.to_fmu(var, value)  # events are in the contract's unit
+    _check_bounds(comp, var, value, f"{key}.value")
     return Event(key=key, tick=tick, component=comp.name, variable=var, value=value, kind=kind)
 
 
@@ -627,7 +674,8 @@ def _model_exchange(components, links, specs):
     order = graph.gauss_seidel_order(me, edges, feedthrough)
     settings = {"solver": chosen.get("method", "cvode"), "rtol": float(chosen.get("rtol", 1e-6)),
                 "atol": float(chosen.get("atol", 1e-10)), "loop_iterations": int(chosen.get("loop_iterations", 50)),
-                "max_step": chosen.get("max_step")}
+                "max_step": chosen.get("max_step"),
+                "key": f"components.{next(iter(given))}.solver" if given else "components"}
     key = f"components.{next(iter(given))}.solver.method" if given else "components"
     with_indicators = [n for n in me if components[n].info.model_description.numberOfEventIndicators]
     if settings["solver"] != "cvode" and with_indicators:

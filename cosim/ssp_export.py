@@ -91,7 +91,10 @@ def _compile_source(directory):
         raise ScenarioError("inputs", f"exporting input signals needs a C compiler ({cmd[0]} not found; set CC)") \
             from None
     if done.returncode != 0:
-        raise RuntimeError(f"compiling {SOURCE_C.name} failed:\n{done.stderr}")
+        lines = [line for line in (done.stderr or done.stdout).strip().splitlines() if line.strip()][:3]
+        raise ScenarioError("inputs", f"exporting input signals: compiling {SOURCE_C.name} with {cmd[0]} failed "
+                                      f"(exit {done.returncode})" + (": " + " | ".join(lines) if lines else "")
+                                      + "; set CC to a working C compiler")
     return binary
 
 
@@ -200,9 +203,24 @@ def _signals(plan, log):
     return held, sampled, ticks, columns
 
 
+def _check_out(out):
+    """`out` must be a file name in an existing, writable folder (or one that can be made)."""
+    if out.is_dir():
+        raise ScenarioError("--out", f"{out} is a folder; give the name of the .ssp file to write")
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ScenarioError("--out", f"cannot write {out}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ScenarioError("--out", f"cannot write {out}: {parent} is not writable")
+
+
 def export_ssp(plan, out):
-    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines)."""
+    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines). The archive is
+    written beside `out` and renamed onto it, so a failed export leaves no half archive."""
     out = Path(out)
+    _check_out(out)
     scenario = plan.scenario
     log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
            f"step {plan.step:g} s ({plan.algorithm} here; the SSP leaves the master algorithm to the tool)"]
@@ -319,14 +337,24 @@ def export_ssp(plan, out):
         ssd = _xml(root)
         validate_ssd(ssd)
         log.append("SystemStructure.ssd validates against the SSP 1.0 schema (fmpy/ssp/schema)")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", ssd)
-            for arcname, data in parameter_sets.items():
-                zf.writestr(arcname, data)
-            for arcname, path in files.items():
-                zf.write(path, arcname)
-            zf.writestr("resources/export.log", "\n".join(log) + "\n")
+        partial = None
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            partial = out.parent / f".{out.name}.tmp-{os.getpid()}"
+            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+                zf.writestr("SystemStructure.ssd", ssd)
+                for arcname, data in parameter_sets.items():
+                    zf.writestr(arcname, data)
+                for arcname, path in files.items():
+                    zf.write(path, arcname)
+                zf.writestr("resources/export.log", "\n".join(log) + "\n")
+            os.replace(partial, out)
+            partial = None
+        except OSError as e:
+            raise ScenarioError("--out", f"cannot write {out}: {e.strerror or e}") from None
+        finally:
+            if partial is not None and partial.exists():
+                partial.unlink()
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return log

@@ -5,6 +5,7 @@ writes into their modelDescription and that the native build turns into C header
 read: only the ECU's needs its default design (scipy, about 1.5 s to import), which the other blocks' FMUs
 would otherwise pay at every load.
 """
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -37,12 +38,17 @@ class Var:
             self.attr = self.name.replace("[", "_").replace(",", "_").replace("]", "")
 
 
+POSITIVE_MIN = math.ulp(0.0)  # the smallest double above 0: rule "positive" as a declared min (FMI's min is inclusive)
+RULE_MIN = {"nonnegative": 0.0, "positive": POSITIVE_MIN}
+
+
 def params_vars(described, prefix=""):
-    """Parameter Vars from ``models.params.describe`` metadata."""
+    """Parameter Vars from ``models.params.describe`` metadata; a rule becomes the variable's declared min, so
+    that an importer checks it before the run."""
     out = []
     for name, meta in described.items():
         desc = meta["description"]
-        low = 0.0 if meta["rule"] == "nonnegative" else None
+        low = RULE_MIN.get(meta["rule"])
         out.append(Var(prefix + name, "parameter", meta["unit"], desc, float(meta["default"]), min=low))
     return out
 

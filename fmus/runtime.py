@@ -85,7 +85,7 @@ class BlockSlave(Fmi2Slave):
         if kind == "Real" and not math.isfinite(value):
             return f"{self.modelName}.{v.name} = {value}: must be finite"
         if kind == "Real" and v.min is not None and value < v.min:
-            return f"{self.modelName}.{v.name} = {value}: must be >= {v.min}"
+            return f"{self.modelName}.{v.name} = {value}: must be " + ("> 0" if v.min == math.ulp(0.0) else f">= {v.min}")
         if kind == "Real" and v.max is not None and value > v.max:
             return f"{self.modelName}.{v.name} = {value}: must be <= {v.max}"
         if kind == "Integer" and not 1 <= value <= len(v.enum):

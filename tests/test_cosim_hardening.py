@@ -119,12 +119,27 @@ def test_long_component_names_give_safe_file_names(tmp_path):
     assert len(names[1]) == len("x" * 89 + "-0123456789.png") and names[1].startswith("exx")
 
 
+def _past_the_checks(sets, **parameters):
+    """Run OBSERVER with column parameters the plan refuses (below the declared min), so that the FMU fails."""
+    plan = cosim.validate(cosim.load_scenario(OBSERVER, sets))
+    plan.components["column"].parameters.update(parameters)
+    return master.simulate(plan)
+
+
+def test_a_value_below_the_declared_min_is_refused_before_the_run(fmu_dir, capsys):
+    code, err = _cli(capsys, "validate", OBSERVER, "--set", "components.column.parameters.k=-1")
+    assert (code, err) == (2, "error: components.column.parameters.k: -1.0 is not > 0, as SteeringColumn.fmu "
+                              "declares for 'k' (min = 5e-324, the smallest double above 0)\n")
+    code, err = _cli(capsys, "validate", OBSERVER, "--set", "components.column.parameters.Bv=-0.5")
+    assert (code, err) == (2, "error: components.column.parameters.Bv: -0.5 is below the minimum 0 that "
+                              "SteeringColumn.fmu declares for 'Bv'\n")
+
+
 def test_failure_names_the_failing_fmus_own_reason():
     # the column fails; before, every FMI 2 log message went to the last instance created (the ECU)
     for backend in ("native", "python"):
-        sets = ["run.stop=0.05", "components.column.parameters.Jv=0"]
-        sets += [f"components.{c}.backend={backend}" for c in ("column", "ecu")]
-        r = cosim.run(OBSERVER, sets)
+        sets = ["run.stop=0.05"] + [f"components.{c}.backend={backend}" for c in ("column", "ecu")]
+        r = _past_the_checks(sets, Jv=0.0)
         assert r.status == "failed"
         assert r.error.startswith("column: fmi2"), r.error
         log = r.error.partition("; FMU log: ")[2]
@@ -137,7 +152,7 @@ def test_after_a_failure_only_calls_the_state_allows(monkeypatch):
     raw = master.Instance.raw
     monkeypatch.setattr(master.Instance, "raw", lambda self, name: calls.append((self.name, self.mode, name))
                         or raw(self, name))
-    r = cosim.run(OBSERVER, ["run.stop=0.05", "components.column.parameters.Jv=0"])
+    r = _past_the_checks(["run.stop=0.05"], Jv=0.0)
     assert r.status == "failed"
     ends = [c for c in calls if c[2].endswith(("Terminate", "FreeInstance"))]
     assert ("ecu", "initialization", "fmi2FreeInstance") in ends and ("column", "initialization", "fmi2FreeInstance") in ends
