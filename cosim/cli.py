@@ -4,9 +4,11 @@ sweep} ...
 `run` and `validate` also take an SSP archive (system.ssp) in place of a scenario YAML.
 
 Subcommands live in the COMMANDS table: name -> (help, add_arguments(parser), handler(args) -> exit code).
-Exit codes: 0 ok, 1 run failure (or not a drop-in), 2 user error (printed as 'error: <message>').
+Exit codes: 0 ok, 1 run failure or timeout (or not a drop-in), 2 user error (printed as 'error: <message>'),
+130 interrupted (Ctrl-C).
 """
 import argparse
+import os
 import sys
 import time as clock
 from pathlib import Path
@@ -41,16 +43,44 @@ class Progress:
 
 
 def _load(args, more=()):
-    """The scenario file (YAML or .ssp) of args with its --set overrides and then `more`."""
-    from .scenario import load_scenario
+    """The scenario file (YAML or .ssp) of args with its --set overrides and then `more`; --timeout and --isolate
+    (where the command has them) set run.timeout and every component's isolate."""
+    from .scenario import load_scenario, validate_data
     overrides = (getattr(args, "set", None) or []) + list(more)
+    if getattr(args, "timeout", None) is not None:
+        overrides.append(f"run.timeout={args.timeout!r}")
     if str(args.scenario).endswith(".ssp"):
         from .ssp_import import load_ssp
         scenario = load_ssp(args.scenario, overrides or None)
         for w in scenario.ssp_warnings:
             print(f"warning: {w}", file=sys.stderr)
-        return scenario
-    return load_scenario(args.scenario, overrides or None)
+    else:
+        scenario = load_scenario(args.scenario, overrides or None)
+    if getattr(args, "isolate", False):
+        for spec in scenario.data["components"].values():
+            spec["isolate"] = True
+        validate_data(scenario.data)
+    return scenario
+
+
+def _seconds(text):
+    """--timeout: a number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got '{text}'") from None
+    from .stopping import MAX_TIMEOUT
+    if not 0 < value <= MAX_TIMEOUT:
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_TIMEOUT:g} seconds, got {text}")
+    return value
+
+
+def _add_reliability(p, what="the run"):
+    p.add_argument("--timeout", type=_seconds, metavar="SECONDS",
+                   help=f"stop {what} after this many seconds of wall time (sets run.timeout)")
+    p.add_argument("--isolate", action="store_true",
+                   help="run every FMU in a worker process of its own: a crash is reported by name, a hang is "
+                        "killed at the timeout, the rows so far are kept")
 
 
 # run -------------------------------------------------------------------------------------------------------------
@@ -61,12 +91,42 @@ def _add_run(p):
                    help="override a scenario key (dotted path, value parsed as YAML); repeatable")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_reliability(p)
+
+
+def _hung(out, plan):
+    """StopRequest.on_hang of `run`: the loop is stuck in an FMU call past the timeout. Write the rows recorded so
+    far and end the process (the stuck call cannot be interrupted in this process)."""
+    from .results import write_all
+
+    def on_hang(stop):
+        result = stop.partial()
+        last = float(result.time[-1]) if len(result.time) else plan.start
+        result.status = "timeout"
+        result.error = (f"run.timeout: no step boundary reached {stop.grace:g} s after the {stop.timeout:g} s "
+                        f"timeout: an FMU call has not returned (rows kept up to t = {last:.6g}); with --isolate a "
+                        f"hung FMU is killed at the timeout and named")
+        result.simulated_time = last - plan.start
+        try:
+            write_all(result, out, plots=False)
+        finally:
+            print(f"error: {result.error}", file=sys.stderr, flush=True)
+            _cleanup()
+            os._exit(1)
+    return on_hang
+
+
+def _cleanup():
+    """Remove what this process unpacked (SSP imports); python -m cosim also removes the extracted FMUs."""
+    if "cosim.ssp_import" in sys.modules:
+        sys.modules["cosim.ssp_import"].remove_unpacked()
 
 
 def _run(args):
     from .master import simulate
     from .plan import build_plan
     from .results import check_out_dir, write_all
+    from .stopping import StopRequest
     from .units import recorded_units
     wall0 = clock.perf_counter()
     scenario = _load(args)
@@ -75,7 +135,8 @@ def _run(args):
     check_out_dir(out)
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    result = simulate(plan, progress=Progress(not args.quiet))
+    stop = StopRequest(plan.timeout, on_hang=_hung(out, plan))
+    result = simulate(plan, progress=Progress(not args.quiet), stop=stop)
     result.units = recorded_units(plan)
     write_all(result, out, plots=not args.no_plots)
     wall = clock.perf_counter() - wall0
@@ -85,9 +146,12 @@ def _run(args):
               f"real-time factor of the loop {result.simulated_time / max(result.loop_time, 1e-12):.1f}) -> {out}")
         for name, value in result.metrics.items():
             print(f"  {name} = {value:.6g}")
-    if result.status == "failed":
+    if result.status in ("failed", "timeout"):
         print(f"error: {result.error}", file=sys.stderr)
         return 1
+    if result.status == "interrupted":
+        print(f"error: {result.error}", file=sys.stderr)
+        return 130
     if result.status == "terminated":
         print(f"note: {result.error}", file=sys.stderr)
     return 0
@@ -142,14 +206,36 @@ def _add_certify(p):
     p.add_argument("block", help="block name with a contract and reference cases")
     p.add_argument("fmu")
     p.add_argument("--ports", help="port map: YAML/JSON file or inline contract=fmu_var,...")
+    _add_reliability(p, "each reference case")
 
 
 def _certify(args):
     from .blocks import parse_port_map
     from .certify import certify, format_certify
-    results = certify(args.block, args.fmu, parse_port_map(args.ports))
+    ports = parse_port_map(args.ports)
+    if args.timeout is None and not args.isolate:
+        results = certify(args.block, args.fmu, ports)
+    else:
+        results = certify_isolated(args.block, args.fmu, ports, args.timeout)
     print(format_certify(args.block, args.fmu, results))
     return 0 if all(r.passed for r in results) else 1
+
+
+def certify_isolated(block, fmu, ports, timeout=None):
+    """certify with each reference case in a child process of its own (cosim.isolation.call_out_of_process): a
+    case whose FMU crashes, or that takes longer than `timeout` seconds, fails with the reason; the others run."""
+    from . import coupling
+    from .blocks import contract
+    from .certify import CaseResult, case_names, run_case
+    from .isolation import ChildLost, call_out_of_process
+    coupling.check_port_map(ports, contract(block, "block"), "--ports")
+    results = []
+    for name in case_names(block):
+        try:
+            results.append(call_out_of_process(run_case, block, fmu, ports, name, timeout=timeout))
+        except ChildLost as lost:
+            results.append(CaseResult(name, False, problem=f"the case {lost.detail}"))
+    return results
 
 
 # bench -----------------------------------------------------------------------------------------------------------
@@ -318,3 +404,5 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    finally:
+        _cleanup()

@@ -16,6 +16,8 @@ from .fmu import type_family
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
 EARLY_RETURN = 101        # pseudo status: an FMI 3 FMU returned early, which the master does not allow
+TIMED_OUT = 102           # pseudo status: an isolated FMU did not answer by the deadline; its process was killed
+CRASHED = 103             # pseudo status: the process of an isolated FMU died during the call
 FREE_AFTER_FATAL = False  # see Instance.close
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
@@ -48,7 +50,7 @@ def access(info, var):
 class Instance:
     """One FMU instance: the fmpy object, its raw FMI functions and the captured log messages."""
 
-    def __init__(self, component):
+    def __init__(self, component, stop=None):
         self.component = component
         self.name = component.name
         info = component.info
@@ -60,19 +62,30 @@ class Instance:
         self.log = deque(maxlen=200)
         self.dead = False      # after fatal only freeInstance is allowed
         self.failed = False    # after error: no terminate
+        self.failure = None    # the first FmiFailure of a discard, error or fatal status
         self.instantiated = False
         self.mode = None       # FMI state reached: 'instantiated', 'initialization', 'step'
         self.log_token = None
         self.unzip = None
         self.fmu = None
+        self.isolated = bool(getattr(component, "isolate", False))
         try:
             self.unzip = loaded.extracted(component.path)  # once per process: the binary is loaded once
+            if self.isolated:   # a worker process loads the binary (cosim.isolation)
+                from .isolation import IsolatedFmu, WorkerLost
+                try:
+                    self.fmu = IsolatedFmu(self, self.unzip, stop)
+                except WorkerLost as lost:
+                    raise FmiFailure(self, "load", lost.status, detail=lost.detail) from None
+                return
             if self.model_exchange:
                 cls, identifier = (FMU2Model, FMU3Model)[self.version - 2], md.modelExchange.modelIdentifier
             else:
                 cls, identifier = (FMU2Slave, FMU3Slave)[self.version - 2], md.coSimulation.modelIdentifier
             self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=identifier,
                            instanceName=component.name)
+        except FmiFailure:
+            raise
         except Exception as e:
             raise FmiFailure(self, "load", 3, detail=str(e)) from None
 
@@ -90,7 +103,9 @@ class Instance:
     def instantiate(self):
         """Instantiate with logging on; every log message lands in self.log (the last 200 are kept)."""
         try:
-            if self.version == 2:
+            if self.isolated:
+                self.fmu.instantiate()
+            elif self.version == 2:
                 callbacks, self.log_token = loaded.fmi2_callbacks(self._record)  # this instance's messages only
                 self._callbacks = callbacks  # keep alive
                 self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
@@ -98,7 +113,8 @@ class Instance:
                 self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
                                      self._record(status, category, message))
         except Exception as e:
-            raise FmiFailure(self, f"{self.prefix}Instantiate", 3, detail=str(e)) from None
+            status, detail = getattr(e, "status", 3), getattr(e, "detail", None) or str(e)
+            raise FmiFailure(self, f"{self.prefix}Instantiate", status, detail=detail) from None
         self.handle = self.fmu.component
         self.instantiated = True
         self.mode = "instantiated"
@@ -114,7 +130,11 @@ class Instance:
                 self.dead = True
             elif status == 3:
                 self.failed = True
-            raise FmiFailure(self, function, status, t)
+            detail = self.fmu.worker.lost.detail if status in (TIMED_OUT, CRASHED) and self.isolated else None
+            failure = FmiFailure(self, function, status, t, detail)
+            if self.failure is None:
+                self.failure = failure
+            raise failure
 
     def set_values(self, values, t=None):
         """Set {variable: typed value} (parameters, start values, events): one call per access type."""
@@ -128,7 +148,8 @@ class Instance:
             buf = (ctype * n)(*vals)
             name = f"{self.prefix}Set{kind}"
             args = (self.handle, vrs, n, buf) + ((n,) if self.version == 3 else ())
-            self.check(name, self.raw(name)(*args), t)
+            setter = self.fmu.call_now(name) if self.isolated else self.raw(name)   # answered now, not deferred
+            self.check(name, setter(*args), t)
 
     def setup(self, start, stop, t=None):
         """setupExperiment (FMI 2) and enterInitializationMode."""
@@ -189,6 +210,9 @@ class Instance:
         (cosim.loaded): unloading a pythonfmu binary and exiting later corrupted the heap ("corrupted
         double-linked list"), and reloading one crashed.
         """
+        if self.isolated and self.fmu is not None and (self.dead or self.fmu.worker.lost is not None):
+            self.fmu.shutdown()    # the worker is gone, or its FMU is dead: nothing to terminate or free
+            return
         if self.dead and not FREE_AFTER_FATAL:
             return
         try:
@@ -205,6 +229,8 @@ class Instance:
             self.instantiated = False
             if self.log_token is not None:
                 loaded.release(self.log_token)
+            if self.isolated and self.fmu is not None:
+                self.fmu.shutdown()
 
 
 def failure_text(failure, t):
@@ -215,9 +241,16 @@ def failure_text(failure, t):
         return f"{failure.function}{when}: {failure.detail}"
     status = STATUS[failure.status] if 0 <= failure.status < len(STATUS) else str(failure.status)
     text = f"{inst.name}: {failure.function} returned {status}{when}"
+    if failure.status in (TIMED_OUT, CRASHED):   # an isolated FMU's process: the detail says what happened
+        verb = "did not return" if failure.status == TIMED_OUT else "crashed"
+        return f"{inst.name}: {failure.function} {verb}{when}: {failure.detail}" + _log_text(inst)
     if failure.detail:
         text += f" ({failure.detail})"
+    return text + _log_text(inst)
+
+
+def _log_text(inst):
     messages = inst.errors()
     if messages:
-        text += "; FMU log: " + " | ".join(m.replace("\n", " ")[-300:] for m in messages)
-    return text
+        return "; FMU log: " + " | ".join(m.replace("\n", " ")[-300:] for m in messages)
+    return ""

@@ -27,6 +27,7 @@ import numpy as np
 from .instance import access
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
 from .observers import FINITE, LIMIT, Progress
+from .stopping import STOPPED
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
 BUILD_DIR = Path(__file__).resolve().parent / "build"
@@ -36,6 +37,7 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibil
 SEGMENT_DONE, RUN_DONE, FMI_FAILED, ABORTED = 0, 1, 2, 3
 SLOPE_KINDS = {"signal": 0, "stepped": 1, "own": 2, "last_two": 3}   # kernel.c SLOPE_*
 CALLS = ("set", "step", "get")
+SEGMENT = 4096     # most ticks per kernel call: a stop request (Ctrl-C, timeout) is seen between calls
 
 
 class _Slave(Structure):
@@ -134,6 +136,9 @@ def path(plan):
         return "python", "run.kernel is false"
     if plan.me_order:
         return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
+    isolated = [n for n, c in plan.components.items() if c.isolate]
+    if isolated:
+        return "python", f"isolated components ({', '.join(isolated)}) are called in their worker processes from Python"
     if plan.real_time:
         return "python", "run.real_time paces every step from Python"
     if plan.step_control:
@@ -294,8 +299,9 @@ class CompiledLoop:
             function = names[0] if call == "set" else names[1]
         return inst.name, function, int(p.fail_status)
 
-    def __call__(self, progress=None):
-        """Run the loop; returns (steps done, None or (component, function, status)) as cosim.master._loop."""
+    def __call__(self, progress=None, stop=None):
+        """Run the loop; returns (steps done, None or (component, function, status)) as cosim.master._loop.
+        stop: a cosim.stopping.StopRequest, looked at between kernel calls (at most SEGMENT ticks apart)."""
         plan, layout, p, lib = self.plan, self.layout, self.p, library()
         t0, h, steps = plan.start, plan.step, plan.steps
         events = TimedEvents(plan, self.instances, layout)
@@ -321,6 +327,7 @@ class CompiledLoop:
                     end = min(end, events.next)
                 if ticker.next >= n:
                     end = min(end, ticker.next + 1)
+                end = min(end, n + SEGMENT)
                 outcome = lib.kernel_run(byref(p), n, end, byref(reached))
                 n = reached.value
                 if outcome == RUN_DONE:
@@ -331,6 +338,8 @@ class CompiledLoop:
                     return n, (LIMIT, int(p.fail_column), None)
                 if n - 1 == ticker.next:
                     ticker.at((n - 1) / steps, t0 + (n - 1) * h)
+                if stop is not None and stop.reason is not None:
+                    return n, (STOPPED, stop.reason, None)
         finally:
             self.recorder.row = p.row
         if progress:

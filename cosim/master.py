@@ -20,17 +20,27 @@ from .model_exchange import PARTITION, Partition
 from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
 from .pacing import make_pacer
 from .results import Result
+from .stopping import STOPPED, StopRequest
 from . import iteration, step_control
 
 __all__ = ["simulate", "FmiFailure", "Instance"]
 
 
-def simulate(plan, progress=None):
-    """Run a checked Plan; returns a cosim.results.Result (status 'ok', 'failed' or 'terminated').
+def simulate(plan, progress=None, stop=None):
+    """Run a checked Plan; returns a cosim.results.Result (status 'ok', 'failed', 'terminated', 'interrupted' or
+    'timeout').
 
     progress: optional callable(fraction, t) called about 200 times during the run.
-    An FMU failure (discard, error, fatal) stops the run; rows recorded so far are kept.
+    stop: a cosim.stopping.StopRequest (default: one with the plan's run.timeout); Ctrl-C or the timeout stop
+    the run at the next step boundary. An FMU failure (discard, error, fatal) stops the run; rows recorded so far
+    are kept.
     """
+    stop = stop if stop is not None else StopRequest(plan.timeout)
+    with stop.watching():
+        return _simulate(plan, progress, stop)
+
+
+def _simulate(plan, progress, stop):
     wall0 = clock.perf_counter()
     columns = [c for c, _, _ in plan.outputs]
     instances = []
@@ -43,9 +53,27 @@ def simulate(plan, progress=None):
     pacer = None
     step_stats = None
     algorithm = None
+    compiled = None
+
+    def result():
+        """The Result of what is recorded so far (also called from the timeout's timer thread)."""
+        count = compiled.p.row if compiled is not None and recorder is not None else (recorder.row if recorder else 0)
+        rows = recorder.rows[:count] if recorder else np.zeros((0, len(columns) + 1))
+        macro_steps = step_stats["steps_taken"] if step_stats else steps_done   # steps_done counts run.step ticks
+        out = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
+                     error=error, steps=macro_steps, simulated_time=steps_done * plan.step,
+                     run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
+                     scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
+        out.metrics = metrics(plan, out)
+        out.step_control = step_stats
+        out.iteration = getattr(algorithm, "stats", None)
+        if pacer is not None:
+            out.pacing = pacer.summary()
+        return out
+    stop.partial = result
     try:
         for name in plan.components:
-            instances.append(Instance(plan.components[name]))
+            instances.append(Instance(plan.components[name], stop))
         by_name = {i.name: i for i in instances}
         layout, recorder, warning = start(plan, instances)
         if warning:
@@ -66,33 +94,23 @@ def simulate(plan, progress=None):
         loop0 = clock.perf_counter()
         if plan.step_control:
             steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,
-                                                                progress, pacer)
+                                                                progress, pacer, stop)
         elif compiled is not None:
-            steps_done, failure = compiled(progress)
+            steps_done, failure = compiled(progress, stop)
         else:
-            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer)
+            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer, stop)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         if failure is not None:
-            status, error = _failure(failure, plan, by_name, recorder, columns, t_now)
+            status, error = _failure(failure, plan, by_name, recorder, columns, t_now, stop)
     except FmiFailure as f:
         status, error = "failed", failure_text(f, f.time)
     finally:
         getattr(algorithm, "close", lambda: None)()   # frees saved FMU states before the instances
         for inst in reversed(instances):
             inst.close()
-    rows = recorder.rows[:recorder.row] if recorder else np.zeros((0, len(columns) + 1))
-    macro_steps = step_stats["steps_taken"] if step_stats else steps_done   # steps_done counts run.step ticks
-    result = Result(columns=columns, time=rows[:, 0].copy(), data=rows[:, 1:].copy(), status=status,
-                    error=error, steps=macro_steps, simulated_time=steps_done * plan.step,
-                    run_time=clock.perf_counter() - wall0, loop_time=loop_time, warnings=warnings,
-                    scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step)
-    result.metrics = metrics(plan, result)
-    result.step_control = step_stats
-    result.iteration = getattr(algorithm, "stats", None)
-    if pacer is not None:
-        result.pacing = pacer.summary()
-    return result
+    compiled = None           # recorder.row holds the kernel's row count now
+    return result()
 
 
 def start(plan, instances):
@@ -126,11 +144,13 @@ def _partition(plan, instances, layout):
     return partition
 
 
-def _failure(failure, plan, instances, recorder, columns, t_now):
+def _failure(failure, plan, instances, recorder, columns, t_now, stop):
     """(status, error text) of a loop that stopped on `failure`: (who, function, status) or an FmiFailure."""
     if isinstance(failure, FmiFailure):
         return "failed", failure_text(failure, failure.time)
     who, function, code = failure
+    if who == STOPPED:
+        return function, stop.message(t_now)
     if who == LIMIT:
         row = recorder.rows[recorder.row - 1]
         return "failed", AbortCheck(plan.abort_above).message(columns[function], row[1 + function], row[0])
@@ -169,10 +189,12 @@ def _initialize(plan, instances, layout):
             f"(largest change {float(np.max(change)):.3g})")
 
 
-def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
+def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, stop=None):
     """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure).
 
-    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing)."""
+    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing); stop: a
+    cosim.stopping.StopRequest, looked at before every step."""
+    stop = stop if stop is not None else StopRequest()
     t0, h, steps = plan.start, plan.step, plan.steps
     events = TimedEvents(plan, instances, layout)
     signals_at = Signals(plan, layout).at if layout.signals else None
@@ -196,6 +218,8 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None):
                 return n, failure
         if n == steps:
             break
+        if stop.reason is not None:
+            return n, (STOPPED, stop.reason, None)
         try:
             failure = step(t, n + 1 == next_row)
         except FmiFailure as f:       # raised inside the Model Exchange partition

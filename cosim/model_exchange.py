@@ -52,6 +52,8 @@ class MeModel:
         self._fn = {k: inst.raw(v) for k, v in self._names.items()}
 
     def call(self, key, *args, t=None):
+        if self.inst.failure is not None:   # after an error or fatal the FMU gets no more calls; its first error
+            raise self.inst.failure         # is the one reported (a solver retries after a failed evaluation)
         self.inst.check(self._names[key], self._fn[key](self.handle, *args), t)
 
     def set_time(self, t):
@@ -153,6 +155,9 @@ class Partition:
     def propagate(self, t):
         """Resolve the connections among the ME instances at time t (states and time already set)."""
         store = self.store
+        for m in self.models:
+            if m.inst.failure is not None:
+                raise m.inst.failure
         if len(self.signal_slots):
             self._signals_at(t)
         for sweep in range(self.settings["loop_iterations"]):

@@ -18,6 +18,7 @@ from .errors import ScenarioError
 from .instance import FmiFailure
 from .manipulators import TimedEvents, signals_into_store
 from .observers import AbortCheck, Progress
+from .stopping import STOPPED
 
 SAFETY = 0.9            # aim below the tolerance
 GROW, SHRINK = 2.0, 0.2  # largest growth and shrink factor of the step from one step to the next
@@ -129,7 +130,7 @@ def _next_size(ticks, error, lo, hi):
     return int(min(hi, max(lo, int(ticks * factor))))
 
 
-def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None):
+def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None, stop=None):
     """The step-controlled loop; returns (ticks done, None or a failure as cosim.master._loop, statistics).
 
     algorithm: the plan's, over slaves that may be rolled back and whose doStep has the size size[0] (in
@@ -174,6 +175,8 @@ def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None
                     return n, failure, stats
             if n == steps:
                 break
+            if stop is not None and stop.reason is not None:
+                return n, (STOPPED, stop.reason, None), stats
             bound = min(next_row, events.next if events.next > n else steps, steps) - n
             ticks = min(ticks, bound)
             snapshot.save(t)
