@@ -285,7 +285,7 @@ def _export_ssp(args):
 
 # sweep -----------------------------------------------------------------------------------------------------------
 def _add_sweep(p):
-    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("scenario", help="scenario YAML file or SSP archive")
     p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
                    help="sweep a scenario key over these values (YAML; commas inside [...] stay); repeatable: product")
     p.add_argument("--samples", nargs="+", metavar="N KEY=DIST",
@@ -297,6 +297,10 @@ def _add_sweep(p):
     p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key in every case")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--max-cases", type=int, default=None, metavar="N",
+                   help="refuse a sweep of more than N cases (default 10000)")
+    p.add_argument("--allow-failures", action="store_true", help="exit 0 even when some cases failed")
+    _add_reliability(p, "each case")
     p.add_argument("--time-workers", metavar="N1,N2",
                    help="benchmark: run the sweep on LocalClusters of these worker counts in turn, print the speed-up")
     p.add_argument("--repeat", type=int, default=3, help="runs per worker count of --time-workers (default 3)")
@@ -305,25 +309,31 @@ def _add_sweep(p):
 def _sweep(args):
     from .plan import build_plan
     from .scenario import parse_override
-    from .sweep import Cluster, make_cases, parse_grid, parse_samples, per_worker, spread, sweep
+    from .sweep import (MAX_CASES, Cluster, check_count, check_keys, check_seed, make_cases, parse_grid,
+                        parse_samples, per_worker, prepare, spread, sweep)
     if not args.grid and not args.samples:
         raise ScenarioError("sweep", "give --grid KEY=V1,V2,... and/or --samples N KEY=DIST")
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    limit = MAX_CASES if args.max_cases is None else args.max_cases
+    if limit < 1:
+        raise ScenarioError("--max-cases", f"must be >= 1, got {limit}")
+    check_seed(args.seed)
     count, dists = parse_samples(args.samples)
     grid = parse_grid(args.grid)
     overrides = dict(parse_override(o) for o in args.set or [])
+    check_keys(grid, dists, overrides)
+    check_count(grid, count, limit)
     out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
+    from .sweep import check_out
+    check_out(out)
     wall0 = clock.perf_counter()
+    scenario = _load(args)
+    cases = make_cases(build_plan(scenario), grid, count, dists, args.seed)
+    prepared = prepare(scenario, cases)     # every case checked before the cluster starts
     if args.time_workers:
-        return _time_workers(args, grid, count, dists, overrides, out)
-    cluster = Cluster(args.scheduler, args.workers)      # comes up while the scenario is checked
-    try:
-        cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
-    except BaseException:
-        cluster.close()
-        raise
-    table = sweep(args.scenario, cases, out, overrides, cluster, not args.quiet)
+        return _time_workers(args, prepared, out)
+    table, interrupted = sweep(prepared, out, Cluster(args.scheduler, args.workers), not args.quiet, args.timeout)
     failed = [row for row in table if row["status"] != "ok"]
     workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
     print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "
@@ -331,17 +341,23 @@ def _sweep(args):
     for pid, times in per_worker(table).items():
         print(f"  worker {pid}: {len(times)} cases, first {times[0]:.2f} s, then median "
               f"{median_high(times[1:]) if len(times) > 1 else float('nan'):.2f} s per case")
-    for name, (lo, mean, hi, std) in spread(table, cases).items():
+    for name, (lo, mean, hi, std) in (spread(table, cases).items() if table else ()):
         print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
     for row in failed[:5]:
         print(f"  case {row['case']} {row['status']}: {row['error']}", file=sys.stderr)
+    if interrupted:
+        print(f"error: interrupted (Ctrl-C): the table holds the {len(table)} of {len(cases)} cases that "
+              f"finished", file=sys.stderr)
+        return 130
+    if failed and not args.allow_failures:
+        print(f"error: {len(failed)} of {len(table)} cases failed (--allow-failures to exit 0)", file=sys.stderr)
+        return 1
     return 0
 
 
-def _time_workers(args, grid, count, dists, overrides, out):
+def _time_workers(args, prepared, out):
     """The sweep benchmark: the same cases on LocalClusters of each worker count in turn."""
-    from .plan import build_plan
-    from .sweep import make_cases, time_workers
+    from .sweep import time_workers
     try:
         counts = [int(x) for x in args.time_workers.split(",")]
     except ValueError:
@@ -350,9 +366,9 @@ def _time_workers(args, grid, count, dists, overrides, out):
         raise ScenarioError("--repeat", f"must be >= 1, got {args.repeat}")
     if len(counts) < 2 or min(counts) < 1:
         raise ScenarioError("--time-workers", f"give two or more worker counts >= 1, got '{args.time_workers}'")
-    cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
-    times = time_workers(args.scenario, cases, out, overrides, counts, args.repeat)
-    print(f"{len(cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster start-up:")
+    times = time_workers(prepared, out, counts, args.repeat)
+    print(f"{len(prepared.cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster "
+          f"start-up:")
     for n, t in times.items():
         print(f"  {n} workers: median {median_high(t):.2f} s (runs: {', '.join(f'{x:.2f}' for x in t)})")
     first = times[counts[0]]

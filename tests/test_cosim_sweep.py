@@ -56,8 +56,9 @@ def test_speed_sweep_on_a_local_cluster_matches_the_seven_tire_run_and_records_f
     r = run_cli("sweep", SCENARIOS / "tire_speed.yaml", "--grid", "inputs[2].value=0.5,10,30",
                 "--grid", "run.abort_above=1e-12,1e6", "--set", f"run.stop={STOP}", "--workers", "2",
                 "--out", out, timeout=300)
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 1, r.stderr      # some cases failed (--allow-failures: 0)
     assert "6 cases (3 failed) on 2 worker processes" in r.stdout
+    assert r.stderr.endswith("error: 3 of 6 cases failed (--allow-failures to exit 0)\n"), r.stderr
     import pyarrow.parquet as pq
     table = pq.read_table(out / "sweep.parquet").to_pylist()
     with open(out / "sweep.csv") as f:
