@@ -135,6 +135,8 @@ class Archive:
         if name in self.duplicates:
             raise ScenarioError(key, f"source '{source}': the archive holds several entries named '{name}'")
         info = self.entries.get(name)
+        if info is None and (name + "/" in self.entries or any(n.startswith(name + "/") for n in self.entries)):
+            raise ScenarioError(key, f"'{source}' is a folder in the archive, not a file")
         if info is None:
             raise ScenarioError(key, f"'{source}' is not in the archive")
         if info.is_dir():
@@ -161,10 +163,10 @@ class Archive:
         except Exception as e:        # encrypted, unknown compression method, bad local header
             raise ScenarioError(key, f"cannot unpack '{name}' ({_reason(e)})") from None
 
-    def read(self, name, key, limit=MAX_XML_BYTES):
-        """The bytes of an entry, at most `limit`."""
+    def read(self, name, key):
+        """The bytes of an entry, an XML document: at most MAX_XML_BYTES."""
         info = self.entries[name]
-        self._check_size(info, key, limit)
+        self._check_size(info, key, MAX_XML_BYTES)
         with self._open(name, key) as f:
             try:
                 return f.read()
@@ -189,8 +191,28 @@ def _reason(error):
     return f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
 
 
+def _doctype_first(data):
+    """True when the prolog of `data` (after the declaration, comments and processing instructions) holds a
+    DOCTYPE: refused before the parser sees its entity declarations."""
+    i = 3 if data.startswith(b"\xef\xbb\xbf") else 0
+    while True:
+        while i < len(data) and data[i:i + 1].isspace():
+            i += 1
+        for opening, closing in ((b"<?", b"?>"), (b"<!--", b"-->")):
+            if data.startswith(opening, i):
+                end = data.find(closing, i)
+                if end < 0:
+                    return False
+                i = end + len(closing)
+                break
+        else:
+            return data.startswith(b"<!DOCTYPE", i)
+
+
 def parse_xml(data, what):
-    """An XML document from untrusted bytes: no entities resolved, no DTD, no network; errors name `what`."""
+    """An XML document from untrusted bytes: no DOCTYPE (so no entity and no DTD), no network; errors name `what`."""
+    if _doctype_first(data):
+        raise ScenarioError(what, "has a DOCTYPE declaration; DTDs and entities are not allowed in SSP files")
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
                              remove_comments=False)
     try:
