@@ -23,12 +23,13 @@ MAX_TIMEOUT = 1e7       # seconds (about 116 days): a longer timeout is a mistak
 class StopRequest:
     """Why a run should stop at its next step boundary: None, 'interrupted' or 'timeout'.
 
-    timeout: seconds from watching() on (None: none). deadline: the monotonic time it expires (or None), which
+    timeout: seconds from watching() on, or from `started` (None: none). deadline: the monotonic time it expires (or None), which
     out-of-process components (cosim.isolation) wait on. partial: set by the master to a callable returning the
     Result of what is recorded so far; on_hang(request): called from the timer thread when the loop is hung."""
 
-    def __init__(self, timeout=None, on_hang=None, grace=HANG_GRACE):
+    def __init__(self, timeout=None, on_hang=None, grace=HANG_GRACE, started=None):
         self.timeout = timeout
+        self.started = started          # the monotonic time the timeout counts from (default: watching())
         self.on_hang = on_hang
         self.grace = grace
         self.reason = None
@@ -74,8 +75,8 @@ class _Watch:
     def __enter__(self):
         r = self.request
         if r.timeout is not None:
-            r.deadline = clock.monotonic() + r.timeout
-            r._timer = threading.Timer(r.timeout, r._expired)
+            r.deadline = (clock.monotonic() if r.started is None else r.started) + r.timeout
+            r._timer = threading.Timer(max(0.0, r.deadline - clock.monotonic()), r._expired)
             r._timer.daemon = True
             r._timer.start()
         if threading.current_thread() is threading.main_thread():

@@ -45,7 +45,7 @@ from .errors import ScenarioError
 from .scenario import parse_yaml
 
 MAX_CASES = 10_000        # cases of one sweep (--max-cases)
-HANG_MARGIN = 10.0        # seconds past a case's timeout (and HANG_GRACE) after which its worker is restarted
+HANG_MARGIN = 5.0         # seconds past a case's timeout (and HANG_GRACE) after which its worker is restarted
 POLL = 0.5                # seconds between looks at the running cases when a timeout is set
 DIST = re.compile(r"^\s*(uniform|normal|tolerance)\s*\(([^()]*)\)\s*$")
 ARITY = {"uniform": 2, "normal": 2, "tolerance": 1}
@@ -389,13 +389,13 @@ def run_case(bundle, data):
     from .scenario import from_dict
     from .stopping import StopRequest
     wall0 = clock.perf_counter()
+    started = clock.monotonic()
     row = {"status": "failed", "error": None, "metrics": {}, "steps": 0, "worker_pid": os.getpid()}
     files = {}
     try:
         scenario = from_dict(data, base_dir=unpacked(bundle))
         plan = build_plan(scenario)
-        timeout = None if plan.timeout is None else max(1e-3, plan.timeout - (clock.perf_counter() - wall0))
-        result = simulate(plan, stop=StopRequest(timeout))   # the case's timeout counts from its start here
+        result = simulate(plan, stop=StopRequest(plan.timeout, started=started))   # counted from the case's start
         result.metrics = {k: v for k, v in result.metrics.items()}
         with tempfile.TemporaryDirectory(prefix="cosim-case-") as folder:
             written = write_all(result, Path(folder) / "case", plots=False)

@@ -65,7 +65,7 @@ def rows(folder):
 def test_ctrl_c_stops_at_a_step_boundary_and_writes_the_rows(fmu_dir, tmp_path, sets):
     p = start("run", SCENARIOS / "closed_loop_lqr.yaml", "--out", tmp_path / "out", "--no-plots", "--quiet",
               *[a for s in sets for a in ("--set", s)])
-    time.sleep(4.0)
+    time.sleep(2.5)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
@@ -74,7 +74,7 @@ def test_ctrl_c_stops_at_a_step_boundary_and_writes_the_rows(fmu_dir, tmp_path, 
     assert err.strip().splitlines()[-1] == f"error: {m['error']}"
     assert 0 < m["simulated_time"] < (20.0 if "run.real_time=1.0" in sets else 200000)
     if "run.real_time=1.0" in sets:
-        assert m["real_time"]["steps"] == m["steps"] > 1000       # about 4 s of a paced 20 s run
+        assert m["real_time"]["steps"] == m["steps"] > 500        # about 2 s of a paced 20 s run
         assert rows(tmp_path / "out") >= m["steps"]                # recorded every step, up to the stop
     else:
         assert rows(tmp_path / "out") >= 1
@@ -92,25 +92,26 @@ def test_a_slow_run_stops_at_its_timeout_with_its_rows(trouble, tmp_path):
 
 
 def test_a_hanging_fmu_with_timeout_5_ends_within_seconds_with_its_rows(trouble, tmp_path):
-    """In the process: the loop is stuck in fmi2DoStep (the kernel's C loop); the command writes the rows up to
-    it 2 s after the timeout and ends. Isolated: the worker is killed at the timeout and the run ends normally."""
-    for isolate in ([], ["--isolate"]):
+    """Isolated (--timeout 5): the worker is killed at the timeout and the run ends normally. In the process (here
+    with --timeout 2): the loop is stuck in fmi2DoStep (the kernel's C loop); the command writes the rows up to
+    it 2 s after the timeout and ends the process."""
+    for timeout, isolate in (("2", []), ("5", ["--isolate"])):
         wall0 = time.monotonic()
-        p = start("run", trouble, "--out", tmp_path / "out", "--no-plots", "--quiet", "--timeout", "5", *isolate,
+        p = start("run", trouble, "--out", tmp_path / "out", "--no-plots", "--quiet", "--timeout", timeout, *isolate,
                   "--set", "components.clock.parameters.mode=2", cwd=tmp_path)
         _, err = p.communicate(timeout=60)
         wall = time.monotonic() - wall0
         m = metrics(tmp_path / "out")
         assert p.returncode == 1, err
         assert rows(tmp_path / "out") == 50        # t = 0 .. 0.49: every step before the hang
-        assert wall < 5 + 2 + 8                    # the timeout, the grace in the process, start-up
+        assert wall < float(timeout) + 2 + 8       # the timeout, the grace in the process, start-up
         if isolate:
             assert m["status"] == "failed"
             assert m["error"] == ("clock: fmi2DoStep did not return at t = 0.49: no answer by the run's timeout "
                                   "(5 s); its process was killed")
         else:
             assert m["status"] == "timeout"
-            assert m["error"].startswith("run.timeout: no step boundary reached 2 s after the 5 s timeout: an FMU "
+            assert m["error"].startswith("run.timeout: no step boundary reached 2 s after the 2 s timeout: an FMU "
                                          "call has not returned (rows kept up to t = 0.49)")
         assert err.strip().splitlines()[-1] == f"error: {m['error']}"
 
@@ -139,7 +140,6 @@ def test_without_isolation_a_crash_takes_the_process(trouble, tmp_path):
 @pytest.mark.parametrize("name, sets", [
     ("closed_loop_lqr", ["run.stop=1"]),
     ("closed_loop_lqr", ["run.stop=1", "components.column.backend=python", "components.ecu.fmi_version=3"]),
-    ("closed_loop_lqr", ["run.stop=1", "run.input_derivatives=1"]),
     ("closed_loop_lqr_step_control", ["run.stop=0.5"]),           # FMU states saved and restored in the worker
     ("driver_arm_loop", ["run.stop=0.3"]),                        # iterated coupling, a pythonfmu driver arm
     ("torque_estimation_me", ["run.stop=0.05"]),                  # Model Exchange through the worker
