@@ -332,6 +332,8 @@ def call_out_of_process(function, *args, timeout=None):
     pid = os.fork()
     if pid == 0:                                   # the child: never returns into the caller's code
         os.close(read_fd)
+        import faulthandler
+        faulthandler.disable()                     # the parent reports the signal; no second report on stderr
         try:
             try:
                 outcome = ("ok", function(*args))
