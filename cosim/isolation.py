@@ -126,10 +126,24 @@ class Worker:
         self.poll_out.register(self.down, select.POLLOUT | select.POLLERR)
         self.buffer = bytearray()
         self.lost = None        # the WorkerLost once the process is gone
+        self.posted = None      # (message name, time sent) of a request whose reply has not been read yet
+
+    def post(self, message, what):
+        """Send a request without waiting: its reply is read (and its failure raised) by the next request. The
+        master posts every worker's load this way, so the workers start up side by side."""
+        self._send(message, what)
+        self.posted = (what, clock.monotonic())
 
     def request(self, message, what):
         """Send a request and return its reply (without the log messages, which go to the receiver); raises
         WorkerLost, or RuntimeError when the worker reports an exception."""
+        if self.posted is not None:
+            posted, self.posted = self.posted, None
+            self._reply(posted[0], posted[1])
+        sent = self._send(message, what)
+        return self._reply(what, sent)
+
+    def _send(self, message, what):
         if self.lost is not None:
             raise self.lost
         self.batch = [name for name, _ in message[1]] if message[0] == "calls" else [what]
@@ -141,6 +155,12 @@ class Worker:
             while data:
                 self._wait(self.poll_out, sent, what)
                 data = data[os.write(self.down, data):]
+        except BrokenPipeError:
+            raise self._died(what) from None
+        return sent
+
+    def _reply(self, what, sent):
+        try:
             reply = self._receive(sent, what)
         except (BrokenPipeError, EOFError):
             raise self._died(what) from None
@@ -300,7 +320,7 @@ class IsolatedFmu:
         self.worker = Worker(component.name, stop, instance._record)
         self.dll = _Forwarders(self)
         self.component = 0      # the handle the master passes; the worker uses its own
-        self.worker.request(("load", version, interface, guid, str(unzip), identifier, component.name), "load")
+        self.worker.post(("load", version, interface, guid, str(unzip), identifier, component.name), "load")
 
     def call_now(self, name):
         """The forwarder of `name` that sends at once (with the calls deferred before it), never deferred."""

@@ -31,8 +31,10 @@ def cli(*argv):
     return code, err.getvalue()
 
 
-def start(*args, cwd=None):
+def start(*args, cwd=None, tmpdir=None):
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if tmpdir is not None:
+        env["TMPDIR"] = str(tmpdir)
     return subprocess.Popen([sys.executable, "-m", "cosim", *map(str, args)], cwd=cwd or REPO, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -63,9 +65,13 @@ def rows(folder):
 @pytest.mark.parametrize("sets", [["run.real_time=1.0"], ["run.stop=200000", "run.output_interval=1.0"]],
                          ids=["paced Python loop", "compiled kernel"])
 def test_ctrl_c_stops_at_a_step_boundary_and_writes_the_rows(fmu_dir, tmp_path, sets):
+    (tmp_path / "tmp").mkdir()
     p = start("run", SCENARIOS / "closed_loop_lqr.yaml", "--out", tmp_path / "out", "--no-plots", "--quiet",
-              *[a for s in sets for a in ("--set", s)])
-    time.sleep(2.5)
+              *[a for s in sets for a in ("--set", s)], tmpdir=tmp_path / "tmp")
+    deadline = time.monotonic() + 60
+    while not list((tmp_path / "tmp").iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.05)          # the FMUs are being extracted: the loop starts right after
+    time.sleep(1.5)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
@@ -74,7 +80,7 @@ def test_ctrl_c_stops_at_a_step_boundary_and_writes_the_rows(fmu_dir, tmp_path, 
     assert err.strip().splitlines()[-1] == f"error: {m['error']}"
     assert 0 < m["simulated_time"] < (20.0 if "run.real_time=1.0" in sets else 200000)
     if "run.real_time=1.0" in sets:
-        assert m["real_time"]["steps"] == m["steps"] > 500        # about 2 s of a paced 20 s run
+        assert m["real_time"]["steps"] == m["steps"] > 300        # about 1.5 s of a paced 20 s run
         assert rows(tmp_path / "out") >= m["steps"]                # recorded every step, up to the stop
     else:
         assert rows(tmp_path / "out") >= 1

@@ -184,7 +184,7 @@ def test_the_command_line_leaves_nothing_behind_also_on_errors_and_ctrl_c(fmu_di
     time.sleep(3.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130 and "interrupted (Ctrl-C)" in err, err
+    assert p.returncode == 130 and "interrupted" in err, err     # in the loop or (a loaded machine) before it
     assert list((tmp_path / "tmp").iterdir()) == []
 
 
