@@ -307,6 +307,12 @@ def portable(data, base_dir, bundle):
         spec["fmu"] = bundle.add(path, "fmus", f"{key}.fmu")
         if spec.get("block"):
             bundle.add_contracts(base_dir, f"{key}.block")
+        design = spec.get("design")
+        if isinstance(design, dict):     # the function defaults to the registry's hook for the block: name it
+            function = design.get("function") or _default_hook(spec.get("block"), base_dir)
+            if function:
+                design["function"] = function
+                bundle.add_hook(function, base_dir, f"{key}.design")
     for i, signal in enumerate(data.get("inputs", [])):
         if signal.get("type") == "table":
             signal["file"] = bundle.add((base_dir / signal["file"]).resolve(), "data", f"inputs[{i}].file")
@@ -314,6 +320,14 @@ def portable(data, base_dir, bundle):
     for i, d in enumerate(designs if isinstance(designs, list) else [designs]):
         bundle.add_hook(d["function"], base_dir, "design" if not isinstance(designs, list) else f"design[{i}]")
     return data
+
+
+def _default_hook(block, base_dir):
+    """The design hook the block registry declares for `block`, or None (the plan names the problem)."""
+    from . import registry
+    project = registry.registry(base_dir) if block else None
+    implementation = project.implementations.get(block) if project else None
+    return implementation.design_hook if implementation else None
 
 
 class Prepared:
