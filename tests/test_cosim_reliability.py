@@ -189,18 +189,18 @@ def test_certify_with_isolate_and_timeout_reports_a_crashing_case_and_runs_the_o
     module = importlib.import_module("cosim.certify")   # cosim.certify is also the function
     real = module.run_case
 
-    def run_case(block, fmu, ports, name):
-        if name == "speeds":
+    def run_case(case, *args):
+        if case.name == "speeds":
             os.abort()
-        return real(block, fmu, ports, name)
+        return real(case, *args)
     monkeypatch.setattr(module, "run_case", run_case)
     code = cosim.cli.main(["certify", "LuGreTire", str(fmu_dir / "native" / "fmi2" / "LuGreTire.fmu"),
                            "--isolate", "--timeout", "60"])
     out = capsys.readouterr().out
     assert code == 1
-    assert "case speeds: FAIL (the case its process died of SIGABRT (signal 6))" in out
+    assert "case speeds: FAIL (the case's process died of SIGABRT (signal 6))" in out, out
     assert "case standstill: pass" in out
-    assert "LuGreTire.fmu FAILS 1 of 2 reference cases of block LuGreTire" in out
+    assert "LuGreTire.fmu FAILS" in out and "1 of 2 cases of block LuGreTire" in out, out
 
 
 # --- the smaller findings -------------------------------------------------------------------------------------------
