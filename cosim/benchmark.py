@@ -1,5 +1,6 @@
 """Timing the master: the compiled kernel, the Python loop and a C floor of the same FMI calls, in one run."""
 import copy
+import dataclasses
 import time as clock
 
 from . import kernel
@@ -82,8 +83,9 @@ def _floor_us(plan, steps):
 
 def _bare_dostep(component, plan, steps, in_c):
     """Microseconds per raw doStep of one FMU stepped alone (inputs left at their start values), timed inside
-    C when the kernel is built (no ctypes call per step), else in Python."""
-    inst = Instance(component)
+    C when the kernel is built (no ctypes call per step), else in Python. An isolated component is timed in this
+    process: the figure is the FMU's own cost."""
+    inst = Instance(dataclasses.replace(component, isolate=False))
     try:
         inst.instantiate()
         values = dict(component.start)

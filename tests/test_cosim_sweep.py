@@ -322,3 +322,18 @@ def test_a_case_hanging_in_the_worker_process_gets_its_worker_restarted(hanging,
     assert rows[1]["error"].startswith("run.timeout: no step boundary reached 2.5 s after the 1 s timeout: an FMU "
                                        "call has not returned; its worker was restarted")
     assert not (tmp_path / "out" / "case_0001").exists()
+
+
+def test_two_sweeps_into_one_out_each_leave_a_whole_sweep(tmp_path):
+    """The folder of a sweep is written beside OUT and put in place under OUT's lock: the one finishing last is
+    kept whole, never a mix of both (as for run)."""
+    from cosim.sweep import Output
+    first, second = Output(tmp_path / "out"), Output(tmp_path / "out")
+    first.write_case(0, {"results.csv": b"first"})
+    second.write_case(0, {"results.csv": b"second"})
+    second.write_case(1, {"results.csv": b"second"})
+    second.finish([{"case": 0, "status": "ok"}, {"case": 1, "status": "ok"}])
+    first.finish([{"case": 0, "status": "ok"}])
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["case_0000", "sweep.csv", "sweep.parquet"]
+    assert (tmp_path / "out" / "case_0000" / "results.csv").read_bytes() == b"first"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "out"]    # no temporary folder left

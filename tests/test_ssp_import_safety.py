@@ -295,6 +295,14 @@ def test_limits_are_refused_by_name(limit, value, message, fmus, tmp_path, priva
     assert list(private_tmp.iterdir()) == []
 
 
+def test_an_archive_of_more_entries_than_the_limit_is_refused_before_reading_them(fmus, tmp_path, private_tmp):
+    items = entries(fmus) + [[f"resources/junk/{i}.txt", b"", {}] for i in range(ssp_import.MAX_ENTRIES)]
+    code, err = cli("validate", write_archive(tmp_path / "a.ssp", items))
+    assert (code, err) == (2, f"error: a.ssp holds {ssp_import.MAX_ENTRIES + 4} entries, more than the limit "
+                              f"{ssp_import.MAX_ENTRIES} (MAX_ENTRIES)\n")
+    assert list(private_tmp.iterdir()) == []
+
+
 def test_a_referenced_entry_compressed_beyond_the_ratio_is_refused(fmus, tmp_path, private_tmp):
     padded = SSV.replace("<ssv:Parameters>", "<ssv:Parameters>" + " " * (4 * 1024 ** 2))
     code, err = cli("validate", write_archive(tmp_path / "a.ssp", entries(fmus, ssv=padded)))
