@@ -337,7 +337,7 @@ def _sweep(args):
     wall0 = clock.perf_counter()
     scenario = _load(args)
     cases = make_cases(build_plan(scenario), grid, count, dists, args.seed)
-    prepared = prepare(scenario, cases)     # every case checked before the cluster starts
+    prepared = prepare(scenario, cases, sampled={key for key, _, _ in dists})   # checked before the cluster starts
     if args.time_workers:
         return _time_workers(args, prepared, out)
     table, interrupted = sweep(prepared, out, Cluster(args.scheduler, args.workers), not args.quiet, args.timeout)

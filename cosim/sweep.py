@@ -215,6 +215,7 @@ class Bundle:
     def __init__(self):
         self.files = {}
         self._digests = {}
+        self._done = {}     # what was looked up once per sweep: contracts, hooks, built-block paths
 
     def _digest(self, path):
         path = Path(path)
@@ -237,8 +238,19 @@ class Bundle:
 
     def add_contracts(self, base_dir, key):
         from . import registry
+        if ("contracts", base_dir) in self._done:
+            return
         for path in sorted(registry.required(key, base_dir).contracts_dir.glob("*.yaml")):
             self.files[f"contracts/{path.name}"] = path
+        self._done["contracts", base_dir] = True
+
+    def built_block(self, spec, key, base_dir):
+        """The path of a built block (cosim.blocks.built_block_path), looked up once per block, backend, version."""
+        from .blocks import built_block_path
+        args = (spec["block"], spec.get("backend"), spec.get("fmi_version"))
+        if ("built", args, base_dir) not in self._done:
+            self._done["built", args, base_dir] = built_block_path(*args, key, base_dir)
+        return self._done["built", args, base_dir]
 
     def add_hook(self, function, base_dir, key):
         """The design hook's own source: its top-level package (or, for a plain module, the .py files beside it,
@@ -246,6 +258,9 @@ class Bundle:
         from an installed package is left to the workers' installation."""
         import importlib.util
         from . import registry
+        if ("hook", function, base_dir) in self._done:
+            return
+        self._done["hook", function, base_dir] = True
         project = registry.registry(base_dir)
         roots = [Path(p).resolve() for p in (project.python_path if project else [])] + [Path(base_dir).resolve()]
         top = function.partition(":")[0].partition(".")[0]
@@ -293,7 +308,6 @@ def _within(path, root):
 
 def portable(data, base_dir, bundle):
     """A copy of the scenario data whose every file is in `bundle` and named relative to the bundle's root."""
-    from .blocks import built_block_path
     data = copy.deepcopy(data)
     base_dir = Path(base_dir)
     for name, spec in data["components"].items():
@@ -301,7 +315,7 @@ def portable(data, base_dir, bundle):
         if "fmu" in spec:
             path = (base_dir / spec["fmu"]).resolve()
         else:
-            path = built_block_path(spec["block"], spec.get("backend"), spec.get("fmi_version"), key, base_dir)
+            path = bundle.built_block(spec, key, base_dir)
             for option in ("backend", "fmi_version"):
                 spec.pop(option, None)
         spec["fmu"] = bundle.add(path, "fmus", f"{key}.fmu")
@@ -338,20 +352,25 @@ class Prepared:
         self.cases, self.data, self.errors, self.bundle, self.name = cases, data, errors, bundle, name
 
 
-def prepare(scenario, cases, plan_first=True):
+def prepare(scenario, cases, plan_first=True, sampled=()):
     """Check and make self-contained every case of `scenario` (a validated Scenario, --set applied): the first
-    case down to its plan, every case against the schema. A problem with the first case raises ScenarioError
-    (the sweep does not start); one with a later case makes that case fail without running."""
+    case down to its plan, and against the schema every case that holds a value no case before it held (every
+    grid value; each sampled value is a number for a key the first case checked, and its worker checks it
+    again; `sampled` names those keys). A problem with the first case raises ScenarioError (the sweep does not start); one with a later case
+    makes that case fail without running."""
     from .plan import build_plan
     from .scenario import apply_overrides, validate_data
     base = copy.deepcopy(scenario.data)
     base.setdefault("name", scenario.name)
     bundle = Bundle()
-    data, errors = [], {}
+    data, errors, seen = [], {}, set()
     for i, values in enumerate(cases):
         try:
             case = apply_overrides(base, values)
-            validate_data(case)
+            new = {(k, json.dumps(v, sort_keys=True)) for k, v in values.items() if k not in sampled} - seen
+            if new or i == 0:
+                validate_data(case)
+                seen |= new
             if i == 0 and plan_first:
                 from .scenario import Scenario
                 build_plan(Scenario(case, path=scenario.path, base_dir=scenario.base_dir))
