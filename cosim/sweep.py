@@ -396,13 +396,23 @@ def unpacked(bundle):
     """The folder holding the bundle's files in this process (unpacked on its first case)."""
     ident, files = bundle
     if ident not in _BUNDLES:
-        root = Path(tempfile.mkdtemp(prefix=f"cosim-sweep-{ident}-"))
+        root = Path(tempfile.mkdtemp(prefix=f"cosim-sweep-{ident}-", dir=_scratch()))
         for name, content in files.items():
             path = root / name
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(content)
         _BUNDLES[ident] = root
     return _BUNDLES[ident]
+
+
+def _scratch():
+    """The dask worker's own local directory (dask removes it with the worker, also one that was killed), or
+    None (the temporary folder) outside a worker."""
+    try:
+        from distributed import get_worker
+        return get_worker().local_directory
+    except (ImportError, ValueError):
+        return None
 
 
 def forget(ident):
