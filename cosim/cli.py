@@ -423,7 +423,10 @@ def main(argv=None):
     try:
         return COMMANDS[args.command][2](args)
     except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
+        text = str(e)
+        if "\n" in text:          # a library's message inside ours (libxml2's span lines): a user error is one line
+            text = " ".join(text.split())
+        print(f"error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

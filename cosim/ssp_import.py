@@ -105,7 +105,7 @@ class Archive:
         except zipfile.BadZipFile:
             raise ScenarioError(None, f"{self.name} is not an SSP archive (not a zip file)") from None
         except Exception as e:    # truncated directories, bad offsets, ...
-            raise ScenarioError(None, f"{self.name} is not a readable zip archive ({type(e).__name__}: {e})") from None
+            raise ScenarioError(None, f"{self.name} is not a readable zip archive ({_reason(e)})") from None
         if len(infos) > MAX_ENTRIES:
             self.zip.close()
             raise ScenarioError(None, f"{self.name} holds {len(infos)} entries, more than the limit {MAX_ENTRIES} "
@@ -187,8 +187,12 @@ class Archive:
         return target
 
 
+def _one_line(text):
+    return " ".join(str(text).split())
+
+
 def _reason(error):
-    return f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+    return f"{type(error).__name__}: {_one_line(error)}" if str(error) else type(error).__name__
 
 
 def _doctype_first(data):
@@ -217,8 +221,8 @@ def parse_xml(data, what):
                              remove_comments=False)
     try:
         root = etree.fromstring(data, parser)
-    except etree.XMLSyntaxError as e:
-        raise ScenarioError(what, f"invalid XML: {e}") from None
+    except etree.XMLSyntaxError as e:      # libxml2's messages may span lines (lxml 5: "... !\nBytes: 0xA0")
+        raise ScenarioError(what, f"invalid XML: {_one_line(e)}") from None
     except Exception as e:
         raise ScenarioError(what, f"invalid XML ({_reason(e)})") from None
     if root is None:
