@@ -257,11 +257,12 @@ def _offered_designs(block, fmu_path):
     return selector, set(info.enumeration_items(selector))
 
 
-def certify(block, fmu_path, ports=None, designs=None, parameters=None):
+def certify(block, fmu_path, ports=None, designs=None, parameters=None, runner=None):
     """Every case of `block` the FMU can run: a Certificate.
 
     ports: contract port -> FMU variable; designs: the designs the FMU implements as configured (run their
-    equivalence cases with `parameters` only); parameters: FMU parameters for every case (contract units)."""
+    equivalence cases with `parameters` only); parameters: FMU parameters for every case (contract units);
+    runner: called as run_case is, to run a case (default run_case; `certify --isolate` runs each out of process)."""
     from . import coupling
     spec = contract(block, "block")
     ports, parameters = dict(ports or {}), dict(parameters or {})
@@ -297,7 +298,7 @@ def certify(block, fmu_path, ports=None, designs=None, parameters=None):
                 cert.not_run.append((case.name, case.kind, f"design {case.design}: {why}"))
                 continue
             extra = {selector: case.design}
-        cert.results.append(run_case(case, block, fmu_path, ports, dict(parameters, **extra)))
+        cert.results.append((runner or run_case)(case, block, fmu_path, ports, dict(parameters, **extra)))
     return cert
 
 

@@ -4,9 +4,11 @@ sweep} ...
 `run` and `validate` also take an SSP archive (system.ssp) in place of a scenario YAML.
 
 Subcommands live in the COMMANDS table: name -> (help, add_arguments(parser), handler(args) -> exit code).
-Exit codes: 0 ok, 1 run failure (or not a drop-in), 2 user error (printed as 'error: <message>').
+Exit codes: 0 ok, 1 run failure or timeout (or not a drop-in), 2 user error (printed as 'error: <message>'),
+130 interrupted (Ctrl-C).
 """
 import argparse
+import os
 import sys
 import time as clock
 from pathlib import Path
@@ -41,16 +43,44 @@ class Progress:
 
 
 def _load(args, more=()):
-    """The scenario file (YAML or .ssp) of args with its --set overrides and then `more`."""
-    from .scenario import load_scenario
+    """The scenario file (YAML or .ssp) of args with its --set overrides and then `more`; --timeout and --isolate
+    (where the command has them) set run.timeout and every component's isolate."""
+    from .scenario import load_scenario, validate_data
     overrides = (getattr(args, "set", None) or []) + list(more)
+    if getattr(args, "timeout", None) is not None:
+        overrides.append(f"run.timeout={args.timeout!r}")
     if str(args.scenario).endswith(".ssp"):
         from .ssp_import import load_ssp
         scenario = load_ssp(args.scenario, overrides or None)
         for w in scenario.ssp_warnings:
             print(f"warning: {w}", file=sys.stderr)
-        return scenario
-    return load_scenario(args.scenario, overrides or None)
+    else:
+        scenario = load_scenario(args.scenario, overrides or None)
+    if getattr(args, "isolate", False):
+        for spec in scenario.data["components"].values():
+            spec["isolate"] = True
+        validate_data(scenario.data)
+    return scenario
+
+
+def _seconds(text):
+    """--timeout: a number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got '{text}'") from None
+    from .stopping import MAX_TIMEOUT
+    if not 0 < value <= MAX_TIMEOUT:
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_TIMEOUT:g} seconds, got {text}")
+    return value
+
+
+def _add_reliability(p, what="the run"):
+    p.add_argument("--timeout", type=_seconds, metavar="SECONDS",
+                   help=f"stop {what} after this many seconds of wall time (sets run.timeout)")
+    p.add_argument("--isolate", action="store_true",
+                   help="run every FMU in a worker process of its own: a crash is reported by name, a hang is "
+                        "killed at the timeout, the rows so far are kept")
 
 
 # run -------------------------------------------------------------------------------------------------------------
@@ -61,12 +91,42 @@ def _add_run(p):
                    help="override a scenario key (dotted path, value parsed as YAML); repeatable")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_reliability(p)
+
+
+def _hung(out, plan):
+    """StopRequest.on_hang of `run`: the loop is stuck in an FMU call past the timeout. Write the rows recorded so
+    far and end the process (the stuck call cannot be interrupted in this process)."""
+    from .results import write_all
+
+    def on_hang(stop):
+        result = stop.partial()
+        last = float(result.time[-1]) if len(result.time) else plan.start
+        result.status = "timeout"
+        result.error = (f"run.timeout: no step boundary reached {stop.grace:g} s after the {stop.timeout:g} s "
+                        f"timeout: an FMU call has not returned (rows kept up to t = {last:.6g}); with --isolate a "
+                        f"hung FMU is killed at the timeout and named")
+        result.simulated_time = last - plan.start
+        try:
+            write_all(result, out, plots=False)
+        finally:
+            print(f"error: {result.error}", file=sys.stderr, flush=True)
+            _cleanup()
+            os._exit(1)
+    return on_hang
+
+
+def _cleanup():
+    """Remove what this process unpacked (SSP imports); python -m cosim also removes the extracted FMUs."""
+    if "cosim.ssp_import" in sys.modules:
+        sys.modules["cosim.ssp_import"].remove_unpacked()
 
 
 def _run(args):
     from .master import simulate
     from .plan import build_plan
     from .results import check_out_dir, write_all
+    from .stopping import StopRequest
     from .units import recorded_units
     wall0 = clock.perf_counter()
     scenario = _load(args)
@@ -75,7 +135,8 @@ def _run(args):
     check_out_dir(out)
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    result = simulate(plan, progress=Progress(not args.quiet))
+    stop = StopRequest(plan.timeout, on_hang=_hung(out, plan))
+    result = simulate(plan, progress=Progress(not args.quiet), stop=stop)
     result.units = recorded_units(plan)
     write_all(result, out, plots=not args.no_plots)
     wall = clock.perf_counter() - wall0
@@ -85,9 +146,12 @@ def _run(args):
               f"real-time factor of the loop {result.simulated_time / max(result.loop_time, 1e-12):.1f}) -> {out}")
         for name, value in result.metrics.items():
             print(f"  {name} = {value:.6g}")
-    if result.status == "failed":
+    if result.status in ("failed", "timeout"):
         print(f"error: {result.error}", file=sys.stderr)
         return 1
+    if result.status == "interrupted":
+        print(f"error: {result.error}", file=sys.stderr)
+        return 130
     if result.status == "terminated":
         print(f"note: {result.error}", file=sys.stderr)
     return 0
@@ -151,6 +215,7 @@ def _add_certify(p):
     p.add_argument("--set", action="append", metavar="PARAMETER=VALUE",
                    help="an FMU parameter for every case (contract units for ports; value parsed as YAML)")
     p.add_argument("--out", help="write the certificate here: certificate.json and junit.xml")
+    _add_reliability(p, "each certification case")
 
 
 def _certify(args):
@@ -158,12 +223,29 @@ def _certify(args):
     from .certify import certify, format_certify, write_certificate
     from .scenario import parse_override
     parameters = dict(parse_override(item) for item in args.set or [])
-    cert = certify(args.block, args.fmu, parse_port_map(args.ports), args.design, parameters)
+    runner = isolated_runner(args.timeout) if args.timeout is not None or args.isolate else None
+    cert = certify(args.block, args.fmu, parse_port_map(args.ports), args.design, parameters, runner=runner)
     print(format_certify(cert))
     if args.out:
         for path in write_certificate(cert, args.out):
             print(f"-> {path}")
     return 0 if cert.passed else 1
+
+
+def isolated_runner(timeout=None):
+    """certify's runner for --timeout/--isolate: each case in a child process of its own
+    (cosim.isolation.call_out_of_process); a case whose FMU crashes, or that takes longer than `timeout` seconds,
+    fails with the reason and the other cases run."""
+    from .certify import CaseResult, run_case
+    from .isolation import ChildLost, call_out_of_process
+
+    def run(case, *args):
+        try:
+            return call_out_of_process(run_case, case, *args, timeout=timeout)
+        except ChildLost as lost:
+            return CaseResult(case.name, case.kind, False, problem=f"the case's {lost.detail.removeprefix('its ')}",
+                              design=case.design, profile=case.profile)
+    return run
 
 
 # blocks ----------------------------------------------------------------------------------------------------------
@@ -229,7 +311,7 @@ def _export_ssp(args):
 
 # sweep -----------------------------------------------------------------------------------------------------------
 def _add_sweep(p):
-    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("scenario", help="scenario YAML file or SSP archive")
     p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
                    help="sweep a scenario key over these values (YAML; commas inside [...] stay); repeatable: product")
     p.add_argument("--samples", nargs="+", metavar="N KEY=DIST",
@@ -241,6 +323,10 @@ def _add_sweep(p):
     p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key in every case")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--max-cases", type=int, default=None, metavar="N",
+                   help="refuse a sweep of more than N cases (default 10000)")
+    p.add_argument("--allow-failures", action="store_true", help="exit 0 even when some cases failed")
+    _add_reliability(p, "each case")
     p.add_argument("--time-workers", metavar="N1,N2",
                    help="benchmark: run the sweep on LocalClusters of these worker counts in turn, print the speed-up")
     p.add_argument("--repeat", type=int, default=3, help="runs per worker count of --time-workers (default 3)")
@@ -249,25 +335,31 @@ def _add_sweep(p):
 def _sweep(args):
     from .plan import build_plan
     from .scenario import parse_override
-    from .sweep import Cluster, make_cases, parse_grid, parse_samples, per_worker, spread, sweep
+    from .sweep import (MAX_CASES, Cluster, check_count, check_keys, check_seed, make_cases, parse_grid,
+                        parse_samples, per_worker, prepare, spread, sweep)
     if not args.grid and not args.samples:
         raise ScenarioError("sweep", "give --grid KEY=V1,V2,... and/or --samples N KEY=DIST")
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    limit = MAX_CASES if args.max_cases is None else args.max_cases
+    if limit < 1:
+        raise ScenarioError("--max-cases", f"must be >= 1, got {limit}")
+    check_seed(args.seed)
     count, dists = parse_samples(args.samples)
     grid = parse_grid(args.grid)
     overrides = dict(parse_override(o) for o in args.set or [])
+    check_keys(grid, dists, overrides)
+    check_count(grid, count, limit)
     out = Path(args.out) if args.out else Path("results") / f"{Path(args.scenario).stem}_sweep"
+    from .sweep import check_out
+    check_out(out)
     wall0 = clock.perf_counter()
+    scenario = _load(args)
+    cases = make_cases(build_plan(scenario), grid, count, dists, args.seed)
+    prepared = prepare(scenario, cases, sampled={key for key, _, _ in dists})   # checked before the cluster starts
     if args.time_workers:
-        return _time_workers(args, grid, count, dists, overrides, out)
-    cluster = Cluster(args.scheduler, args.workers)      # comes up while the scenario is checked
-    try:
-        cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
-    except BaseException:
-        cluster.close()
-        raise
-    table = sweep(args.scenario, cases, out, overrides, cluster, not args.quiet)
+        return _time_workers(args, prepared, out)
+    table, interrupted = sweep(prepared, out, Cluster(args.scheduler, args.workers), not args.quiet, args.timeout)
     failed = [row for row in table if row["status"] != "ok"]
     workers = len({row["worker_pid"] for row in table if row["worker_pid"]})
     print(f"{len(table)} cases ({len(failed)} failed) on {workers} worker processes in "
@@ -275,17 +367,23 @@ def _sweep(args):
     for pid, times in per_worker(table).items():
         print(f"  worker {pid}: {len(times)} cases, first {times[0]:.2f} s, then median "
               f"{median_high(times[1:]) if len(times) > 1 else float('nan'):.2f} s per case")
-    for name, (lo, mean, hi, std) in spread(table, cases).items():
+    for name, (lo, mean, hi, std) in (spread(table, cases).items() if table else ()):
         print(f"  {name}: min {lo:.6g}, mean {mean:.6g}, max {hi:.6g}, std {std:.3g}")
     for row in failed[:5]:
         print(f"  case {row['case']} {row['status']}: {row['error']}", file=sys.stderr)
+    if interrupted:
+        print(f"error: interrupted (Ctrl-C): the table holds the {len(table)} of {len(cases)} cases that "
+              f"finished", file=sys.stderr)
+        return 130
+    if failed and not args.allow_failures:
+        print(f"error: {len(failed)} of {len(table)} cases failed (--allow-failures to exit 0)", file=sys.stderr)
+        return 1
     return 0
 
 
-def _time_workers(args, grid, count, dists, overrides, out):
+def _time_workers(args, prepared, out):
     """The sweep benchmark: the same cases on LocalClusters of each worker count in turn."""
-    from .plan import build_plan
-    from .sweep import make_cases, time_workers
+    from .sweep import time_workers
     try:
         counts = [int(x) for x in args.time_workers.split(",")]
     except ValueError:
@@ -294,9 +392,9 @@ def _time_workers(args, grid, count, dists, overrides, out):
         raise ScenarioError("--repeat", f"must be >= 1, got {args.repeat}")
     if len(counts) < 2 or min(counts) < 1:
         raise ScenarioError("--time-workers", f"give two or more worker counts >= 1, got '{args.time_workers}'")
-    cases = make_cases(build_plan(_load(args)), grid, count, dists, args.seed)
-    times = time_workers(args.scenario, cases, out, overrides, counts, args.repeat)
-    print(f"{len(cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster start-up:")
+    times = time_workers(prepared, out, counts, args.repeat)
+    print(f"{len(prepared.cases)} cases, {args.repeat} runs per worker count in turn, wall seconds with cluster "
+          f"start-up:")
     for n, t in times.items():
         print(f"  {n} workers: median {median_high(t):.2f} s (runs: {', '.join(f'{x:.2f}' for x in t)})")
     first = times[counts[0]]
@@ -346,8 +444,13 @@ def main(argv=None):
     try:
         return COMMANDS[args.command][2](args)
     except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
+        text = str(e)
+        if "\n" in text:          # a library's message inside ours (libxml2's span lines): a user error is one line
+            text = " ".join(text.split())
+        print(f"error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    finally:
+        _cleanup()

@@ -45,6 +45,7 @@ class Component:
     assumed: dict = field(default_factory=dict)      # FMU variable without a unit -> contract unit assumed
     forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
+    isolate: bool = False     # run the FMU in a worker process of its own (cosim.isolation)
     clocked: bool = False     # it has FMI 3 clocks (cosim.clocks): Co-Simulation in event mode
 
     def clock_of(self, var):
@@ -192,6 +193,7 @@ class Plan:
     iterate_loops: object = None  # cosim.iteration.IterateLoops, or None: algebraic loops are refused
     derivative_links: list = field(default_factory=list)  # links whose input gets derivatives
     input_derivative_order: int = 0   # run.input_derivatives: 0, 1 or 3 (cosim.interpolation)
+    timeout: float = None        # run.timeout: wall seconds before the run stops at a step boundary (cosim.stopping)
     last_step: float = None     # the last step's size: run.step, or shorter when run.stop is off the step grid
     stop_time: float = None     # the time of the last tick: start + steps * step, or run.stop off the grid
     defaults: dict = field(default_factory=dict)   # {run key: where its value came from} for keys the FMUs gave
@@ -263,7 +265,9 @@ def build_plan(scenario):
     warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)
     metrics = _metrics(data.get("metrics", []), components, outputs)
+    _check_isolated(components, links, outputs)
     _check_record_size(steps, every, len(outputs))
+    _check_wall_time(run, start, start + steps * step, model_exchange)
     from . import iteration, step_control   # here: they import the observers, which import this module
     control = step_control.settings(run, step, every, components)
     derivative_order = run.get("input_derivatives") or 0
@@ -278,7 +282,8 @@ def build_plan(scenario):
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
-                iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order)
+                iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order,
+                timeout=run.get("timeout"))
 
 
 def _experiment(run, components):
@@ -375,6 +380,10 @@ def _check_clocked(clocks, components, run, last_step, step):
         if run.get(option):
             raise ScenarioError(f"run.{option}", f"does not combine with FMI 3 clocks ({', '.join(clocked)}): clocks "
                                                  f"tick on the fixed communication grid")
+    for name in clocked:
+        if components[name].isolate:
+            raise ScenarioError(f"components.{name}.isolate", "an isolated component's worker forwards plain FMI "
+                                                              "calls; clocked FMUs run in the master's process only")
     if last_step != step:
         raise ScenarioError("run.stop", f"is not a whole number of run.step after run.start; clocks ({', '.join(clocked)}) "
                                         f"tick on the fixed communication grid")
@@ -416,6 +425,22 @@ def _derivative_links(run, components, links, step_controlled, algorithm):
 
 
 MAX_RECORD_VALUES = 10 ** 8   # rows x columns of the recorded table (800 MB of float64)
+MAX_PACED_SECONDS = 1e7       # wall time of a run.real_time run (about 116 days)
+MAX_SOLVER_STEPS = 10 ** 9    # (run.stop - run.start) / solver.max_step of the Model Exchange partition
+
+
+def _check_wall_time(run, start, stop, model_exchange):
+    """Pacing and the ME solver's max_step must leave a run that ends: both are bounded."""
+    factor = run.get("real_time")
+    if factor is not None and not (stop - start) / factor <= MAX_PACED_SECONDS:
+        raise ScenarioError("run.real_time", f"a factor of {factor:g} paces the {stop - start:g} s run over "
+                                             f"{(stop - start) / factor:.3g} s of wall time, more than the limit "
+                                             f"{MAX_PACED_SECONDS:.0e} s (about 116 days)")
+    max_step = (model_exchange or {}).get("max_step")
+    if max_step is not None and not (stop - start) / max_step <= MAX_SOLVER_STEPS:
+        raise ScenarioError(model_exchange["key"] + ".max_step",
+                            f"(run.stop - run.start) / max_step = {(stop - start) / max_step:.3g} solver steps at "
+                            f"least, more than the limit {MAX_SOLVER_STEPS:.0e}; raise max_step")
 
 
 def record_rows(steps, every):
@@ -464,7 +489,23 @@ def _component(name, spec, base_dir, notes):
                                 + close_names(var, info.variables))
     _coupling(comp, spec.get("feedthrough"), key, notes)
     comp.input_order = _input_order(spec, comp.contract, key)
+    comp.isolate = bool(spec.get("isolate", False))
     return comp
+
+
+def _check_isolated(components, links, outputs):
+    """An isolated component's worker forwards values: not the pointers of Binary variables."""
+    for comp in components.values():
+        if not comp.isolate:
+            continue
+        used = ({l.to[1] for l in links if l.to[0] == comp.name} | {l.source[1] for l in links if l.source
+                                                                   and l.source[0] == comp.name}
+                | {v for _, c, v in outputs if c == comp.name} | set(comp.parameters) | set(comp.start))
+        binary = sorted(v for v in used if comp.kind(v) == "Binary")
+        if binary:
+            raise ScenarioError(f"components.{comp.name}.isolate", f"an isolated component's worker forwards values, "
+                                                                   f"not the pointers of Binary variables ({binary[0]}); "
+                                                                   f"run {comp.path.name} in the master's process")
 
 
 def _check_instances(components):
@@ -603,7 +644,33 @@ def _set_value(comp, var, value, key, kind):
     if v.variability == "constant":
         raise ScenarioError(key, f"'{var}' is a constant")
     value = _typed(comp, var, value, key)
-    getattr(comp, kind)[var] = comp.to_fmu(var, value) if var in comp.boundary else value
+    value = comp.to_fmu(var, value) if var in comp.boundary else value
+    _check_bounds(comp, var, value, key)
+    getattr(comp, kind)[var] = value
+
+
+POSITIVE_MIN = math.ulp(0.0)   # a declared min of 5e-324, the smallest double above 0, says "must be > 0"
+
+
+def _check_bounds(comp, var, value, key):
+    """A number must lie within the min and max its FMU declares for `var` (value in the FMU's unit; an array
+    element's are the array's)."""
+    v = comp.info.variables[array_element(comp.info.variables, var)[0]]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or fmi_values.family(comp.kind(v.name)) not in ("float", "int"):
+        return
+    unit = f" (in the FMU's unit {comp.fmu_unit(var)})" if var in comp.boundary else ""
+    for attribute, outside, word in (("min", lambda b: value < b, "below the minimum"),
+                                     ("max", lambda b: value > b, "above the maximum")):
+        try:
+            bound = float(getattr(v, attribute))
+        except (TypeError, ValueError):
+            continue
+        if outside(bound) and attribute == "min" and bound == POSITIVE_MIN:
+            raise ScenarioError(key, f"{value!r}{unit} is not > 0, as {comp.path.name} declares for '{var}' "
+                                     f"(min = {bound!r}, the smallest double above 0)")
+        if outside(bound):
+            raise ScenarioError(key, f"{value!r}{unit} is {word} {bound:g} that {comp.path.name} declares for "
+                                     f"'{var}'")
 
 
 def _array_value(comp, var, value, key):
@@ -909,6 +976,7 @@ def _event(i, e, components, start, step, steps, stop):
         value = _typed(comp, element, e["value"], f"{key}.value")
         if var in comp.boundary:
             value = comp.to_fmu(var, value)  # events are in the contract's unit
+        _check_bounds(comp, element, value, f"{key}.value")
         events.append(Event(key=key, tick=tick, component=comp.name, variable=element, value=value, kind=kind))
     return events
 
@@ -1000,7 +1068,8 @@ def _model_exchange(components, links, specs):
     rtol = chosen.get("rtol", min(tolerances) if tolerances else 1e-6)   # the FMUs' DefaultExperiment tolerance
     settings = {"solver": chosen.get("method", "cvode"), "rtol": float(rtol),
                 "atol": float(chosen["atol"]) if "atol" in chosen else None,   # None: rtol x each state's nominal
-                "loop_iterations": int(chosen.get("loop_iterations", 50)), "max_step": chosen.get("max_step")}
+                "loop_iterations": int(chosen.get("loop_iterations", 50)), "max_step": chosen.get("max_step"),
+                "key": f"components.{next(iter(given))}.solver" if given else "components"}
     key = f"components.{next(iter(given))}.solver.method" if given else "components"
     with_indicators = [n for n in me if components[n].info.model_description.numberOfEventIndicators]
     if settings["solver"] != "cvode" and with_indicators:

@@ -250,3 +250,16 @@ def test_the_kernel_runs_float64_only_plans_and_says_why_not_others(fmu3):
     data["run"]["outputs"].append("m.UInt64_output")
     assert path(cosim.validate(cosim.from_dict(data))) == (
         "python", "'m.UInt64_output' is exchanged as UInt64; the kernel exchanges Real/Float64 only")
+
+
+def test_isolation_refuses_binary_exchange(fmu3):
+    """An isolated component's worker forwards values; Binary variables pass pointers: refused in one line."""
+    data = {"components": {"a": {"fmu": str(fmu3), "isolate": True, "start": {"Binary_input": "0x0102"}}},
+            "run": {"stop": 1.0, "step": 0.1, "outputs": ["a.Binary_output"]}}
+    with pytest.raises(cosim.ScenarioError) as e:
+        cosim.validate(cosim.from_dict(data))
+    assert str(e.value).startswith("components.a.isolate: an isolated component's worker forwards values, not the "
+                                   "pointers of Binary variables (Binary_input)")
+    data["components"]["a"].pop("start")
+    data["run"]["outputs"] = ["a.String_output"]   # the FMU has Binary variables; unused, they need no pointers
+    assert cosim.validate(cosim.from_dict(data)).components["a"].isolate
