@@ -81,3 +81,49 @@ class GaussSeidel(FixedSequence):
 
 
 ALGORITHMS = {"jacobi": Jacobi, "gauss_seidel": GaussSeidel}
+
+
+class Scheduled:
+    """Multi-rate and sampled exchange (cosim.rates): each tick runs its entry of the plan's schedule.
+
+    slaves: {name: Slave} whose steppers take the component's own step; parts: {(name, 'start'|'end'): setter}.
+    The loop calls step(t, recording) once per tick, in order from tick 0; a get reads every recorded variable
+    when a recorded tick falls before the component's next get (its outputs are held until then).
+    """
+
+    def __init__(self, plan, slaves, parts):
+        from .rates import GET, SET, STEP
+        schedule = plan.schedule
+        t0, h, every, steps, hyper = plan.start, plan.step, plan.every, plan.steps, schedule.hyperperiod
+        table = []
+        for calls in schedule.ticks:
+            entry = []
+            for call, name, group, back in calls:
+                s = slaves[name]
+                if call == SET:
+                    f = s.set if group == "all" else parts[(name, group)]
+                    entry.append((0, f, None, 0, 0, name, s.set_name))
+                elif call == STEP:
+                    entry.append((1, s.step, None, 0, back, name, s.step_name))
+                else:
+                    entry.append((2, s.get, s.record_get, schedule.spans[name], 0, name, s.get_name))
+            table.append(tuple(entry))
+        tick = [0]
+
+        def step(t, recording):
+            """Run tick n's calls; None or (slave, FMI function, status) of the first failed call."""
+            n = tick[0]
+            tick[0] = n + 1
+            end = n + 1
+            next_row = min(-(-end // every) * every, steps)   # the first recorded tick from the end of tick n
+            for kind, f, f_record, span, back, who, function in table[n % hyper]:
+                if kind == 2:
+                    status = (f_record if next_row - end < span else f)(t)
+                elif kind == 1 and back:
+                    status = f(t0 + (n - back) * h)
+                else:
+                    status = f(t)
+                if status > 1:
+                    return who, function, status
+            return None
+        self.step = step

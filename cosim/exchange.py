@@ -336,6 +336,7 @@ class Layout:
         self.setters, self.getters, self.record_getters, self.names = {}, {}, {}, {}
         self.clocked_setters, self.clocked_getters = {}, {}   # (component, clock) -> t -> status (cosim.clocks)
         self.continuous_setters = {}    # Model Exchange instances: the setter of their continuous inputs only
+        self.group_setters = {}         # (component, 'start' | 'end'): the inputs of a step set in two parts
         self.discrete_inputs = {}       # ... and the Inputs of their discrete ones (set in event mode)
         for inst in instances:
             self._wire(plan, inst)
@@ -444,12 +445,18 @@ class Layout:
         me = getattr(inst, "model_exchange", False)
 
         comp = plan.components[name]
+        schedule = getattr(plan, "schedule", None)
+        phases = schedule.groups.get(name) if schedule is not None else None
 
         def key_of(v):
             """The setter group of input v: its access type; for Model Exchange also whether it is continuous
-            (discrete inputs are set in event mode only, cosim.model_exchange); for a clocked input its clock."""
+            (discrete inputs are set in event mode only, cosim.model_exchange); for a clocked input its clock;
+            for a component whose inputs are set in two parts (cosim.rates), the part ('start' for inputs no
+            connection drives)."""
             key = access(inst.info, v)
             key = key + (inst.info.variables[v].variability == "continuous",) if me else key
+            if phases is not None:
+                return key + ("phase", phases.get(v, "start"))
             clock = comp.clock_of(v) if comp.clocked else None
             return key + ("clock", clock) if clock else key
         for l in plan.links:
@@ -471,7 +478,7 @@ class Layout:
                 position.setdefault(comp.flat_index(v)[0], len(position))
             items.sort(key=lambda item: (position[comp.flat_index(item[0])[0]], comp.flat_index(item[0])[1] or 0))
         fmi3 = inst.version == 3
-        setters, continuous, clocked = [], [], {}
+        setters, continuous, clocked, parts = [], [], {}, {}
         self.discrete_inputs[name] = []
         for key, items in entries.items():
             kind, ctype = key[:2]
@@ -486,12 +493,16 @@ class Layout:
                 clocked.setdefault(clock, []).append(setter)
                 continue
             setters.append(setter)
+            if phases is not None:
+                parts.setdefault(key[-1], []).append(setter)
             if me and key[2]:
                 continuous.append(setters[-1])
             elif me:
                 self.discrete_inputs[name].append(inputs)
         for clock, functions in clocked.items():
             self.clocked_setters[(name, clock)] = chain(functions)
+        for part, functions in parts.items():
+            self.group_setters[(name, part)] = chain(functions)
         getters, record_getters = [], []
         for key, variables in self.read_groups[name].items():
             kind, ctype = key[:2]

@@ -11,6 +11,9 @@
    their values at the step's start, then its input derivatives; a source's output derivatives are read after
    its outputs. The slopes of input signals are precomputed by Python per tick (a second chunk).
 
+   A multi-rate or sampled plan (cosim/rates.py) has a schedule: tick n runs entry n mod its hyperperiod, a
+   list of set, step and get calls, each slave stepping with its own step (step_scheduled).
+
    Only Real (FMI 2) / Float64 (FMI 3) inputs and outputs are handled; Python falls back for other types.
    Arithmetic matches numpy's separately rounded multiply and add (built with -ffp-contract=off). */
 #define _POSIX_C_SOURCE 199309L   /* clock_gettime */
@@ -77,9 +80,23 @@ typedef struct {
     double *rate_buf;
 } Slave;
 
+/* The schedule of a multi-rate or sampled plan (cosim/rates.py Schedule): the calls of tick n are those of entry
+   n mod hyperperiod, first[e] .. first[e + 1] - 1. Call i: its kind (CALL_SET, CALL_STEP, CALL_GET), the slave
+   whose tables it uses (a component that sets the inputs of a late step in two parts has a second slave entry
+   after the plan's, holding the inputs set at the start), the slave a failure names (owner), and for a step the
+   ticks back to the start of the step it takes. Per slave entry: its step and its period in ticks (a get reads
+   every recorded variable when a recorded tick comes before its next get). */
+typedef struct {
+    int64_t hyperperiod;
+    const int64_t *first;
+    const int64_t *kind, *slave, *owner, *back;
+    const double *size;
+    const int64_t *span;
+} Schedule;
+
 typedef struct {
     int64_t n_slaves;
-    Slave *slaves;               /* in plan order */
+    Slave *slaves;               /* in plan order (then a schedule's extra entries) */
     int jacobi;                  /* 1: set all, step all, get all; 0: Gauss-Seidel, per slave set, step, get */
     double *store;
     double t0, h;
@@ -106,6 +123,7 @@ typedef struct {
     int64_t fail_slave, fail_call, fail_status, fail_column;
     double last_time;            /* lastSuccessfulTime of an FMI 3 doStep that ended the simulation */
     double last_h, t_stop;       /* the last step's size and the stop time (a stop off the step grid) */
+    const Schedule *schedule;    /* NULL: every slave steps every tick (step_all) */
 } Plan;
 
 static int set_inputs(Slave *s, const double *store) {
@@ -236,6 +254,23 @@ static int step_all(Plan *p, int64_t n, double t, int recording) {
     return SEGMENT_DONE;
 }
 
+/* Tick n of a scheduled plan, as cosim.algorithms.Scheduled. A late step starts `back` ticks before t. */
+static int step_scheduled(Plan *p, int64_t n, double t) {
+    const Schedule *r = p->schedule;
+    int64_t entry = n % r->hyperperiod, end = n + 1;
+    for (int64_t i = r->first[entry]; i < r->first[entry + 1]; i++) {
+        int64_t k = r->slave[i];
+        Slave *s = &p->slaves[k];
+        int status;
+        if (r->kind[i] == CALL_SET) status = set_inputs(s, p->store);
+        else if (r->kind[i] == CALL_STEP)
+            status = do_step(s, r->back[i] ? p->t0 + (double)(n - r->back[i]) * p->h : t, r->size[k], &p->last_time);
+        else status = get_outputs(s, p->store, p->next_row >= 0 && p->next_row - end < r->span[k]);
+        if (status > 1) return failed(p, r->owner[i], r->kind[i], status);
+    }
+    return SEGMENT_DONE;
+}
+
 /* Record the row of tick n at time t; ABORTED (fail_column set) when a value breaks the bound. */
 static int record(Plan *p, int64_t n, double t) {
     double *store = p->store, *row = p->rows + p->row * p->n_cols;
@@ -276,7 +311,7 @@ EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
             if (outcome != SEGMENT_DONE) return outcome;
         }
         if (n == p->steps) return RUN_DONE;
-        int outcome = step_all(p, n, t, n + 1 == p->next_row);
+        int outcome = p->schedule ? step_scheduled(p, n, t) : step_all(p, n, t, n + 1 == p->next_row);
         if (outcome != SEGMENT_DONE) return outcome;
     }
     *reached = end;
@@ -289,17 +324,47 @@ static double seconds(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* One tick of the C floor of a scheduled plan: its schedule's calls, inputs copied from their store slots. */
+static void floor_scheduled(Plan *p, int64_t n, double t) {
+    const Schedule *r = p->schedule;
+    int64_t entry = n % r->hyperperiod, end = n + 1;
+    int64_t next_row = (end + p->every - 1) / p->every * p->every;
+    if (next_row > p->steps) next_row = p->steps;
+    if (p->n_sig) {
+        const double *values = p->chunk + (n - p->chunk_first) * p->n_sig;
+        for (int64_t j = 0; j < p->n_sig; j++) p->store[p->sig_first + j] = values[j];
+    }
+    for (int64_t i = r->first[entry]; i < r->first[entry + 1]; i++) {
+        int64_t k = r->slave[i];
+        Slave *s = &p->slaves[k];
+        if (r->kind[i] == CALL_SET) {
+            if (!s->n_in) continue;
+            for (int64_t j = 0; j < s->n_in; j++) s->in_buf[j] = p->store[s->in_src[j]];
+            if (s->version == 2) ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
+            else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
+        } else if (r->kind[i] == CALL_STEP) {
+            do_step(s, r->back[i] ? p->t0 + (double)(n - r->back[i]) * p->h : t, r->size[k], &p->last_time);
+        } else {
+            get_outputs(s, p->store, next_row - end < r->span[k]);
+        }
+    }
+}
+
 /* The C floor: `count` steps from tick `first` of the same FMI calls in plan order, with the same data flow at
    its barest: the input signals of each tick are copied into the store from the chunk, each input is copied
    from its store slot (no unit conversion), and each slave sets, steps and gets (all read variables on the
    steps that end on a recorded tick, as kernel_run does, else the connected ones); input derivatives are
    computed and set as in kernel_run (so the FMUs see the same slopes) and sources read their output
-   derivatives; no recording, no checks.
+   derivatives; no recording, no checks. A scheduled plan makes its schedule's calls (floor_scheduled).
    Returns the seconds taken. */
 EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
     double begin = seconds();
     for (int64_t n = first; n < first + count; n++) {
         double t = p->t0 + (double)n * p->h;
+        if (p->schedule) {
+            floor_scheduled(p, n, t);
+            continue;
+        }
         int recording = (n + 1) % p->every == 0 || n + 1 >= p->steps;
         if (p->n_sig) {
             const double *values = p->chunk + (n - p->chunk_first) * p->n_sig;

@@ -62,7 +62,13 @@ class _Plan(Structure):
                 ("previous", c_void_p), ("rates", c_void_p), ("constant", c_void_p), ("slopes", c_void_p),
                 ("n_slopes", c_int64),
                 ("fail_slave", c_int64), ("fail_call", c_int64), ("fail_status", c_int64),
-                ("fail_column", c_int64), ("last_time", c_double), ("last_h", c_double), ("t_stop", c_double)]
+                ("fail_column", c_int64), ("last_time", c_double), ("last_h", c_double), ("t_stop", c_double),
+                ("schedule", c_void_p)]
+
+
+class _Schedule(Structure):
+    _fields_ = [("hyperperiod", c_int64), ("first", c_void_p), ("kind", c_void_p), ("slave", c_void_p),
+                ("owner", c_void_p), ("back", c_void_p), ("size", c_void_p), ("span", c_void_p)]
 
 
 def library_path():
@@ -161,6 +167,8 @@ def path(plan):
                           f"build it with cosim.kernel.build(compiler), which this project's build step does)")
     if plan.derivative_links:
         return "kernel", "fixed-step loop with order-1 input derivatives in C"
+    if plan.schedule is not None:
+        return "kernel", f"multi-rate schedule in C ({plan.schedule.describe(plan.step)})"
     return "kernel", "fixed-step loop with held inputs in C"
 
 
@@ -175,9 +183,13 @@ class CompiledLoop:
         self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
         self.keep = []           # numpy arrays the kernel points into
         self.order = list(plan.order)
-        slaves = (_Slave * len(self.order))()
+        split = [n for n in self.order if plan.schedule is not None and n in plan.schedule.groups]
+        slaves = (_Slave * (len(self.order) + len(split)))()
         for k, name in enumerate(self.order):
-            self._slave(slaves[k], instances[name], layout)
+            self._slave(slaves[k], instances[name], layout, self._inputs(name, "end") if name in split else None)
+        for k, name in enumerate(split, start=len(self.order)):   # the inputs a late step sets at its start
+            self._slave(slaves[k], instances[name], layout, self._inputs(name, "start"))
+            slaves[k].n_read = slaves[k].n_wired = 0
         self.slaves = slaves
         store = layout.store
         p = _Plan(n_slaves=len(self.order), slaves=slaves, jacobi=int(plan.algorithm == "jacobi"),
@@ -198,6 +210,38 @@ class CompiledLoop:
             self._derivatives(layout.derivatives)
         self.slopes = np.zeros((SIGNAL_CHUNK, max(len(self.slope_signals), 1)))
         p.slopes, p.n_slopes = self.slopes.ctypes.data, len(self.slope_signals)
+        if plan.schedule is not None:
+            self._schedule(plan.schedule, split)
+
+    def _inputs(self, name, part):
+        """The exchange's Inputs of one part ('start' or 'end') of a component's inputs (cosim.rates groups)."""
+        phases = self.plan.schedule.groups[name]
+        found = {id(i): i for (c, v), (i, _) in self.layout.inputs.items() if c == name and phases.get(v, "start") == part}
+        if len(found) != 1:
+            raise ValueError(f"kernel: {name} has {len(found)} input groups for its {part} part")
+        return next(iter(found.values()))
+
+    def _schedule(self, schedule, split):
+        """Point the kernel at the schedule's calls (cosim.rates.Schedule), as cosim.algorithms.Scheduled runs them."""
+        from .rates import GET, SET
+        index = {n: k for k, n in enumerate(self.order)}
+        extra = {n: k for k, n in enumerate(split, start=len(self.order))}
+        first, kinds, slaves, owners, backs = [0], [], [], [], []
+        for calls in schedule.ticks:
+            for call, name, group, back in calls:
+                kinds.append(CALLS.index("set" if call == SET else "get" if call == GET else "step"))
+                slaves.append(extra[name] if group == "start" else index[name])
+                owners.append(index[name])
+                backs.append(back)
+            first.append(len(kinds))
+        entries = self.order + split
+        sizes = [self.plan.step * schedule.spans[n] if k < len(self.order) else 0.0 for k, n in enumerate(entries)]
+        self.rates = _Schedule(hyperperiod=schedule.hyperperiod, first=self._array(first, np.int64),
+                               kind=self._array(kinds, np.int64), slave=self._array(slaves, np.int64),
+                               owner=self._array(owners, np.int64), back=self._array(backs, np.int64),
+                               size=self._array(sizes, np.float64),
+                               span=self._array([schedule.spans[n] for n in entries], np.int64))
+        self.p.schedule = ctypes.addressof(self.rates)
 
     def _array(self, values, dtype):
         a = np.ascontiguousarray(np.array(values, dtype=dtype).reshape(-1))
@@ -262,7 +306,8 @@ class CompiledLoop:
         if not a.flags.c_contiguous or a.dtype.itemsize != 8:
             raise ValueError("kernel: an exchange array is not a contiguous 8-byte array")
 
-    def _slave(self, s, inst, layout):
+    def _slave(self, s, inst, layout, inputs=None):
+        """Fill slave entry s for inst; inputs: the Inputs it sets (default: the instance's one group)."""
         name = inst.name
         v3 = inst.version == 3
         kind = "Float64" if v3 else "Real"
@@ -271,10 +316,10 @@ class CompiledLoop:
         s.get = _address(inst.raw(f"{inst.prefix}Get{kind}"))
         s.step = _address(inst.raw(f"{inst.prefix}DoStep"))
         groups = {id(i): i for (c, _), (i, _) in layout.inputs.items() if c == name}
-        if len(groups) > 1:
+        if inputs is None and len(groups) > 1:
             raise ValueError(f"kernel: {name} has inputs of more than one type")
-        if groups:
-            inputs = next(iter(groups.values()))
+        if inputs is not None or groups:
+            inputs = inputs if inputs is not None else next(iter(groups.values()))
             for a in (inputs.src, inputs.scale, inputs.offset):
                 self._check_array(a)
             buf = np.zeros(inputs.n)

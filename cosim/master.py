@@ -10,7 +10,7 @@ import time as clock
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, fmu_slave
+from .algorithms import ALGORITHMS, Scheduled, fmu_slave
 from .exchange import Layout
 from .instance import EARLY_RETURN, TERMINATED, FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
@@ -91,11 +91,15 @@ def _simulate(plan, progress, stop):
         rollback = bool(plan.iterate_loops or plan.step_control)
         size = [plan.step] if plan.step_control else plan.step
         last = (plan.start + (plan.steps - 1) * plan.step, plan.last_step) if plan.short_last_step else None
-        slaves = [partition.slave() if name == PARTITION else fmu_slave(by_name[name], layout, size, rollback, last)
+        spans = plan.schedule.spans if plan.schedule is not None else {}   # multi-rate: a step per component
+        slaves = [partition.slave() if name == PARTITION else
+                  fmu_slave(by_name[name], layout, plan.step * spans[name] if spans else size, rollback, last)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
         if plan.iterate_loops:
             algorithm = iteration.IteratedGaussSeidel(plan, slaves, by_name, layout)
+        elif plan.schedule is not None:
+            algorithm = Scheduled(plan, {s.name: s for s in slaves}, layout.group_setters)
         else:
             algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
@@ -180,6 +184,10 @@ def _ended(failure, plan, instances, partition, t_now, size):
         return partition.terminated_at if code == TERMINATED else None
     if code == TERMINATED or code == 2 and function.endswith("DoStep"):
         h = size[0] if isinstance(size, list) else plan.step
+        if plan.schedule is not None:   # its own step, which began `back` ticks before t_now
+            span = plan.schedule.spans[who]
+            back = span - 1 if who in plan.schedule.late else 0
+            t_now, h = t_now - back * plan.step, span * plan.step
         return instances[who].termination(t_now, h)
     return None
 

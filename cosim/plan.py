@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import coupling, graph, interpolation
+from . import coupling, graph, interpolation, rates
 from . import registry as registries
 from .blocks import built_block_path, contract, profiles
 from .errors import ScenarioError, close_names
@@ -47,6 +47,9 @@ class Component:
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
     isolate: bool = False     # run the FMU in a worker process of its own (cosim.isolation)
     clocked: bool = False     # it has FMI 3 clocks (cosim.clocks): Co-Simulation in event mode
+    step: float = None        # its own communication step in s (multi-rate, cosim.rates), or None: run.step
+    exchange: str = None      # 'sampled': exchanged as under Jacobi inside a Gauss-Seidel system (cosim.rates)
+    sampling_parameter: str = None   # the parameter the master sets to start_of_step / end_of_step (_sampling)
 
     def clock_of(self, var):
         """The clock a clocked variable belongs to (FMI 3 `clocks`), or None."""
@@ -198,12 +201,17 @@ class Plan:
     stop_time: float = None     # the time of the last tick: start + steps * step, or run.stop off the grid
     defaults: dict = field(default_factory=dict)   # {run key: where its value came from} for keys the FMUs gave
     clocks: dict = field(default_factory=dict)     # {(component, clock): cosim.clocks.Clock}
+    run_step: float = None      # run.step; `step` is the base tick, shorter when a component steps faster
+    schedule: object = None     # cosim.rates.Schedule of a multi-rate or sampled plan, else None
+    sampling: dict = field(default_factory=dict)   # {component: sampling parameter} the plan set (_sampling)
 
     def __post_init__(self):
         if self.last_step is None:
             self.last_step = self.step
         if self.stop_time is None:
             self.stop_time = self.start + self.steps * self.step
+        if self.run_step is None:
+            self.run_step = self.step
 
     @property
     def stop(self):
@@ -234,9 +242,13 @@ def build_plan(scenario):
         _values(components[name], spec.get("start", {}), f"components.{name}.start", "start")
 
     run = data["run"]
-    start, stop, step, defaults = _experiment(run, components)
+    start, stop, run_step, defaults = _experiment(run, components)
+    step, periods = rates.resolve(components, data["components"], run_step)   # step: the base tick
+    if step != run_step:
+        from .scenario import check_times
+        check_times(start, stop, step, run.get("output_interval", run_step))
     steps, last_step, stop_time = _steps(start, stop, step)
-    every = round(run.get("output_interval", step) / step)
+    every = round(run.get("output_interval", run_step) / step)
     links, drivers = [], {}
     clock_links = []   # connections of clocks: (key, (component, output clock), (component, input clock))
     for i, c in enumerate(data.get("connections", [])):
@@ -259,8 +271,10 @@ def build_plan(scenario):
     algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
     # a direct-feedthrough loop is iterated with run.iterate_loops, and under order 3, which iterates every loop
     iterated = "iterate_loops" in run or run.get("input_derivatives") == interpolation.HERMITE
-    order, warnings = _order(components, links, algorithm, iterate=iterated)
-    _sampling(components, links, order, algorithm, data["components"], scenario.base_dir)
+    order, warnings = _order(components, links, algorithm, iterate=iterated, given=run.get("order"))
+    schedule = rates.schedule(components, links, order, algorithm, periods)
+    rates.check(schedule, run, components, steps, step, last_step, clocks)
+    sampling = _sampling(components, links, order, algorithm, data["components"], scenario.base_dir)
     me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings
     outputs = _outputs(run.get("outputs"), components, links)
@@ -283,7 +297,7 @@ def build_plan(scenario):
                 abort_above=run.get("abort_above"), real_time=run.get("real_time"),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
                 iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order,
-                timeout=run.get("timeout"))
+                timeout=run.get("timeout"), run_step=run_step, schedule=schedule, sampling=sampling)
 
 
 def _experiment(run, components):
@@ -490,6 +504,8 @@ def _component(name, spec, base_dir, notes):
     _coupling(comp, spec.get("feedthrough"), key, notes)
     comp.input_order = _input_order(spec, comp.contract, key)
     comp.isolate = bool(spec.get("isolate", False))
+    comp.exchange = spec.get("exchange")
+    comp.sampling_parameter = spec.get("sampling_parameter")
     return comp
 
 
@@ -983,8 +999,9 @@ def _event(i, e, components, start, step, steps, stop):
 
 # --- order, outputs, metrics ----------------------------------------------------------------------------------
 
-def _order(components, links, algorithm, iterate=False):
+def _order(components, links, algorithm, iterate=False, given=None):
     """(slave order, warnings); a direct-feedthrough loop is an error for gauss_seidel unless it is iterated.
+    given: run.order, the scenario's order of the co-simulation components (checked and used as it is).
 
     The Model Exchange components count as one slave, the partition (cosim.model_exchange.PARTITION), whose
     outputs at the end of a step depend on its inputs over the step only: no direct feedthrough.
@@ -1008,26 +1025,54 @@ def _order(components, links, algorithm, iterate=False):
                                                f"with run.iterate_loops, or use run.algorithm: jacobi")
         if algorithm == "jacobi":
             warnings.append(message + " (jacobi delays every connection by one step)")
+    if given is not None:
+        return _given_order(given, names, me), warnings
     if algorithm == "jacobi":
         return names, warnings
     return graph.gauss_seidel_order(names, edges, feedthrough), warnings
+
+
+def _given_order(given, names, me):
+    """run.order: every co-simulation component once (the Model Exchange partition steps where it would)."""
+    for i, name in enumerate(given):
+        if name in me:
+            raise ScenarioError(f"run.order[{i}]", f"'{name}' runs through Model Exchange: the partition is ordered "
+                                                   f"by the master; list the co-simulation components only")
+        if name not in names:
+            raise ScenarioError(f"run.order[{i}]", f"unknown component '{name}'" + close_names(name, names))
+    missing = [n for n in names if n not in given and n != PARTITION]
+    if missing:
+        raise ScenarioError("run.order", f"lists {len(given)} components but not {', '.join(missing)}: give every "
+                                         f"co-simulation component once")
+    order = list(given)
+    if PARTITION in names:
+        order.insert(names.index(PARTITION), PARTITION)
+    return order
 
 
 SAMPLING = ("start_of_step", "end_of_step")   # the items of an implementation's sampling parameter
 
 
 def _sampling(components, links, order, algorithm, specs, base_dir):
-    """Set the sampling parameter the block registry names for a component's implementation (one with the items
-    of SAMPLING): end_of_step when the component is stepped after every component that drives the inputs it
-    samples, those no output depends on directly (Gauss-Seidel), so they are the values at the end of the step;
-    start_of_step otherwise (Jacobi, or such a source stepped after it). A value the scenario gives wins."""
+    """Set the sampling parameter of a component (one with the items of SAMPLING): the scenario's
+    components.X.sampling_parameter, else the one the block registry names for its implementation. end_of_step
+    when the component is stepped after every component that drives the inputs it samples, those no output
+    depends on directly (Gauss-Seidel, not marked sampled), so they are the values at the end of the step;
+    start_of_step otherwise (Jacobi, exchange: sampled, or such a source stepped after it). A value the scenario
+    gives wins. Returns {component: the parameter it set}."""
     project = registries.registry(base_dir)
-    if project is None:
-        return
     position = {name: i for i, name in enumerate(order)}
+    chosen = {}
     for comp in components.values():
-        implementation = project.implementations.get(comp.block) if comp.block else None
-        var = implementation.sampling_parameter if implementation else None
+        implementation = project.implementations.get(comp.block) if comp.block and project else None
+        var = comp.sampling_parameter or (implementation.sampling_parameter if implementation else None)
+        if comp.sampling_parameter:
+            key = f"components.{comp.name}.sampling_parameter"
+            var = _variable(comp, var, key)
+            items = comp.info.enumeration_items(var) if comp.info.variables[var].causality == "parameter" else {}
+            if not set(SAMPLING) <= set(items or {}):
+                raise ScenarioError(key, f"'{comp.sampling_parameter}' is not an Enumeration parameter with the "
+                                         f"items {' and '.join(SAMPLING)} in {comp.path.name}")
         if not var or var not in comp.info.variables or comp.interface != "co_simulation":
             continue
         items = comp.info.enumeration_items(var)
@@ -1036,9 +1081,11 @@ def _sampling(components, links, order, algorithm, specs, base_dir):
         feeding = set().union(*comp.feedthrough.values()) if comp.feedthrough else set()
         sources = {l.source[0] for l in links if l.source and l.to[0] == comp.name and l.to[1] not in feeding}
         slave = {n: (PARTITION if c.interface == "model_exchange" else n) for n, c in components.items()}
-        after = algorithm == "gauss_seidel" and bool(sources) and all(
+        after = algorithm == "gauss_seidel" and comp.exchange != "sampled" and bool(sources) and all(
             position[slave[s]] < position[comp.name] for s in sources)
         comp.parameters[var] = items[SAMPLING[1] if after else SAMPLING[0]]
+        chosen[comp.name] = var
+    return chosen
 
 
 def _model_exchange(components, links, specs):

@@ -98,7 +98,7 @@ def test_cli_schema_error_is_one_line(tmp_path):
     r = run_cli("run", path)
     assert r.returncode == 2
     assert r.stderr == ("error: run.stpo: unknown key (allowed: abort_above, algorithm, init_iterations, init_tolerance, "
-                        "input_derivatives, iterate_loops, kernel, output_interval, outputs, real_time, start, step, "
+                        "input_derivatives, iterate_loops, kernel, order, output_interval, outputs, real_time, start, step, "
                         "step_control, stop, timeout)\n")
     r = run_cli("run", tmp_path / "missing.yaml")
     assert (r.returncode, r.stderr) == (2, f"error: scenario file not found: {tmp_path / 'missing.yaml'}\n")
