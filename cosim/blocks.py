@@ -15,7 +15,7 @@ import yaml
 
 from . import registry as registries
 from .errors import ScenarioError, close_names
-from .fmu import read_fmu, type_family
+from .fmu import fmpy_problems, read_fmu, type_family
 from .units import UnitMismatch, conversion
 
 
@@ -164,6 +164,8 @@ class BlockCheck:
     notes: list
     profiles: dict
     declared: bool = True     # False: the contract declares no profiles (its one profile is COMPLETE)
+    steps: list = field(default_factory=list)   # what the FMU declares about its step; conflicts; suggestions
+    validation: list = field(default_factory=list)   # what fmpy validate says (cosim.fmu.fmpy_problems)
 
     @property
     def met(self):
@@ -246,7 +248,20 @@ def check_block(block, fmu_path, ports=None, profile=None):
         verdict = "unverified"
     else:
         verdict = "drop-in"
-    return BlockCheck(verdict, rows, notes, lacks, declared="profiles" in spec)
+    return BlockCheck(verdict, rows, notes, lacks, declared="profiles" in spec,
+                      steps=_step_lines(info, spec, coupling.feedthrough(info, spec, ports)[0]),
+                      validation=fmpy_problems(info.path))
+
+
+def _step_lines(info, spec, feedthrough):
+    """What the FMU declares about its communication step, its conflicts with the contract's step and, for a fixed
+    step without direct feedthrough, the sampled exchange."""
+    from . import rates
+    lines = [f"step: {rates.capability(info)}"]
+    if spec.get("step"):
+        lines += [f"step: {line}" for line in rates.conflicts(info, float(spec["step"]), "the contract's step")]
+    suggestion = rates.sampled_suggestion(info, feedthrough)
+    return lines + ([suggestion] if suggestion else [])
 
 
 VERDICTS = {"drop-in": "is a drop-in", "not": "is NOT a drop-in",
@@ -266,6 +281,9 @@ def format_check(block, fmu_path, check):
     widths = [max(len(row[i]) for row in table) for i in range(len(table[0]) - 1)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(row[:-1], widths)) + "  " + row[-1] for row in table]
     lines += list(check.notes)
+    lines += list(check.steps)
+    lines.append("fmpy validate: no problems" if not check.validation else
+                 f"fmpy validate: {len(check.validation)} problem(s): " + "; ".join(check.validation))
     if check.declared:
         width = max(len(name) for name in check.profiles)
         lines.append("profile".ljust(width) + "  result")

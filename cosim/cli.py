@@ -169,14 +169,45 @@ def _validate(args):
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
     last = f", the last {plan.last_step:g} s" if plan.short_last_step else ""
+    ticks = "ticks" if plan.schedule is not None else "steps"   # multi-rate: each component has its own step
     print(f"{args.scenario}: ok ({len(plan.components)} components, {len(plan.links)} drivers, "
-          f"{plan.steps} steps of {plan.step:g} s{last}, {plan.algorithm} order {' -> '.join(plan.order)})")
+          f"{plan.steps} {ticks} of {plan.step:g} s{last}, {plan.algorithm} order {' -> '.join(plan.order)})")
     for key, source in plan.defaults.items():
         print(f"run.{key} = {getattr(plan, {'stop': 'stop_time'}.get(key, key)):g} from the FMUs: {source}")
     from .kernel import path
     loop, reason = path(plan)
     print(f"stepping loop: {loop} ({reason})")
+    for line in _component_lines(plan):
+        print(line)
     return 0
+
+
+def _component_lines(plan):
+    """Per component: its step and what its FMU declares about steps (with any conflict), how it is exchanged, and
+    what fmpy validate says about its FMU."""
+    from . import rates
+    from .fmu import fmpy_line
+    lines = []
+    for name, comp in plan.components.items():
+        key = f"components.{name}"
+        if comp.interface != "co_simulation":
+            lines.append(f"{key}: {comp.interface}; {comp.path.name}: {fmpy_line(comp.path)}")
+            continue
+        span = plan.schedule.spans[name] if plan.schedule is not None else 1
+        step = plan.step * span
+        how = ""
+        if plan.schedule is not None and name in plan.schedule.sampled:
+            how = ", sampled (inputs at the start of its step, outputs from its end)"
+        elif plan.schedule is not None and name in plan.schedule.late:
+            how = ", late (it reads the components before it at the end of its step)"
+        lines.append(f"{key}: steps of {step:g} s{how}; {comp.path.name} {rates.capability(comp.info)}")
+        for line in rates.conflicts(comp.info, step, "its step here", name):
+            lines.append(f"{key}: note: {line}")
+        if comp.contract and comp.contract.get("step"):
+            for line in rates.conflicts(comp.info, float(comp.contract["step"]), "the contract's step", name):
+                lines.append(f"{key}: note: {line}")
+        lines.append(f"{key}: {comp.path.name}: {fmpy_line(comp.path)}")
+    return lines
 
 
 # info ------------------------------------------------------------------------------------------------------------

@@ -252,3 +252,28 @@ def describe(path):
     for r in rows:
         lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
     return "\n".join(lines)
+
+
+_VALIDATED = {}   # sha256 of an FMU file -> fmpy's problems (validation costs 0.1-0.3 s per FMU)
+
+
+def fmpy_problems(path):
+    """What `fmpy validate` says about the FMU file (fmpy.validation.validate_fmu): a list of problem texts, []
+    when none (remembered per file content in this process)."""
+    import hashlib
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    if digest not in _VALIDATED:
+        from fmpy.validation import validate_fmu
+        try:
+            _VALIDATED[digest] = [" ".join(str(p).split()) for p in validate_fmu(str(path))]
+        except Exception as e:   # fmpy raises on what it cannot read at all
+            _VALIDATED[digest] = [f"fmpy could not validate it: {type(e).__name__}: {' '.join(str(e).split())}"]
+    return _VALIDATED[digest]
+
+
+def fmpy_line(path):
+    """'fmpy validate: no problems' or the problems in one line."""
+    problems = fmpy_problems(path)
+    if not problems:
+        return "fmpy validate: no problems"
+    return f"fmpy validate: {len(problems)} problem{'s' if len(problems) > 1 else ''}: " + "; ".join(problems)

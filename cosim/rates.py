@@ -40,14 +40,14 @@ def _ratio(value, step):
     return None
 
 
-def declared_step(comp):
-    """(step in s, how it may be used, why) of what the component's FMU declares about its communication step, or
-    None. 'exact': it cannot change its step (canHandleVariableCommunicationStepSize false) and names one (its
-    DefaultExperiment stepSize); 'multiple': FMI 3 fixedInternalStepSize, communication steps must be whole
+def declared_step(info, interface="co_simulation"):
+    """(step in s, how it may be used, why) of what an FMU (cosim.fmu.FmuInfo) declares about its communication
+    step, or None. 'exact': it cannot change its step (canHandleVariableCommunicationStepSize false) and names one
+    (its DefaultExperiment stepSize); 'multiple': FMI 3 fixedInternalStepSize, communication steps must be whole
     multiples of it."""
-    md = comp.info.model_description
+    md = info.model_description
     cs = md.coSimulation
-    if comp.interface != "co_simulation" or cs is None:
+    if interface != "co_simulation" or cs is None:
         return None
     fixed = getattr(cs, "fixedInternalStepSize", None)
     if fixed is not None and float(fixed) > 0:
@@ -67,7 +67,7 @@ def resolve(components, specs, run_step):
     for name, comp in components.items():
         key = f"components.{name}.step"
         given = specs[name].get("step")
-        declared = declared_step(comp)
+        declared = declared_step(comp.info, comp.interface)
         if given is not None and comp.interface != "co_simulation":
             raise ScenarioError(key, f"applies to co-simulation components; '{name}' runs through {comp.interface}")
         if given is None and declared is None:
@@ -100,6 +100,58 @@ def resolve(components, specs, run_step):
         kind, k = ratios.get(name, ("multiple", 1))
         periods[name] = k * lcm if kind == "multiple" else lcm // k
     return tick, periods
+
+
+def capability(info):
+    """What an FMU declares about its communication step, in one line."""
+    md = info.model_description
+    cs = md.coSimulation
+    if cs is None:
+        return "no Co-Simulation interface: the master integrates it (Model Exchange)"
+    can = bool(cs.canHandleVariableCommunicationStepSize)
+    parts = [f"{'can' if can else 'cannot'} change its communication step (canHandleVariableCommunicationStepSize "
+             f"{'true' if can else 'false'})"]
+    fixed = getattr(cs, "fixedInternalStepSize", None)
+    if fixed is not None:
+        parts.append(f"FMI 3 fixedInternalStepSize {float(fixed):g} s (steps are whole multiples of it)")
+    de = md.defaultExperiment
+    parts.append(f"DefaultExperiment stepSize {float(de.stepSize):g} s" if de is not None and de.stepSize is not None
+                 else "no DefaultExperiment stepSize")
+    return ", ".join(parts)
+
+
+def conflicts(info, step, what, name="<name>"):
+    """Lines on how the step an FMU declares meets `step` (s), which is `what` ('the contract's step', 'this
+    scenario's step'); [] when they agree."""
+    lines = []
+    declared = declared_step(info)
+    md = info.model_description
+    de = md.defaultExperiment
+    if declared is not None:
+        fixed, use, _ = declared
+        ratio = _ratio(step, fixed)
+        if use == "exact" and ratio != ("multiple", 1):
+            lines.append(f"its fixed step {fixed:g} s is not {what} ({step:g} s): a scenario runs it at {fixed:g} s "
+                         f"(multi-rate, components.{name}.step), which must be a whole multiple or divisor of "
+                         f"run.step")
+        elif use == "multiple" and (ratio is None or ratio[0] != "multiple"):
+            lines.append(f"{what} ({step:g} s) is not a whole multiple of its fixedInternalStepSize {fixed:g} s: "
+                         f"give components.{name}.step a multiple of it")
+    elif de is not None and de.stepSize is not None and float(de.stepSize) < step * (1 - 1e-9):
+        lines.append(f"its DefaultExperiment stepSize {float(de.stepSize):g} s is shorter than {what} ({step:g} s): "
+                     f"if it needs steps of at most that, give components.{name}.step: {float(de.stepSize):g}")
+    return lines
+
+
+def sampled_suggestion(info, feedthrough, name="<name>"):
+    """A line suggesting exchange: sampled for an FMU with a fixed step and no direct feedthrough, or None.
+    feedthrough: {output: inputs it depends on directly}."""
+    declared = declared_step(info)
+    if declared is None or declared[1] != "exact" or any(feedthrough.values()):
+        return None
+    return (f"suggestion: its step is fixed and no output depends directly on an input, so it samples its inputs "
+            f"once per step: if it reads them as the values at the start of its step (the standard reading), mark "
+            f"it components.{name}.exchange: sampled in a Gauss-Seidel scenario")
 
 
 @dataclass
