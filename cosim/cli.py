@@ -177,6 +177,10 @@ def _validate(args):
     from .kernel import path
     loop, reason = path(plan)
     print(f"stepping loop: {loop} ({reason})")
+    if plan.iterate_loops is not None:
+        from .iteration import describe
+        for line in describe(plan.iterate_loops):
+            print(line)
     for line in _component_lines(plan):
         print(line)
     return 0

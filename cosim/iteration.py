@@ -9,6 +9,15 @@ unknown) kept from step to step while the residual at least halves per iteration
 A step converges when every |F_j| <= tolerance (1 + |x_j|) (an end derivative's F_j counts as h F_j against its
 value's 1 + |x|: what it moves the input over the step); otherwise the run fails naming the loop variables.
 
+That scheme (rollback) needs every FMU it re-runs to save its state. A loop through direct feedthrough can also be
+solved at the communication point (scheme communication_point, PointLoops): before anyone steps from t_n, and
+before the row of t_n is recorded, the loop's members set their inputs and return their outputs in turn, with no
+doStep, until the loop's values agree (the same Newton iteration); then every FMU steps with those values held.
+That needs no FMU state: a supplier FMU that cannot save its state closes the loop this way, under Gauss-Seidel
+or Jacobi. run.iterate_loops.scheme chooses per loop (the loops are the groups of components their connections
+join): auto (the default) takes rollback where every FMU it would re-run declares canGetAndSetFMUstate, else
+communication_point.
+
 With run.input_derivatives: 3 every cycle of connections is such a loop: each receiver sees its sources' values
 at the step's end (an interpolating one through the cubic or line from the start, cosim.interpolation; another
 holds the end value), so its outputs at the end depend on its sources' ends. The unknowns are then those
@@ -29,6 +38,18 @@ from .step_control import Snapshot
 FUNCTION = "run.iterate_loops"   # names the master's own failure in the error text
 
 
+SCHEMES = ("communication_point", "rollback")
+
+
+@dataclass
+class PointLoop:
+    """One loop solved at the communication point: its members in the order they are evaluated, the unknowns
+    (sources read before they are evaluated) and the loop connections for messages."""
+    members: list
+    sources: list
+    names: list
+
+
 @dataclass
 class IterateLoops:
     tolerance: float
@@ -37,6 +58,13 @@ class IterateLoops:
     rate_sources: list = field(default_factory=list)  # ... whose end derivative is an unknown too (order 3)
     members: list = field(default_factory=list)   # components on the loops, in slave order
     names: list = field(default_factory=list)     # the loop connections, 'a.y -> b.u', for messages
+    point: list = field(default_factory=list)     # PointLoop of each loop solved at the communication point
+    schemes: list = field(default_factory=list)   # (loop connections, scheme, why) per loop, for validate
+
+    @property
+    def rollback(self):
+        """Whether some loop is iterated over the step from the saved FMU states."""
+        return bool(self.members)
 
 
 def loop_links(links, feedthrough):
@@ -56,7 +84,11 @@ def settings(run, algorithm, components, links, order, interpolated=None):
     asked = spec is not None
     spec = spec or {}
     key = "run.iterate_loops" if asked else "run.input_derivatives"
-    if algorithm != "gauss_seidel":
+    scheme = spec.get("scheme", "auto")
+    if interpolated is not None and scheme == "communication_point":
+        raise ScenarioError(f"{key}.scheme", "communication_point does not combine with run.input_derivatives: 3, "
+                                             "whose loops are iterated over the step (rollback)")
+    if algorithm != "gauss_seidel" and (interpolated is not None or scheme == "rollback"):
         raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
     if run.get("step_control") is not None:
         raise ScenarioError(key, "cannot be combined with run.step_control (yet): use one of them")
@@ -81,6 +113,10 @@ def settings(run, algorithm, components, links, order, interpolated=None):
             if comp not in position:
                 raise ScenarioError(f"components.{comp}", f"'{comp}' runs through Model Exchange: {key} "
                                                           f"iterates co-simulation FMUs only")
+    point, schemes, on_loop = _split_by_scheme(on_loop, scheme, algorithm, components, order, position,
+                                               interpolated is not None)
+    if not on_loop:   # every loop is solved at the communication point
+        return IterateLoops(tolerance, max_iterations, point=point, schemes=schemes)
     members = sorted({c for l in on_loop for c in (l.source[0], l.to[0])}, key=position.get)
     for name in order[position[members[0]]:]:
         comp = components.get(name)
@@ -95,10 +131,142 @@ def settings(run, algorithm, components, links, order, interpolated=None):
     sources = list(dict.fromkeys(l.source for l in back))
     cubics = {id(l) for l in interpolated or () if cubic(components, l)}
     rate_sources = list(dict.fromkeys(l.source for l in back if id(l) in cubics))
-    names = [f"{l.source[0]}.{components[l.source[0]].display(l.source[1])} -> "
-             f"{l.to[0]}.{components[l.to[0]].display(l.to[1])}" for l in on_loop]
+    names = _names(on_loop, components)
     return IterateLoops(tolerance, max_iterations, sources=sources, rate_sources=rate_sources, members=members,
-                        names=names)
+                        names=names, point=point, schemes=schemes)
+
+
+def _names(links, components):
+    return [f"{l.source[0]}.{components[l.source[0]].display(l.source[1])} -> "
+            f"{l.to[0]}.{components[l.to[0]].display(l.to[1])}" for l in links]
+
+
+def _stateful(components, name):
+    comp = components.get(name)
+    return comp is not None and comp.interface == "co_simulation" and bool(
+        getattr(comp.info.model_description.coSimulation, "canGetAndSetFMUstate", False))
+
+
+def _split_by_scheme(on_loop, scheme, algorithm, components, order, position, interpolated):
+    """(PointLoops, [(loop connections, scheme, why)], the loop links left for rollback). The loops are the groups
+    of components the loop links join; each takes `scheme`, or under auto rollback when every FMU from its first
+    member on in the order can save its state (and the algorithm is Gauss-Seidel), else communication_point."""
+    groups = []
+    for l in on_loop:
+        ends = {l.source[0], l.to[0]}
+        joined = [g for g in groups if g[0] & ends]
+        merged = (set(ends), [l])
+        for g in joined:
+            merged[0].update(g[0])
+            merged[1].extend(g[1])
+            groups.remove(g)
+        groups.append(merged)
+    point, schemes, rollback = [], [], []
+    for members, links in groups:
+        ids = {id(l) for l in links}
+        links = [l for l in on_loop if id(l) in ids]
+        names = _names(links, components)
+        first = min(position[m] for m in members)
+        lacking = [n for n in order[first:] if not _stateful(components, n)]
+        if interpolated or scheme == "rollback":
+            chosen, why = "rollback", "asked for" if scheme == "rollback" else "run.input_derivatives: 3"
+        elif scheme == "communication_point":
+            chosen, why = "communication_point", "asked for"
+        elif algorithm != "gauss_seidel":
+            chosen, why = "communication_point", f"{algorithm} steps from the communication point"
+        elif lacking:
+            chosen, why = "communication_point", (f"{lacking[0]} ({components[lacking[0]].path.name}) cannot save its "
+                                                  f"state" if lacking[0] in components else f"{lacking[0]} follows it")
+        else:
+            chosen, why = "rollback", "every FMU it re-runs saves its state"
+        schemes.append((names, chosen, why))
+        if chosen == "rollback":
+            rollback.extend(links)
+            continue
+        ordered = sorted(members, key=position.get)
+        back = [l for l in links if position[l.source[0]] >= position[l.to[0]]]
+        point.append(PointLoop(members=ordered, sources=list(dict.fromkeys(l.source for l in back)), names=names))
+    ids = {id(l) for l in rollback}
+    return point, schemes, [l for l in on_loop if id(l) in ids]
+
+
+def describe(spec):
+    """Lines for validate: each loop and the scheme that solves it, with why."""
+    return [f"loop {'; '.join(names)}: {scheme} ({why})" for names, scheme, why in spec.schemes]
+
+
+class PointLoops:
+    """The loops solved at the communication point (scheme communication_point): settle(n, t) makes each loop's
+    values agree at t, before anyone steps from t, by Newton's method on F(x) = G(x) - x, where G sets the
+    members' inputs and reads their outputs in turn from the unknowns x (no doStep, no FMU state). Raises
+    FmiFailure naming the loop when it does not converge."""
+
+    def __init__(self, plan, slaves, layout):
+        spec = plan.iterate_loops
+        by_name = {s.name: s for s in slaves}
+        store = layout.store
+        tol, most = spec.tolerance, spec.max_iterations
+        delta = np.sqrt(np.finfo(float).eps)
+        stats = self.stats = {"scheme": "communication_point",
+                              "method": "newton, finite-difference Jacobian, at each communication point",
+                              "tolerance": tol, "unknowns": [f"{c}.{v}" for loop in spec.point for c, v in loop.sources],
+                              "points": 0, "iterations": 0, "most_iterations_at_a_point": 0, "jacobians": 0,
+                              "evaluations": 0, "worst_residual": 0.0}
+        loops = []
+        for loop in spec.point:
+            calls = tuple(c for m in loop.members for c in ((by_name[m].set, m, by_name[m].set_name),
+                                                            (by_name[m].get, m, by_name[m].get_name)))
+            slots = np.array([layout.slot[src] for src in loop.sources], dtype=np.intp)
+            loops.append((loop, calls, slots, [None]))
+
+        def evaluate(t, calls, slots, x):
+            store[slots] = x
+            for f, who, function in calls:
+                status = f(t)
+                if status > 1:
+                    raise FmiFailure(None, f"{who}: {function}", status, t,
+                                     f"returned {status} while {FUNCTION} solved a loop at the communication point")
+            stats["evaluations"] += 1
+            return store[slots] - x
+
+        def size(r, x):
+            return float(np.max(np.abs(r) / (1.0 + np.abs(x)))) if len(x) else 0.0
+
+        def settle(n, t):
+            for loop, calls, slots, jacobian in loops:
+                x = store[slots].copy()
+                r = evaluate(t, calls, slots, x)
+                iterations = 0
+                try:
+                    while not size(r, x) <= tol:   # a NaN residual is not converged
+                        if iterations == most:
+                            worst = int(np.argmax(np.abs(r) / (1.0 + np.abs(x))))
+                            raise FmiFailure(None, FUNCTION, 3, t, (
+                                f"the loop {'; '.join(loop.names)} did not converge at the communication point in "
+                                f"{most} iterations: residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
+                                f"{loop.sources[worst][0]}.{loop.sources[worst][1]}"))
+                        if jacobian[0] is None:
+                            jac = np.empty((len(x), len(x)))
+                            for k in range(len(x)):
+                                xp = x.copy()
+                                xp[k] += delta * (1.0 + abs(x[k]))
+                                jac[:, k] = (evaluate(t, calls, slots, xp) - r) / (xp[k] - x[k])
+                            jacobian[0] = jac
+                            stats["jacobians"] += 1
+                        x_new = x - np.linalg.solve(jacobian[0], r)
+                        r_new = evaluate(t, calls, slots, x_new)
+                        if not np.linalg.norm(r_new) <= 0.5 * np.linalg.norm(r):
+                            jacobian[0] = None
+                        x, r = x_new, r_new
+                        iterations += 1
+                except np.linalg.LinAlgError:
+                    raise FmiFailure(None, FUNCTION, 3, t, f"the loop {'; '.join(loop.names)} has a singular "
+                                                           f"Jacobian: its unknowns do not determine it") from None
+                stats["iterations"] += iterations
+                stats["most_iterations_at_a_point"] = max(stats["most_iterations_at_a_point"], iterations)
+                stats["worst_residual"] = max(stats["worst_residual"], size(r, x))
+            stats["points"] += 1
+        self.settle = settle
 
 
 class IteratedGaussSeidel:

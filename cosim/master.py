@@ -56,6 +56,7 @@ def _simulate(plan, progress, stop):
     step_stats = None
     algorithm = None
     compiled = None
+    point = None
 
     def result():
         """The Result of what is recorded so far (also called from the timeout's timer thread)."""
@@ -74,6 +75,9 @@ def _simulate(plan, progress, stop):
         out.metrics = metrics(plan, out)
         out.step_control = step_stats
         out.iteration = getattr(algorithm, "stats", None)
+        if point is not None:   # loops solved at the communication point
+            out.iteration = point.stats if out.iteration is None else dict(out.iteration,
+                                                                           communication_point=point.stats)
         if pacer is not None:
             out.pacing = pacer.summary()
         return out
@@ -96,7 +100,8 @@ def _simulate(plan, progress, stop):
                   fmu_slave(by_name[name], layout, plan.step * spans[name] if spans else size, rollback, last)
                   for name in plan.order]
         slaves = with_derivatives(plan, by_name, layout, slaves)
-        if plan.iterate_loops:
+        point = iteration.PointLoops(plan, slaves, layout) if plan.iterate_loops and plan.iterate_loops.point else None
+        if plan.iterate_loops and plan.iterate_loops.rollback:
             algorithm = iteration.IteratedGaussSeidel(plan, slaves, by_name, layout)
         elif plan.schedule is not None:
             algorithm = Scheduled(plan, {s.name: s for s in slaves}, layout.group_setters)
@@ -111,7 +116,8 @@ def _simulate(plan, progress, stop):
         elif compiled is not None:
             steps_done, failure = compiled(progress, stop)
         else:
-            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer, clocks, stop)
+            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer, clocks, stop,
+                                        point.settle if point is not None else None)
         loop_time = clock.perf_counter() - loop0
         t_now = plan.start + steps_done * plan.step
         ended = _ended(failure, plan, by_name, partition, t_now, size)
@@ -245,12 +251,14 @@ def _initialize(plan, instances, layout):
             f"(largest change {float(np.max(change)):.3g})")
 
 
-def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None):
+def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None, settle=None):
     """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure).
 
     pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing).
     clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded.
-    stop: a cosim.stopping.StopRequest, looked at before every step."""
+    stop: a cosim.stopping.StopRequest, looked at before every step.
+    settle: optional callable(n, t) solving loops at the communication point t_n before row n is recorded
+    (cosim.iteration.PointLoops); it raises FmiFailure."""
     stop = stop if stop is not None else StopRequest()
     t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
     events = TimedEvents(plan, instances, layout)
@@ -274,6 +282,11 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clo
             if failure:
                 return n, failure
             next_clock = clocks.next
+        if settle is not None:
+            try:
+                settle(n, t)
+            except FmiFailure as f:
+                return n, f
         if n == next_row:
             next_row = record(n, t)
             failure = abort.check(rows[recorder.row - 1])

@@ -1023,7 +1023,7 @@ def _order(components, links, algorithm, iterate=False, given=None):
                                                f"(missing ones mean 'depends on all inputs'), state them with "
                                                f"components.<name>.feedthrough, solve the loop at every step "
                                                f"with run.iterate_loops, or use run.algorithm: jacobi")
-        if algorithm == "jacobi":
+        if algorithm == "jacobi" and not iterate:
             warnings.append(message + " (jacobi delays every connection by one step)")
     if given is not None:
         return _given_order(given, names, me), warnings

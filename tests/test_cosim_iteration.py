@@ -67,12 +67,15 @@ def test_refusals_name_the_key_or_the_fmu():
     fmus = fixture_fmus()
     gains = {"components": {"g1": {"fmu": str(fmus["gain"])}, "g2": {"fmu": str(fmus["gain"])}},
              "connections": [{"from": "g1.y", "to": "g2.u"}, {"from": "g2.y", "to": "g1.u"}],
-             "run": {"stop": 0.1, "step": 0.01, "iterate_loops": {}}}
+             "run": {"stop": 0.1, "step": 0.01, "iterate_loops": {"scheme": "rollback"}}}
     with pytest.raises(ScenarioError, match=r"components\.g\d: .*canGetAndSetFMUstate"):
         cosim.validate(cosim.from_dict(gains))
     gains["run"]["algorithm"] = "jacobi"
     with pytest.raises(ScenarioError, match=r"run\.iterate_loops: iterates Gauss-Seidel steps"):
         cosim.validate(cosim.from_dict(gains))
+    gains["run"]["iterate_loops"] = {}    # auto: at the communication point, which needs no FMU state
+    plan = cosim.validate(cosim.from_dict(gains))
+    assert [scheme for _, scheme, _ in plan.iterate_loops.schemes] == ["communication_point"]
     lags = {"components": {"p": {"fmu": str(fmus["lag"])}, "q": {"fmu": str(fmus["lag"])}},
             "connections": [{"from": "p.y", "to": "q.u"}, {"from": "q.y", "to": "p.u"}],
             "run": {"stop": 0.1, "step": 0.01, "iterate_loops": {}}}
