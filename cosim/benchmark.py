@@ -19,6 +19,9 @@ def bench(scenario, steps=2000):
     (sum over FMUs), 'per_fmu_us' {name: us}, 'dostep_timed_in' ('C' or 'Python'), 'ratio' (master / bare
     doStep)}. Loop times cover the stepping loop only (no initialization). The C floor makes the same FMI calls
     in plan order with no gathering, recording or checks.
+    A multi-rate plan (cosim.rates) also gives 'single_rate_us', the loop per tick with every component stepped at
+    every tick (the components' own steps and exchange removed, run.step the base tick), in the same path, and
+    'single_rate_reason' when that plan cannot be built (an FMU with a fixed step); 'steps_per_tick' {name: steps}.
     """
     plan = _bench_plan(scenario, steps)
     loop, reason = kernel.path(plan)
@@ -33,11 +36,34 @@ def bench(scenario, steps=2000):
     per_fmu = {name: _bare_dostep(comp, plan, n, in_c) for name, comp in plan.components.items()
                if comp.interface != "model_exchange"}   # ME components have no doStep of their own
     bare = sum(per_fmu.values())
-    return {"steps": n, "step": plan.step, "loop": loop, "reason": reason, "master_us": master_us,
+    single = _single_rate(scenario, plan, steps, loop) if plan.schedule is not None else {}
+    return {**single, "steps": n, "step": plan.step, "loop": loop, "reason": reason, "master_us": master_us,
             "real_time_factor": plan.step / (master_us * 1e-6) if master_us > 0 else float("inf"),
             "kernel_us": kernel_us, "python_us": python_us, "floor_us": floor_us,
             "dostep_us": bare, "per_fmu_us": per_fmu, "dostep_timed_in": "C" if in_c else "Python",
             "ratio": master_us / bare if bare > 0 else float("inf")}
+
+
+def _single_rate(scenario, plan, steps, loop):
+    """The multi-rate fields of bench: the same system with every component stepped every tick."""
+    from .errors import ScenarioError
+    flat = copy.copy(scenario)
+    flat.data = copy.deepcopy(scenario.data)
+    for spec in flat.data["components"].values():
+        spec.pop("step", None)
+        spec.pop("exchange", None)
+    flat.data["run"]["step"] = plan.step
+    if loop != "kernel":
+        flat.data["run"]["kernel"] = False
+    out = {"steps_per_tick": {n: 1 / p for n, p in plan.schedule.spans.items()}, "single_rate_us": None,
+           "single_rate_reason": None}
+    try:
+        single = _bench_plan(flat, steps)
+    except ScenarioError as e:
+        out["single_rate_reason"] = str(e)
+        return out
+    _, out["single_rate_us"] = _loop_us(single)
+    return out
 
 
 def _bench_plan(scenario, steps):
@@ -132,5 +158,14 @@ def format_bench(b):
         ratios.append(f"python / kernel {b['python_us'] / b['kernel_us']:.2f}")
     ratios.append(f"{b['loop']} / bare doStep {b['ratio']:.2f}")
     lines.append("ratios:  " + ", ".join(ratios))
+    if "steps_per_tick" in b:
+        per_tick = ", ".join(f"{k} {v:g}" for k, v in b["steps_per_tick"].items())
+        if b["single_rate_us"] is None:
+            lines.append(f"multi-rate: {b['master_us']:.2f} us per tick of {b['step']:g} s (steps per tick: "
+                         f"{per_tick}); single-rate not timed: {b['single_rate_reason']}")
+        else:
+            lines.append(f"multi-rate: {b['master_us']:.2f} us per tick of {b['step']:g} s (steps per tick: {per_tick}) "
+                         f"against {b['single_rate_us']:.2f} us with every component stepped every tick ({b['loop']}): "
+                         f"ratio {b['master_us'] / b['single_rate_us']:.2f}")
     return "\n".join(lines)
 

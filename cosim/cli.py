@@ -54,6 +54,9 @@ def _load(args, more=()):
         scenario = load_ssp(args.scenario, overrides or None)
         for w in scenario.ssp_warnings:
             print(f"warning: {w}", file=sys.stderr)
+        if not getattr(args, "quiet", False):
+            for note in scenario.ssp_notes:
+                print(f"note: {note}")
     else:
         scenario = load_scenario(args.scenario, overrides or None)
     if getattr(args, "isolate", False):
@@ -174,15 +177,15 @@ def _validate(args):
           f"{plan.steps} {ticks} of {plan.step:g} s{last}, {plan.algorithm} order {' -> '.join(plan.order)})")
     for key, source in plan.defaults.items():
         print(f"run.{key} = {getattr(plan, {'stop': 'stop_time'}.get(key, key)):g} from the FMUs: {source}")
-    from .kernel import path
-    loop, reason = path(plan)
-    print(f"stepping loop: {loop} ({reason})")
     if plan.iterate_loops is not None:
         from .iteration import describe
         for line in describe(plan.iterate_loops):
             print(line)
     for line in _component_lines(plan):
         print(line)
+    from .kernel import path
+    loop, reason = path(plan)
+    print(f"stepping loop: {loop} ({reason})")
     return 0
 
 
@@ -338,8 +341,8 @@ def _export_ssp(args):
     if not args.out.endswith(".ssp"):
         raise ScenarioError("--out", f"expected a file name ending in .ssp, got '{args.out}'")
     for line in export_ssp(build_plan(_load(args)), args.out):
-        print(("warning: " if line.startswith("NOT EXPORTED") else "") + line,
-              file=sys.stderr if line.startswith("NOT EXPORTED") else sys.stdout)
+        warn = line.startswith(("NOT EXPORTED", "warning: "))
+        print(("warning: " if line.startswith("NOT EXPORTED") else "") + line, file=sys.stderr if warn else sys.stdout)
     print(f"-> {args.out}")
     return 0
 

@@ -1,7 +1,8 @@
 /* SignalSource: a generic FMI 2.0 Co-Simulation FMU whose Real outputs replay a table of samples.
 
    resources/signals.txt holds "ROWS COLUMNS" and then ROWS lines "t y_0 ... y_{COLUMNS-1}" with increasing t.
-   Output j (value reference j) is y_j at the current time, linear between samples and held beyond the ends.
+   Output j (value reference j) is y_j at the current time, linear between samples and held beyond the ends; a
+   time within SNAP (a fraction of the sample interval) of a sample gives that sample exactly.
    The modelDescription (written by cosim.ssp_export) declares the outputs; the binary is the same for every table. */
 #include <ctype.h>
 #include <stdio.h>
@@ -9,6 +10,8 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+
+#define SNAP 1e-9
 
 typedef struct {
     fmi2CallbackFunctions cb;
@@ -77,7 +80,11 @@ static double value(Source *s, size_t j) {
     if (i + 1 >= n) return s->y[i * s->cols + j];
     double w = (t - s->t[i]) / (s->t[i + 1] - s->t[i]);
     double a = s->y[i * s->cols + j], b = s->y[(i + 1) * s->cols + j];
-    return w == 0.0 ? a : a + w * (b - a);
+    /* a time within SNAP of a sample is that sample: the master's communication points are the table's times,
+       computed as t + h, which may be an ulp off */
+    if (w < SNAP) return a;
+    if (w > 1.0 - SNAP) return b;
+    return a + w * (b - a);
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -150,17 +157,39 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     (void)vr; (void)v; return n ? refuse(c, "fmi2SetString: no String variables") : fmi2OK;
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) { (void)st; return refuse(c, "no FMU state"); }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { (void)st; return refuse(c, "no FMU state"); }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) { (void)st; return refuse(c, "no FMU state"); }
+/* The FMU state is the time and the table cursor (a master that rolls steps back saves and restores it). */
+typedef struct { double time; size_t cursor; } State;
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) {
+    Source *s = c;
+    if (!st) return refuse(c, "fmi2GetFMUstate: no state pointer");
+    State *state = *st ? (State *)*st : malloc(sizeof(State));
+    if (!state) return refuse(c, "fmi2GetFMUstate: out of memory");
+    state->time = s->time;
+    state->cursor = s->cursor;
+    *st = state;
+    return fmi2OK;
+}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) {
+    Source *s = c;
+    if (!st) return refuse(c, "fmi2SetFMUstate: no state");
+    s->time = ((State *)st)->time;
+    s->cursor = ((State *)st)->cursor;
+    return fmi2OK;
+}
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) {
+    (void)c;
+    if (st) { free(*st); *st = NULL; }
+    return fmi2OK;
+}
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *n) {
-    (void)st; (void)n; return refuse(c, "no FMU state");
+    (void)st; (void)n; return refuse(c, "no serialized FMU state");
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n) {
-    (void)st; (void)b; (void)n; return refuse(c, "no FMU state");
+    (void)st; (void)b; (void)n; return refuse(c, "no serialized FMU state");
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *st) {
-    (void)b; (void)n; (void)st; return refuse(c, "no FMU state");
+    (void)b; (void)n; (void)st; return refuse(c, "no serialized FMU state");
 }
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) {

@@ -11,6 +11,16 @@ export_ssp(plan, out) writes out (.ssp, a zip):
                               FMU (cosim/signal_source.c, linear between samples); absent when not needed
   resources/export.log        what was exported and what SSP 1.0 cannot say (timed events)
 The SSD is validated against the SSP 1.0 schema shipped with fmpy before the archive is written.
+
+What SSP 1.0 has no place for, but this master needs to reproduce the run, goes into an annotation of ours on the
+DefaultExperiment (type ANNOTATION, namespace NS['cosim']; cosim.ssp_import applies it): the algorithm, run.step,
+output interval, abort bound, input derivatives, initialization, iterated loops and step control, the recorded
+variables, and per component its order, its own step, its exchange and its sampling parameter. The signal source
+is ordered last, so that its values reach the receivers in the tick they do in the scenario's run. A sampling
+parameter the plan derived is not written into the .ssv: another tool gets the FMU's default (the standard
+reading of a step), and our import derives it again from the annotation's algorithm. Other tools ignore the
+annotation and run the system with Jacobi: a short Jacobi run at export time checks that it does not diverge at
+the exported step, and the log warns and names a step that works when it does.
 """
 import hashlib
 import os
@@ -30,9 +40,13 @@ from .units import BASE_NAMES, resolve
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+      "cosim": "urn:eps-cosim:ssp-master:1"}
 for _prefix, _uri in NS.items():
     register_namespace(_prefix, _uri)
+ANNOTATION = "org.eps-cosim.master"     # ssc:Annotation type of the master settings (reverse domain notation)
+JACOBI_CHECK_SECONDS = 1.0              # simulated time of the export's Jacobi check
+JACOBI_GROWTH = 10.0                    # a column this many times larger than in the scenario's own run: diverged
 SOURCE_NAME = "signals"                 # element name and FMU file stem of the generated signal source
 SOURCE_C = Path(__file__).resolve().parent / "signal_source.c"
 SSP_TYPE = {"float": "Real", "int": "Integer", "bool": "Boolean", "string": "String", "enum": "Enumeration"}
@@ -119,6 +133,7 @@ def _source_fmu(outputs, table, start, stop, step, directory):
         "generationTool": "cosim export-ssp", "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
     SubElement(root, "CoSimulation", {"modelIdentifier": SOURCE_NAME, "needsExecutionTool": "false",
                                       "canHandleVariableCommunicationStepSize": "true",
+                                      "canGetAndSetFMUstate": "true",
                                       "canBeInstantiatedOnlyOncePerProcess": "false",
                                       "canNotUseMemoryManagementFunctions": "true"})
     units = {u: d for _, u, d, _ in outputs if d is not None}
@@ -230,15 +245,128 @@ def _check_out(out):
         raise ScenarioError("--out", f"cannot write {out}: {parent} is not writable")
 
 
-def export_ssp(plan, out):
+def _annotation(plan, source):
+    """The ssd:Annotations element carrying the master settings (see the module); source: the signal source's
+    element name, or None."""
+    run = plan.scenario.data.get("run", {})
+    attrs = {"algorithm": plan.algorithm, "step": _number(plan.run_step),
+             "outputInterval": _number(run.get("output_interval", plan.run_step))}
+    if plan.abort_above is not None:
+        attrs["abortAbove"] = _number(plan.abort_above)
+    if plan.input_derivative_order:
+        attrs["inputDerivatives"] = str(plan.input_derivative_order)
+    for key, name in (("init_iterations", "initIterations"), ("init_tolerance", "initTolerance")):
+        if key in run:
+            attrs[name] = repr(run[key])
+    annotations = Element(_q("ssd", "Annotations"))
+    master = SubElement(SubElement(annotations, _q("ssc", "Annotation"), {"type": ANNOTATION}),
+                        _q("cosim", "Master"), attrs)
+    order = [n for n in plan.order if n in plan.components] + ([source] if source else [])
+    for i, name in enumerate(order):
+        entry = {"name": name, "order": str(i)}
+        comp = plan.components.get(name)
+        if comp is not None:
+            if comp.step is not None or plan.schedule is not None:
+                entry["step"] = _number(plan.step * (plan.schedule.spans[name] if plan.schedule else 1))
+            if comp.exchange:
+                entry["exchange"] = comp.exchange
+            if name in plan.sampling:
+                entry["samplingParameter"] = plan.sampling[name]
+        elif plan.schedule is not None:   # the signal source: every tick, as the scenario's signals
+            entry["step"] = _number(plan.step)
+        SubElement(master, _q("cosim", "Component"), entry)
+    for key, name, fields in (("iterate_loops", "IterateLoops", (("tolerance", "tolerance"),
+                                                                  ("max_iterations", "maxIterations"),
+                                                                  ("scheme", "scheme"))),
+                              ("step_control", "StepControl", (("tolerance", "tolerance"), ("min_step", "minStep"),
+                                                               ("max_step", "maxStep")))):
+        if key in run:
+            SubElement(master, _q("cosim", name), {attr: (str(run[key][k]) if isinstance(run[key][k], str)
+                                                          else repr(run[key][k]))
+                                                   for k, attr in fields if k in run[key]})
+    outputs = SubElement(master, _q("cosim", "Outputs"))
+    for _, c, v in plan.outputs:
+        SubElement(outputs, _q("cosim", "Output"), {"name": f"{c}.{v}"})
+    return annotations
+
+
+def _short_run(scenario, seconds, changes):
+    """A Result of `scenario` cut to its first `seconds`, with the run keys in `changes` (None deletes one), or
+    None when such a plan cannot be built."""
+    import copy
+    from . import master
+    from .plan import build_plan
+    from .scenario import from_dict
+    data = copy.deepcopy(scenario.data)
+    run = data.setdefault("run", {})
+    start = run.get("start", 0.0)
+    if "stop" in run:
+        run["stop"] = min(run["stop"], start + seconds)
+    for key, value in changes.items():
+        if value is None:
+            run.pop(key, None)
+        else:
+            run[key] = value
+    data["metrics"] = []
+    for key in ("real_time", "timeout"):
+        run.pop(key, None)
+    try:
+        return master.simulate(build_plan(from_dict(data, base_dir=scenario.base_dir)))
+    except ScenarioError:
+        return None
+
+
+def jacobi_check(plan, seconds=JACOBI_CHECK_SECONDS):
+    """What a tool that runs the SSP with Jacobi at its step gets over the first `seconds`: None when that runs
+    like the scenario, else a warning naming the divergence and a step that works (halving, at most 4 times)."""
+    scenario = plan.scenario
+    if plan.algorithm == "jacobi":
+        return None
+    jacobi = {"algorithm": "jacobi", "iterate_loops": None, "step_control": None, "input_derivatives": None,
+              "order": None}
+    own = _short_run(scenario, seconds, {"input_derivatives": None})
+    if own is None or own.status != "ok":
+        return None
+
+    def diverged(result):
+        if result is None:
+            return "its plan cannot be built"
+        if result.status != "ok":
+            return result.error
+        for j, column in enumerate(own.columns):
+            if column in result.columns:
+                theirs = np.nanmax(np.abs(result.values(column).astype(float)))
+                ours = np.nanmax(np.abs(own.values(column).astype(float)))
+                if theirs > JACOBI_GROWTH * ours + 1e-300 and theirs > 1e-12:
+                    return f"{column} reaches {theirs:.3g} against {ours:.3g} with {plan.algorithm}"
+        return None
+    why = diverged(_short_run(scenario, seconds, jacobi))
+    if why is None:
+        return None
+    step, works = plan.run_step, None
+    for _ in range(4):
+        step /= 2
+        if diverged(_short_run(scenario, seconds, dict(jacobi, step=step, output_interval=step))) is None:
+            works = step
+            break
+    advice = (f"it runs at run.step {works:g} s (export with --set run.step={works:g} for those tools)" if works
+              else f"no step down to {step:g} s runs it")
+    return (f"warning: under Jacobi, as libcosim, Ecos and fmpy.ssp run an SSP, this system diverges at run.step "
+            f"{plan.run_step:g} s in a {seconds:g} s run ({why}); {advice}; `cosim run` of the archive follows "
+            f"its annotation ({plan.algorithm})")
+
+
+def export_ssp(plan, out, check_jacobi=True):
     """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines). The archive is
-    written beside `out` and renamed onto it, so a failed export leaves no half archive."""
+    written beside `out` and renamed onto it, so a failed export leaves no half archive. check_jacobi: run the
+    short Jacobi check (jacobi_check) and log its warning."""
     out = Path(out)
     _refuse_what_ssp_cannot_say(plan)
     _check_out(out)
     scenario = plan.scenario
     log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
-           f"step {plan.step:g} s ({plan.algorithm} here; the SSP leaves the master algorithm to the tool)"]
+           f"step {plan.run_step:g} s ({plan.algorithm}; the SSP leaves the master algorithm to the tool, our "
+           f"annotation {ANNOTATION} records it)"]
     held, sampled, ticks, columns = _signals(plan, log)
 
     units = {}
@@ -260,6 +388,12 @@ def export_ssp(plan, out):
         connectors = SubElement(element, _q("ssd", "Connectors"))
         values = dict(comp.start)
         values.update(comp.parameters)
+        if name in plan.sampling:   # derived from the exchange: another tool gets the FMU's default
+            derived = plan.sampling[name]
+            del values[derived]
+            log.append(f"{name}.{derived}: the value the master derives from the exchange is not in "
+                       f"resources/{name}.ssv (another tool gets the FMU's default); the annotation names the "
+                       f"parameter, and `cosim run` of the archive derives it again")
         for (c, v), value in held.items():
             if c == name:
                 values[v] = value
@@ -347,11 +481,15 @@ def export_ssp(plan, out):
             node = SubElement(root, _q("ssd", "Units"))
             for unit_name, unit in defined.items():
                 _unit_element(node, unit_name, unit, _q("ssc", "Unit"), _q("ssc", "BaseUnit"))
-        SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": _number(plan.start),
-                                                          "stopTime": _number(plan.stop)})
+        experiment = SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": _number(plan.start),
+                                                                       "stopTime": _number(plan.stop)})
+        experiment.append(_annotation(plan, SOURCE_NAME if sampled else None))
         ssd = _xml(root)
         validate_ssd(ssd)
         log.append("SystemStructure.ssd validates against the SSP 1.0 schema (fmpy/ssp/schema)")
+        warning = jacobi_check(plan) if check_jacobi else None
+        if warning:
+            log.append(warning)
         partial = None
         try:
             out.parent.mkdir(parents=True, exist_ok=True)

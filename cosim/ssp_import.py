@@ -3,9 +3,13 @@
 load_ssp(path) reads SystemStructure.ssd: FMU components, their parameter bindings (.ssv files or inline
 parameter sets, with prefix), connections with LinearTransformation, connector units and the
 DefaultExperiment. Everything else in the SSD is reported by name in Scenario.ssp_warnings, never skipped
-silently. A LinearTransformation replaces the unit conversion of its connection; without one, connected
+silently; Scenario.ssp_notes says how the import chose what the archive leaves open (the algorithm). A LinearTransformation replaces the unit conversion of its connection; without one, connected
 units are converted from the FMUs' UnitDefinitions as for any scenario.
 SSP 1.0 has no step size: run.step is the smallest DefaultExperiment stepSize of the FMUs (or --set run.step).
+An archive exported by cosim carries the master settings in an annotation of ours on the DefaultExperiment
+(cosim.ssp_export: algorithm, steps, order, exchange, loops, recorded variables), which is applied, so the import
+reproduces the scenario's run; another tool's archive runs with Jacobi, as libcosim, Ecos and fmpy.ssp run it, and
+a warning says so.
 
 An archive is untrusted input. Only the entries the SSD references are read: the FMUs are unpacked into a
 temporary folder that remove_unpacked() deletes (the command line calls it on every exit, Ctrl-C included; an
@@ -27,7 +31,7 @@ from lxml import etree
 from .errors import ScenarioError
 from .fmu import read_fmu, type_family
 from .scenario import from_dict
-from .ssp_export import NS as EXPORT_NS, SSP_TYPE
+from .ssp_export import ANNOTATION, NS as EXPORT_NS, SSP_TYPE
 
 NS = {**EXPORT_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
@@ -56,6 +60,8 @@ UNDERSTOOD = {
     "ssd:Connection": {"ssc:LinearTransformation"},
     "ssd:Units": {"ssc:Unit"},
     "ssd:Enumerations": {"ssc:Enumeration"},
+    "ssd:DefaultExperiment": {"ssd:Annotations"},
+    "ssd:Annotations": {"ssc:Annotation"},
 }
 IMPLEMENTATIONS = {None: "co_simulation", "any": "co_simulation", "CoSimulation": "co_simulation",
                    "ModelExchange": "model_exchange"}
@@ -403,12 +409,16 @@ def _load(archive, unzip, overrides):
             section = "parameters" if causality in ("parameter", "structuralParameter") else "start"
             spec.setdefault(section, {})[var] = _typed(kind, text, f"Component '{name}' parameter '{var}'")
 
-    run = _run_settings(root, infos, warnings)
+    notes = []
+    run, extras = _run_settings(root, infos, warnings, notes)
+    for name, extra in extras.items():
+        components[name].update(extra)
     data = {"name": system.get("name") or root.get("name") or archive.path.stem,
             "description": f"imported from {archive.name}", "components": components, "connections": connections,
             "run": run}
     scenario = from_dict(data, base_dir=unzip, overrides=overrides)
     scenario.ssp_warnings = warnings
+    scenario.ssp_notes = notes
     return scenario
 
 
@@ -445,17 +455,33 @@ def _check_connector(info, connector, where, warnings):
         warnings.append(f"{key}: unit '{unit}' differs from the FMU's '{info.unit(name)}' (the FMU's unit is used)")
 
 
-def _run_settings(root, infos, warnings):
-    """run: start/stop from the DefaultExperiment (else the FMUs'), step from the FMUs' stepSize."""
+def _run_settings(root, infos, warnings, notes):
+    """(run, {component: extra keys}): start/stop from the DefaultExperiment (else the FMUs'), step from the FMUs'
+    stepSize; the rest from our annotation (_master) when the archive has one, else Jacobi (said in `notes`)."""
     experiments = [(name, info.model_description.defaultExperiment) for name, info in infos.items()]
     experiments = [(name, e) for name, e in experiments if e is not None]
     run = {"algorithm": "jacobi"}
+    extras, master = {}, None
     de = root.find("ssd:DefaultExperiment", NS)
     if de is not None:
         _unread_children(de, "DefaultExperiment", warnings)
         for attribute, key in (("startTime", "start"), ("stopTime", "stop")):
             if de.get(attribute) is not None:
                 run[key] = _number(de.get(attribute), f"DefaultExperiment.{attribute}")
+        for annotation in de.findall("ssd:Annotations/ssc:Annotation", NS):
+            if annotation.get("type") != ANNOTATION:
+                warnings.append(f"DefaultExperiment: Annotation of type '{annotation.get('type')}' is not "
+                                f"supported by the importer and was ignored")
+            elif master is not None:
+                raise ScenarioError(f"DefaultExperiment Annotation '{ANNOTATION}'", "given twice")
+            else:
+                master = annotation
+    if master is not None:
+        extras = _master(master, run, infos, warnings)
+    else:
+        notes.append(f"{SSD_NAME} has no {ANNOTATION} annotation (not exported by cosim): run with "
+                     f"run.algorithm jacobi, as libcosim, Ecos and fmpy.ssp run it (--set run.algorithm=gauss_seidel "
+                     f"to change)")
     if "stop" not in run:
         stops = [_number(e.stopTime, f"Component '{n}' FMU DefaultExperiment.stopTime") for n, e in experiments
                  if e.stopTime is not None]
@@ -464,6 +490,81 @@ def _run_settings(root, infos, warnings):
             warnings.append(f"no DefaultExperiment stopTime in the SSD: run.stop = {run['stop']:g} from the FMUs")
     steps = [_number(e.stepSize, f"Component '{n}' FMU DefaultExperiment.stepSize") for n, e in experiments
              if e.stepSize is not None]
-    if steps:
+    if steps and "step" not in run:
         run["step"] = min(steps)
-    return run
+    return run, extras
+
+
+MASTER_RUN = {"algorithm": ("algorithm", str), "step": ("step", float), "outputInterval": ("output_interval", float),
+              "abortAbove": ("abort_above", float), "inputDerivatives": ("input_derivatives", int),
+              "initIterations": ("init_iterations", int), "initTolerance": ("init_tolerance", float)}
+MASTER_PARTS = {"IterateLoops": ("iterate_loops", {"tolerance": ("tolerance", float),
+                                                    "maxIterations": ("max_iterations", int),
+                                                    "scheme": ("scheme", str)}),
+                "StepControl": ("step_control", {"tolerance": ("tolerance", float), "minStep": ("min_step", float),
+                                                 "maxStep": ("max_step", float)})}
+MASTER_COMPONENT = {"step": ("step", float), "exchange": ("exchange", str),
+                    "samplingParameter": ("sampling_parameter", str)}
+
+
+def _attributes(element, table, where, warnings):
+    """{scenario key: typed value} of the attributes of `element` named in `table` {attribute: (key, type)};
+    an unknown attribute is a warning."""
+    out = {}
+    for attribute, text in element.attrib.items():
+        if attribute not in table:
+            if attribute != "name" and attribute != "order":
+                warnings.append(f"{where}: attribute '{attribute}' is not supported by the importer and was ignored")
+            continue
+        key, kind = table[attribute]
+        if kind is str:
+            out[key] = text
+        elif kind is int:
+            try:
+                out[key] = int(text)
+            except ValueError:
+                raise ScenarioError(f"{where}.{attribute}", f"'{text}' is not an integer") from None
+        else:
+            out[key] = _number(text, f"{where}.{attribute}")
+    return out
+
+
+def _master(annotation, run, infos, warnings):
+    """Apply our annotation (cosim.ssp_export) to `run`; returns {component: extra scenario keys}. Its values are
+    checked like a scenario's (the schema, then the plan); what it has but the importer does not know is a
+    warning."""
+    where = f"Annotation '{ANNOTATION}'"
+    content = [c for c in annotation if isinstance(c.tag, str)]
+    if len(content) != 1 or _tag(content[0]) != "cosim:Master":
+        raise ScenarioError(where, f"expected one cosim:Master element ({NS['cosim']})")
+    master = content[0]
+    run.update(_attributes(master, MASTER_RUN, f"{where} Master", warnings))
+    extras, order = {}, {}
+    for child in master:
+        if not isinstance(child.tag, str):
+            continue
+        tag = _tag(child)
+        if tag == "cosim:Component":
+            name = child.get("name")
+            key = f"{where} Component '{name}'"
+            if name not in infos:
+                raise ScenarioError(key, f"'{name}' is not a component of the system")
+            extras[name] = _attributes(child, MASTER_COMPONENT, key, warnings)
+            if child.get("order") is not None:
+                try:
+                    order[name] = int(child.get("order"))
+                except ValueError:
+                    raise ScenarioError(f"{key}.order", f"'{child.get('order')}' is not an integer") from None
+        elif tag.startswith("cosim:") and tag[6:] in MASTER_PARTS:
+            key, table = MASTER_PARTS[tag[6:]]
+            run[key] = _attributes(child, table, f"{where} {tag[6:]}", warnings)
+        elif tag == "cosim:Outputs":
+            run["outputs"] = [o.get("name") or "" for o in child if isinstance(o.tag, str) and _tag(o) == "cosim:Output"]
+        else:
+            warnings.append(f"{where}: {_label(child)} is not supported by the importer and was ignored")
+    if order:
+        if sorted(order.values()) != list(range(len(order))):
+            raise ScenarioError(f"{where} Component.order", f"the orders {sorted(order.values())} are not 0 .. "
+                                                            f"{len(order) - 1}, each once")
+        run["order"] = sorted(order, key=order.get)
+    return {name: extra for name, extra in extras.items() if extra}

@@ -69,9 +69,16 @@ def _fixed_step_cs(name):
     return not name.endswith("_me") and "step_control" not in run and "iterate_loops" not in run
 
 
-@pytest.mark.parametrize("derivatives", [None, 1])   # the default (held inputs) and order-1 input derivatives
+def _multirate(name):
+    """A shipped scenario with a component of its own step (cosim.rates): its inputs are held (no derivatives)."""
+    components = yaml.safe_load((SCENARIOS / f"{name}.yaml").read_text())["components"]
+    return any("step" in spec for spec in components.values())
+
+
+# the default (held inputs) and order-1 input derivatives, which multi-rate plans do not take
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
-@pytest.mark.parametrize("name", [n for n in SHIPPED if _fixed_step_cs(n)])
+@pytest.mark.parametrize("name,derivatives", [(n, d) for n in SHIPPED if _fixed_step_cs(n) for d in (None, 1)
+                                              if d is None or not _multirate(n)])
 def test_shipped_scenario_results_csv_is_bit_identical(fmu_dir, tmp_path, name, algorithm, derivatives):
     data = scenario_data(name, algorithm=algorithm, input_derivatives=derivatives)
     a, b = both(data)
