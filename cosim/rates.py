@@ -183,7 +183,11 @@ def schedule(components, links, order, algorithm, periods):
                and algorithm == "gauss_seidel"]
     if all(periods.get(n, 1) == 1 for n in order) and not sampled:
         return None
-    periods = {n: periods.get(n, 1) for n in order}   # the Model Exchange partition (refused by check)
+    for name, comp in components.items():
+        if comp.interface != "co_simulation":
+            what = "multi-rate steps" if not sampled else f"components.{sampled[0]}.exchange: sampled"
+            raise ScenarioError(f"components.{name}.interface", f"{comp.interface} does not combine with {what} "
+                                                                f"(yet)")
     position = {n: i for i, n in enumerate(order)}
     groups, late = {}, []
     for name in order:
@@ -239,10 +243,6 @@ def check(schedule, run, components, steps, tick, last_step, clocks):
             raise ScenarioError(f"run.{option}", f"does not combine with {what} (yet)")
     if run.get("input_derivatives"):
         raise ScenarioError("run.input_derivatives", f"does not combine with {what} (yet): the inputs are held")
-    for name, comp in components.items():
-        if comp.interface != "co_simulation":
-            raise ScenarioError(f"components.{name}.interface", f"{comp.interface} does not combine with {what} "
-                                                                f"(yet)")
     if clocks:
         raise ScenarioError("components", f"FMI 3 clocks do not combine with {what} (yet)")
     if last_step != tick:
