@@ -495,15 +495,16 @@ def _run_settings(root, infos, warnings, notes):
     return run, extras
 
 
-MASTER_RUN = {"algorithm": ("algorithm", str), "step": ("step", float), "outputInterval": ("output_interval", float),
+MASTER_RUN = {"algorithm": ("algorithm", ("jacobi", "gauss_seidel")), "step": ("step", float), "outputInterval": ("output_interval", float),
               "abortAbove": ("abort_above", float), "inputDerivatives": ("input_derivatives", int),
               "initIterations": ("init_iterations", int), "initTolerance": ("init_tolerance", float)}
 MASTER_PARTS = {"IterateLoops": ("iterate_loops", {"tolerance": ("tolerance", float),
                                                     "maxIterations": ("max_iterations", int),
-                                                    "scheme": ("scheme", str)}),
+                                                    "scheme": ("scheme", ("auto", "communication_point",
+                                                                          "rollback"))}),
                 "StepControl": ("step_control", {"tolerance": ("tolerance", float), "minStep": ("min_step", float),
                                                  "maxStep": ("max_step", float)})}
-MASTER_COMPONENT = {"step": ("step", float), "exchange": ("exchange", str),
+MASTER_COMPONENT = {"step": ("step", float), "exchange": ("exchange", ("sampled",)),
                     "samplingParameter": ("sampling_parameter", str)}
 
 
@@ -517,7 +518,11 @@ def _attributes(element, table, where, warnings):
                 warnings.append(f"{where}: attribute '{attribute}' is not supported by the importer and was ignored")
             continue
         key, kind = table[attribute]
-        if kind is str:
+        if isinstance(kind, tuple):
+            if text not in kind:
+                raise ScenarioError(f"{where}.{attribute}", f"'{text}' is not one of {', '.join(kind)}")
+            out[key] = text
+        elif kind is str:
             out[key] = text
         elif kind is int:
             try:

@@ -346,7 +346,7 @@ def _apply_xml(text, edits):
     except etree.XMLSyntaxError:
         return text
     for edit in edits:
-        nodes = root.xpath(edit[1], namespaces=NS)
+        nodes = root.xpath(edit[1], namespaces=dict(NS, c="urn:eps-cosim:ssp-master:1"))
         if not nodes:
             continue
         node = nodes[edit[2] % len(nodes)]
@@ -380,7 +380,57 @@ def _apply_bytes(data, edit):
        command=st.sampled_from(["validate", "validate", "validate", "run"]))
 def test_generated_archives_exit_0_1_or_2_without_traceback_leftovers_or_reads_outside(
         fmus, bait, tmp_path, ssd_edits, ssv_edits, raw, zips, command):
-    items = entries(fmus)
+    _check_generated(fmus, bait, tmp_path, SSD, ssd_edits, ssv_edits, raw, zips, command)
+
+
+# the same archive with the master settings cosim's export writes (cosim.ssp_export), whose values are mutated too
+MASTER_NS = "urn:eps-cosim:ssp-master:1"
+SSD_MASTER = SSD.replace('<ssd:DefaultExperiment startTime="0.0" stopTime="0.05"/>', f"""\
+<ssd:DefaultExperiment startTime="0.0" stopTime="0.05">
+    <ssd:Annotations>
+      <ssc:Annotation type="org.eps-cosim.master">
+        <cosim:Master xmlns:cosim="{MASTER_NS}" algorithm="gauss_seidel" step="0.001" outputInterval="0.002">
+          <cosim:Component name="column" order="0"/>
+          <cosim:Component name="tire" order="1" step="0.002" exchange="sampled"/>
+          <cosim:Outputs><cosim:Output name="column.delta"/><cosim:Output name="tire.tau_load"/></cosim:Outputs>
+        </cosim:Master>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>""")
+MASTER_PATHS = ["//c:Master", "//c:Component", "//c:Outputs", "//c:Output", "//ssc:Annotation"]
+MASTER_ATTRIBUTES = ["algorithm", "step", "outputInterval", "abortAbove", "inputDerivatives", "order", "exchange",
+                     "samplingParameter", "tolerance", "maxIterations", "scheme", "name", "type"]
+master_edit = st.one_of(
+    st.tuples(st.just("set"), st.sampled_from(MASTER_PATHS), st.integers(0, 3), st.sampled_from(MASTER_ATTRIBUTES),
+              st.sampled_from(NASTY + ["jacobi", "sampled", "0.0005", "3", "rollback", "tau_load"]) | st.text(max_size=8)),
+    st.tuples(st.just("drop"), st.sampled_from(MASTER_PATHS), st.integers(0, 3)),
+    st.tuples(st.just("copy"), st.sampled_from(MASTER_PATHS), st.integers(0, 3)),
+    st.tuples(st.just("unset"), st.sampled_from(MASTER_PATHS), st.integers(0, 3), st.sampled_from(MASTER_ATTRIBUTES)),
+)
+
+
+@pytest.mark.filterwarnings("ignore:Duplicate name")
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                   HealthCheck.too_slow])
+@given(ssd_edits=st.lists(master_edit, min_size=1, max_size=3),
+       command=st.sampled_from(["validate", "validate", "validate", "run"]))
+def test_generated_master_annotations_exit_0_1_or_2_without_traceback(fmus, bait, tmp_path, ssd_edits, command):
+    # an attribute or element the importer does not know is a warning line before the result (or the error line)
+    _check_generated(fmus, bait, tmp_path, SSD_MASTER, ssd_edits, [], [], [], command, warned=True)
+
+
+def test_the_master_annotation_of_the_fuzzed_archive_applies(fmus, tmp_path):
+    scenario = load_ssp(write_archive(tmp_path / "a.ssp", entries(fmus, ssd=SSD_MASTER)))
+    assert scenario.ssp_warnings == [] and scenario.ssp_notes == []
+    assert scenario.data["run"]["order"] == ["column", "tire"]
+    assert scenario.data["components"]["tire"]["exchange"] == "sampled"
+    assert scenario.data["run"]["outputs"] == ["column.delta", "tire.tau_load"]
+
+
+def _check_generated(fmus, bait, tmp_path, ssd, ssd_edits, ssv_edits, raw, zips, command, warned=False):
+    """Build the archive from `ssd` with the edits, run `command` on it: exit 0, 1 or 2, a one-line error (after
+    warning lines, when `warned`), nothing read outside the archive, nothing left in the temporary folder."""
+    items = entries(fmus, ssd=ssd)
     items[0][1] = _apply_xml(items[0][1], ssd_edits)
     items[1][1] = _apply_xml(items[1][1], ssv_edits)
     for which, edit in raw:
@@ -419,7 +469,11 @@ def test_generated_archives_exit_0_1_or_2_without_traceback_leftovers_or_reads_o
     assert code in (0, 1, 2), err
     assert "Traceback" not in err
     if code == 2:
-        assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+        lines = err.strip().splitlines()
+        if warned:
+            assert all(line.startswith("warning: ") for line in lines[:-1]), err
+            lines = lines[-1:]
+        assert lines[0].startswith("error: ") and len(lines) == 1, err
     assert not [p for p in OPENED if p.startswith(str(bait))], OPENED
     assert list(private.iterdir()) == [], list(private.iterdir())
 
