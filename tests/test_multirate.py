@@ -1,6 +1,7 @@
 """Multi-rate co-simulation (cosim.rates): components.X.step, the steps an FMU declares, the sampled exchange, the
 kernel against the Python loop, and the supplier ECUs of tests/vendor that need them."""
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -284,3 +285,37 @@ def test_the_sampling_parameter_of_a_component_is_checked(fmu_dir):
         cosim.validate(shipped("closed_loop_observer", {"components.ecu.sampling_parameter": "mode"}))
     assert str(e.value) == ("components.ecu.sampling_parameter: 'mode' is not an Enumeration parameter with the items "
                             "start_of_step and end_of_step in EpsEcu.fmu")
+
+
+def test_an_fmi3_fixed_internal_step_size_takes_whole_multiples(tmp_path):
+    """FMI 3 fixedInternalStepSize: communication steps are whole multiples of it. run.step 1 ms on a 0.5 ms internal
+    step is one; 0.25 ms gives the component 0.5 ms (multi-rate); 0.75 ms for it is refused by name."""
+    import shutil
+    from cosim_testkit import fmi3_fixture
+    source = fmi3_fixture()
+    if source is None:
+        pytest.skip("no C compiler")
+    path = tmp_path / "fixed_internal.fmu"
+    shutil.copy(source, path)
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(path, "w") as dst:
+        for item in src.namelist():
+            data = src.read(item)
+            if item == "modelDescription.xml":
+                data = data.replace(b'canHandleVariableCommunicationStepSize="true"',
+                                    b'canHandleVariableCommunicationStepSize="true" fixedInternalStepSize="0.0005"')
+            dst.writestr(item, data)
+
+    def plan(step, own=None):
+        spec = {"fmu": str(path), **({"step": own} if own else {})}
+        return cosim.validate(cosim.from_dict({"components": {"lag": spec}, "run": {"stop": 0.1, "step": step}}))
+    assert plan(0.001).schedule is None
+    coarse = plan(0.00025)
+    assert coarse.schedule.spans == {"lag": 2} and coarse.components["lag"].step == 0.0005
+    with pytest.raises(ScenarioError) as e:
+        plan(0.00025, own=0.00075)
+    assert str(e.value) == ("components.lag.step: 0.00075 s, but fixed_internal.fmu declares FMI 3 "
+                            "fixedInternalStepSize 0.0005 s: it takes whole multiples of it only")
+    check = [line for line in (cosim.check_block("SteeringColumn", path).steps)]
+    assert check[0] == ("step: can change its communication step (canHandleVariableCommunicationStepSize true), FMI 3 "
+                        "fixedInternalStepSize 0.0005 s (steps are whole multiples of it), no DefaultExperiment "
+                        "stepSize")
