@@ -319,3 +319,14 @@ def test_an_fmi3_fixed_internal_step_size_takes_whole_multiples(tmp_path):
     assert check[0] == ("step: can change its communication step (canHandleVariableCommunicationStepSize true), FMI 3 "
                         "fixedInternalStepSize 0.0005 s (steps are whole multiples of it), no DefaultExperiment "
                         "stepSize")
+
+
+def test_run_order_is_used_as_given_and_checked(fmu_dir):
+    plan = cosim.validate(shipped("torque_estimation", {"run.order": ["column", "tire", "ecu"]}))
+    assert plan.order == ["column", "tire", "ecu"]
+    for order, message in ((["column", "ecu"], "run.order: lists 2 components but not tire: give every co-simulation "
+                                               "component once"),
+                           (["column", "ecu", "tyre"], "run.order[2]: unknown component 'tyre' (did you mean 'tire'?)")):
+        with pytest.raises(ScenarioError) as e:
+            cosim.validate(shipped("torque_estimation", {"run.order": order}))
+        assert str(e.value) == message
