@@ -181,3 +181,25 @@ def test_libcosim_runs_the_exported_torque_estimation_at_1ms_close_to_our_gauss_
     for j, column in enumerate(columns):
         a = ours.values(column)[1:]
         assert np.sqrt(np.mean((theirs[:, j] - a) ** 2)) <= 0.05 * np.sqrt(np.mean(a ** 2)), column
+
+
+def test_libcosim_runs_the_exported_observer_loop_at_1ms_with_the_ecus_default_form(fmu_dir, tmp_path):
+    """closed_loop_observer in libcosim at 1 ms: the ECU from the fmi2-integer build (libcosim sets no Enumeration,
+    so mode is the integer 3, observer_known_inputs), at its default sampling form; within 5 % of RMS of our
+    Gauss-Seidel run (measured 0.14 % for omega_sw)."""
+    pytest.importorskip("libcosimpy")
+    from test_ssp import _libcosim
+    scenario = cosim.load_scenario(SCENARIOS / "closed_loop_observer.yaml")
+    ours = cosim.run(scenario)
+    ecu = scenario.data["components"]["ecu"]
+    ecu["fmu"] = str(fmu_dir / "native" / "fmi2-integer" / "EpsEcu.fmu")
+    ecu["parameters"]["mode"] = 3
+    plan = build_plan(cosim.from_dict(scenario.data, base_dir=scenario.base_dir))
+    path = tmp_path / "observer.ssp"
+    export_ssp(plan, path)
+    assert "<ssv:Enumeration" not in zipfile.ZipFile(path).read("resources/ecu.ssv").decode()
+    columns = ["column.omega_sw", "ecu.omega_sw_hat", "ecu.tau_motor"]
+    theirs = _libcosim(path, 0.001, ours.steps, columns)
+    for j, column in enumerate(columns):
+        a = ours.values(column)[1:]
+        assert np.sqrt(np.mean((theirs[:, j] - a) ** 2)) <= 0.05 * np.sqrt(np.mean(a ** 2)), column
