@@ -273,7 +273,7 @@ def build_plan(scenario):
     iterated = "iterate_loops" in run or run.get("input_derivatives") == interpolation.HERMITE
     order, warnings = _order(components, links, algorithm, iterate=iterated, given=run.get("order"))
     schedule = rates.schedule(components, links, order, algorithm, periods)
-    rates.check(schedule, run, components, steps, step, last_step, clocks)
+    rates.check(schedule, run, steps, step, last_step, clocks)
     sampling = _sampling(components, links, order, algorithm, data["components"], scenario.base_dir)
     me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings

@@ -232,14 +232,14 @@ def schedule(components, links, order, algorithm, periods):
                     sampled=sampled)
 
 
-def check(schedule, run, components, steps, tick, last_step, clocks):
+def check(schedule, run, steps, tick, last_step, clocks):
     """Refuse what a multi-rate or sampled plan does not run, in one line each."""
     if schedule is None:
         return
     what = "multi-rate steps" if any(p != 1 for p in schedule.spans.values()) else \
         f"components.{schedule.sampled[0]}.exchange: sampled"
     for option in ("step_control", "iterate_loops"):
-        if run.get(option):
+        if run.get(option) is not None:
             raise ScenarioError(f"run.{option}", f"does not combine with {what} (yet)")
     if run.get("input_derivatives"):
         raise ScenarioError("run.input_derivatives", f"does not combine with {what} (yet): the inputs are held")
