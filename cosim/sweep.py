@@ -209,6 +209,17 @@ python_path = ["python"]
 """
 
 
+def _implementations_toml(implementations):
+    """The [tool.cosim.blocks.implementations] table of a bundle's pyproject.toml."""
+    if not implementations:
+        return ""
+    lines = ["[tool.cosim.blocks.implementations]"]
+    for block, implementation in sorted(implementations.items()):
+        items = ", ".join(f'{k} = "{v}"' for k, v in vars(implementation).items() if v is not None)
+        lines.append(f"{block} = {{{items}}}")
+    return "\n".join(lines) + "\n"
+
+
 class Bundle:
     """The files the cases of a sweep need, under content-addressed names: {name in the bundle: client path}."""
 
@@ -216,6 +227,7 @@ class Bundle:
         self.files = {}
         self._digests = {}
         self._done = {}     # what was looked up once per sweep: contracts, hooks, built-block paths
+        self.implementations = {}   # block -> cosim.registry.Implementation of the blocks' own FMUs
 
     def _digest(self, path):
         path = Path(path)
@@ -240,8 +252,11 @@ class Bundle:
         from . import registry
         if ("contracts", base_dir) in self._done:
             return
-        for path in sorted(registry.required(key, base_dir).contracts_dir.glob("*.yaml")):
-            self.files[f"contracts/{path.name}"] = path
+        found = registry.required(key, base_dir)
+        for part in found.parts:
+            for path in sorted(Path(part.contracts_dir).glob("*.yaml")):
+                self.files[f"contracts/{path.name}"] = path
+        self.implementations.update(found.implementations)   # what the blocks' own FMUs offer travels too
         self._done["contracts", base_dir] = True
 
     def built_block(self, spec, key, base_dir):
@@ -292,7 +307,7 @@ class Bundle:
     def payload(self):
         """(bundle id, {name: bytes}) to scatter to the workers."""
         files = {name: Path(path).read_bytes() for name, path in sorted(self.files.items())}
-        files["pyproject.toml"] = PYPROJECT.encode()
+        files["pyproject.toml"] = (PYPROJECT + _implementations_toml(self.implementations)).encode()
         ident = hashlib.sha256(json.dumps({n: hashlib.sha256(b).hexdigest() for n, b in files.items()},
                                           sort_keys=True).encode()).hexdigest()[:16]
         return ident, files

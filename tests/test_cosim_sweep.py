@@ -2,6 +2,7 @@
 import csv
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -337,3 +338,18 @@ def test_two_sweeps_into_one_out_each_leave_a_whole_sweep(tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["case_0000", "sweep.csv", "sweep.parquet"]
     assert (tmp_path / "out" / "case_0000" / "results.csv").read_bytes() == b"first"
     assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "out"]    # no temporary folder left
+
+
+def test_a_case_runs_as_the_scenario_does_with_what_its_blocks_own_fmus_offer(fmu_dir):
+    """A case is self-contained (its bundle's own registry): the blocks' implementations travel with it, so our
+    ECU gets the sampling form the master picks for the exchange (end_of_step here, Gauss-Seidel after the
+    column) and the case's results equal a direct run's, byte for byte."""
+    from cosim.sweep import prepare, run_case
+    scenario = cosim.load_scenario(SCENARIOS / "closed_loop_observer.yaml", ["run.stop=1.0"])
+    scenario.data["metrics"] = []   # their windows lie after 1 s
+    prepared = prepare(scenario, [{}])
+    row, files = run_case(prepared.bundle.payload(), prepared.data[0])
+    assert row["status"] == "ok", row["error"]
+    direct = cosim.run(scenario)
+    folder = cosim.write_results(direct, Path(tempfile.mkdtemp()) / "direct", plots=False)
+    assert files["results.csv"] == (Path(folder) / "results.csv").read_bytes()
