@@ -24,35 +24,50 @@ SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml's parser
 
 
 def _parsed_contracts(base_dir, key):
-    """{block name: the parsed contract, shared: copy before handing it out} (each file parsed once per version)."""
+    """{block name: (the parsed contract, shared: copy before handing it out, and the registry that has it)}
+    (each file parsed once per version)."""
     contracts = {}
-    for path in sorted(registries.required(key, base_dir).contracts_dir.glob("*.yaml")):
-        stat = path.stat()
-        stamp = (str(path), stat.st_mtime_ns, stat.st_size)
-        if stamp not in _PARSED:
-            with open(path) as f:
-                data = yaml.load(f, Loader=SAFE_LOADER) or {}
-            data.setdefault("inputs", [])
-            data.setdefault("outputs", [])
-            _PARSED[stamp] = data
-        contracts[_PARSED[stamp].get("block", path.stem)] = _PARSED[stamp]
+    for part in registries.required(key, base_dir).parts:
+        for path in sorted(Path(part.contracts_dir).glob("*.yaml")):
+            stat = path.stat()
+            stamp = (str(path), stat.st_mtime_ns, stat.st_size)
+            if stamp not in _PARSED:
+                with open(path) as f:
+                    data = yaml.load(f, Loader=SAFE_LOADER) or {}
+                data.setdefault("inputs", [])
+                data.setdefault("outputs", [])
+                _PARSED[stamp] = data
+            name = _PARSED[stamp].get("block", path.stem)
+            if name in contracts and contracts[name][1] is not part:
+                raise ScenarioError(key, f"block {name} is registered twice: by {contracts[name][1].source} and "
+                                         f"by {part.source}")
+            contracts[name] = (_PARSED[stamp], part)
     return contracts
 
 
 def load_contracts(base_dir=None, key="block"):
-    """{block name: contract dict} of every *.yaml in the registry's contracts folder (each file parsed once
+    """{block name: contract dict} of every *.yaml in the registry's contracts folders (each file parsed once
     per version)."""
-    return copy.deepcopy(_parsed_contracts(base_dir, key))
+    return {name: copy.deepcopy(c) for name, (c, _) in _parsed_contracts(base_dir, key).items()}
 
 
 def contract(block, key, base_dir=None):
     """The contract of `block`; unknown blocks raise a ScenarioError naming `key`."""
+    return copy.deepcopy(_owned(block, key, base_dir)[0])
+
+
+def owner(block, key, base_dir=None):
+    """The registry (one project's or distribution's) that has `block`."""
+    return _owned(block, key, base_dir)[1]
+
+
+def _owned(block, key, base_dir):
     contracts = _parsed_contracts(base_dir, key)
     if block not in contracts:
         known = ", ".join(sorted(contracts)) or "none"
-        folder = registries.required(key, base_dir).contracts_dir
-        raise ScenarioError(key, f"unknown block '{block}' (blocks with a contract in {folder}: {known})")
-    return copy.deepcopy(contracts[block])
+        folders = ", ".join(str(p.contracts_dir) for p in registries.required(key, base_dir).parts)
+        raise ScenarioError(key, f"unknown block '{block}' (blocks with a contract in {folders}: {known})")
+    return contracts[block]
 
 
 COMPLETE = "complete"   # the one profile of a contract that declares none
@@ -117,7 +132,7 @@ def profiles(spec):
 
 def built_block_path(block, backend, fmi_version, key, base_dir=None):
     """Where the project builds `block` for `backend` (None: its default) and `fmi_version` (None: the first)."""
-    reg = registries.required(key, base_dir)
+    reg = owner(block, f"{key}.block", base_dir)
     backend = backend or reg.default_backend
     if backend not in reg.backends:
         raise ScenarioError(f"{key}.backend", f"unknown backend '{backend}' (backends in {reg.source}: "

@@ -59,8 +59,9 @@ def _cell(text):
 def catalog():
     """The catalog as Markdown text."""
     project = registries.required("blocks")
+    folders = ", ".join(f"`{_rel(p.contracts_dir)}`" for p in project.parts)
     lines = ["# Blocks", "",
-             f"Written by `python -m cosim blocks --out docs/blocks.md` from the contracts in `{_rel(project.contracts_dir)}` and",
+             f"Written by `python -m cosim blocks --out docs/blocks.md` from the contracts in {folders} and",
              "the block registry's implementations; a test checks it is current. Units are the contract's: every",
              "scenario, signal, event and recorded column of a block's port uses them, whatever the FMU's.", ""]
     for block, spec in sorted(load_contracts().items()):

@@ -95,8 +95,9 @@ class Certificate:
 
 
 def cases_dir(block):
-    """<contracts folder of the block registry>/cases/<block>."""
-    return registries.required("block").contracts_dir / "cases" / block
+    """<contracts folder of the registry that has the block>/cases/<block>."""
+    from .blocks import owner
+    return Path(owner(block, "block").contracts_dir) / "cases" / block
 
 
 def read_csv(path):
@@ -294,7 +295,7 @@ def certify(block, fmu_path, ports=None, designs=None, parameters=None, runner=N
         elif case.design:
             if case.design not in offered:
                 why = (f"its {selector} has no item {case.design}" if offered else
-                       f"it names no design (--design NAME runs the case of the design it implements)")
+                       "it names no design (--design NAME runs the case of the design it implements)")
                 cert.not_run.append((case.name, case.kind, f"design {case.design}: {why}"))
                 continue
             extra = {selector: case.design}

@@ -8,6 +8,7 @@ Exit codes: 0 ok, 1 run failure or timeout (or not a drop-in), 2 user error (pri
 130 interrupted (Ctrl-C).
 """
 import argparse
+import importlib.util
 import os
 import sys
 import time as clock
@@ -49,6 +50,7 @@ def _load(args, more=()):
     overrides = (getattr(args, "set", None) or []) + list(more)
     if getattr(args, "timeout", None) is not None:
         overrides.append(f"run.timeout={args.timeout!r}")
+    args.scenario = scenario_file(args.scenario)
     if str(args.scenario).endswith(".ssp"):
         from .ssp_import import load_ssp
         scenario = load_ssp(args.scenario, overrides or None)
@@ -61,6 +63,24 @@ def _load(args, more=()):
             spec["isolate"] = True
         validate_data(scenario.data)
     return scenario
+
+
+def scenario_file(text):
+    """A scenario argument: a file, else the name of a shipped scenario (a registry's `scenarios` folder:
+    `cosim run closed_loop_lqr` from any folder)."""
+    path = Path(text)
+    if path.exists() or path.suffix or len(path.parts) > 1:
+        return text
+    from . import registry as registries
+    found = registries.registry()
+    folders = [p.scenarios_dir for p in (found.parts if found else []) if p.scenarios_dir]
+    for folder in folders:
+        if (Path(folder) / f"{text}.yaml").is_file():
+            return str(Path(folder) / f"{text}.yaml")
+    names = sorted(f.stem for folder in folders for f in Path(folder).glob("*.yaml"))
+    from .errors import close_names
+    raise ScenarioError("scenario", f"no file '{text}', and no shipped scenario of that name"
+                        + (close_names(text, names) or f" (shipped: {', '.join(names)})" if names else ""))
 
 
 def _seconds(text):
@@ -135,6 +155,10 @@ def _run(args):
     check_out_dir(out)
     for w in plan.warnings:
         print(f"warning: {w}", file=sys.stderr)
+    from .kernel import path as loop_of
+    loop, reason = loop_of(plan)
+    if loop == "python" and reason.startswith("the compiled kernel is not available"):
+        print(f"warning: {reason}", file=sys.stderr)
     stop = StopRequest(plan.timeout, on_hang=_hung(out, plan))
     result = simulate(plan, progress=Progress(not args.quiet), stop=stop)
     result.units = recorded_units(plan)
@@ -176,6 +200,8 @@ def _validate(args):
     from .kernel import path
     loop, reason = path(plan)
     print(f"stepping loop: {loop} ({reason})")
+    for name, comp in plan.components.items():
+        print(f"{name}: {comp.origin['path']} from {comp.origin['registry']} (sha256 {comp.origin['sha256'][:16]})")
     return 0
 
 
@@ -246,6 +272,89 @@ def isolated_runner(timeout=None):
             return CaseResult(case.name, case.kind, False, problem=f"the case's {lost.detail.removeprefix('its ')}",
                               design=case.design, profile=case.profile)
     return run
+
+
+# build, fmus, examples --------------------------------------------------------------------------------------------
+def _add_build(p):
+    p.add_argument("--kernel-only", action="store_true", help="compile the stepping kernel only")
+
+
+def _build(args):
+    """Compile the stepping kernel, and build every registry's FMUs that has a build callable, again."""
+    import shutil
+    from . import kernel
+    from . import registry as registries
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise ScenarioError("build", "no C compiler: set $CC or install cc/gcc")
+    print(f"{kernel.build(compiler, kernel.library_path().parent)}  cosim stepping kernel")
+    if args.kernel_only:
+        return 0
+    found = registries.registry()
+    problems = 0
+    for part in (found.parts if found else []):
+        if part.build:
+            print(f"building the FMUs of {part.source} into {part.fmu_dir}")
+            problems += registries.build(part, say=print)
+    return 1 if problems else 0
+
+
+def _add_fmus(p):
+    p.add_argument("out", help="folder to copy the built FMUs and their contracts into")
+
+
+def _fmus(args):
+    """Copy every registry's built FMUs (built first where they are missing) and contracts into OUT."""
+    import shutil
+    from . import registry as registries
+    from .blocks import load_contracts, owner
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ScenarioError("out", f"{out} exists and is not a folder")
+    found = registries.required("fmus")
+    copied = 0
+    for block in sorted(load_contracts()):
+        part = owner(block, "fmus")
+        for backend, spec in part.backends.items():
+            for version in spec.fmi_versions:
+                path = part.built_path(block, backend, version)
+                registries.ensure_built(part, path, "fmus", block)
+                target = out / Path(path).relative_to(part.fmu_dir)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(path, target)
+                print(target)
+                copied += 1
+    (out / "contracts").mkdir(parents=True, exist_ok=True)
+    for part in found.parts:
+        for contract_file in sorted(Path(part.contracts_dir).glob("*.yaml")):
+            shutil.copy2(contract_file, out / "contracts" / contract_file.name)
+    print(f"{copied} FMUs and their contracts -> {out}")
+    return 0
+
+
+def _add_examples(p):
+    p.add_argument("out", help="folder to copy the shipped scenarios and their data files into")
+
+
+def _examples(args):
+    import shutil
+    from . import registry as registries
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ScenarioError("out", f"{out} is not an empty folder")
+    found = registries.required("examples")
+    folders = [p.scenarios_dir for p in found.parts if p.scenarios_dir]
+    if not folders:
+        raise ScenarioError("examples", f"{found.source} ships no scenarios")
+    out.mkdir(parents=True, exist_ok=True)
+    count = 0
+    for folder in folders:
+        for f in sorted(Path(folder).iterdir()):
+            if f.is_file() and f.suffix in (".yaml", ".csv"):
+                shutil.copy2(f, out / f.name)
+                count += f.suffix == ".yaml"
+    print(f"{count} scenarios and their data files -> {out}")
+    return 0
 
 
 # blocks ----------------------------------------------------------------------------------------------------------
@@ -333,6 +442,10 @@ def _add_sweep(p):
 
 
 def _sweep(args):
+    missing = [m for m in ("dask", "distributed", "pyarrow") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ScenarioError("sweep", f"needs {', '.join(missing)}: install the sweep extra, "
+                                     f"pip install 'eps-cosim[sweep]'")
     from .plan import build_plan
     from .scenario import parse_override
     from .sweep import (MAX_CASES, Cluster, check_count, check_keys, check_seed, make_cases, parse_grid,
@@ -422,6 +535,10 @@ COMMANDS = {
     "validate": ("check a scenario without running it", _add_validate, _validate),
     "info": ("show an FMU's variables and capabilities", _add_info, _info),
     "check-block": ("check that an FMU is a drop-in for a block contract", _add_check_block, _check_block),
+    "build": ("compile the stepping kernel and build the registered blocks' FMUs (again)", _add_build, _build),
+    "fmus": ("copy the built FMUs and their contracts into a folder, for other tools", _add_fmus, _fmus),
+    "examples": ("copy the shipped scenarios and their data files into a folder, to edit", _add_examples,
+                 _examples),
     "blocks": ("the block catalog: every block's ports, profiles and design hook, as Markdown", _add_blocks,
                _blocks),
     "certify": ("run a block's certification cases on an FMU: equivalence and acceptance, by profile",
@@ -436,7 +553,7 @@ COMMANDS = {
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m cosim", description="Generic FMI co-simulation master")
+    parser = argparse.ArgumentParser(prog="cosim", description="Generic FMI co-simulation master")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (help_text, add_arguments, _) in COMMANDS.items():
         add_arguments(sub.add_parser(name, help=help_text, description=help_text))

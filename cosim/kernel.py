@@ -10,9 +10,11 @@ events, progress, run.abort_above and partial results on failure are those of th
 Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExchange's tables and state; the
 input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
 
-path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
-built by build(compiler) into BUILD_DIR, beside this module (or the file named by $COSIM_KERNEL); without it,
-or when it was compiled from another kernel.c (its source hash differs), the Python loop runs.
+path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is the
+file named by $COSIM_KERNEL, else BUILD_DIR/libcosim_kernel.so beside this module when it was compiled from
+this kernel.c (a clone's build step, build(compiler), puts it there), else the copy in the user's cache folder
+(cosim.memo.cache_dir()/kernel/<source hash>/), compiled there on first use with $CC or cc. Without a compiler
+the Python loop runs, and `run` and `validate` say why.
 """
 import copy
 import ctypes
@@ -66,7 +68,29 @@ class _Plan(Structure):
 
 
 def library_path():
-    return Path(os.environ["COSIM_KERNEL"]) if os.environ.get("COSIM_KERNEL") else BUILD_DIR / LIBRARY_NAME
+    """The kernel library this process uses (it may not exist yet)."""
+    if os.environ.get("COSIM_KERNEL"):
+        return Path(os.environ["COSIM_KERNEL"])
+    beside = BUILD_DIR / LIBRARY_NAME
+    if _stamp(beside) == source_hash():
+        return beside
+    from .memo import cache_dir
+    return cache_dir() / "kernel" / source_hash()[:16] / LIBRARY_NAME
+
+
+def _stamp(path):
+    """The source hash a built library carries, or None (no such file, or not a kernel)."""
+    if not Path(path).is_file():
+        return None
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:
+        return None
+    stamp = getattr(lib, "kernel_source_hash", None)
+    if stamp is None:
+        return None
+    stamp.restype = ctypes.c_char_p
+    return stamp().decode()
 
 
 def build(compiler, out_dir=BUILD_DIR):
@@ -83,28 +107,46 @@ def build(compiler, out_dir=BUILD_DIR):
     return target
 
 
+def _first_use_build(path):
+    """Compile the kernel into the cache folder of `path` (under a lock, for concurrent processes)."""
+    import fcntl
+    import shutil
+    import sys
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        UNAVAILABLE.append("no C compiler ($CC, cc or gcc) to compile it on first use")
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.parent / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.exists():
+            return
+        print(f"note: compiling the co-simulation kernel into {path.parent} (first use)", file=sys.stderr)
+        try:
+            build(compiler, path.parent)
+        except (RuntimeError, OSError) as e:
+            UNAVAILABLE.append(f"compiling it failed: {str(e).splitlines()[0]}")
+
+
 def source_hash():
     """SHA-1 of kernel.c: the library must have been compiled from this very source."""
     return hashlib.sha1(SOURCE.read_bytes()).hexdigest()
 
 
 _LIB = None
+UNAVAILABLE = []   # why the library could not be compiled here, once per process
 
 
 def library():
-    """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
+    """The loaded kernel library (compiled into the cache on first use), or None when it cannot be had."""
     global _LIB
     if _LIB is None:
         path = library_path()
-        if not path.exists():
+        if not path.exists() and not os.environ.get("COSIM_KERNEL") and not UNAVAILABLE:
+            _first_use_build(path)
+        if _stamp(path) != source_hash():
             return None
         lib = ctypes.CDLL(str(path))
-        stamp = getattr(lib, "kernel_source_hash", None)
-        if stamp is None:
-            return None
-        stamp.restype = ctypes.c_char_p
-        if stamp().decode() != source_hash():
-            return None
         lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
         lib.kernel_run.restype = c_int
         lib.kernel_floor.argtypes = [POINTER(_Plan), c_int64, c_int64]
@@ -157,8 +199,11 @@ def path(plan):
         if plan.components[c].info.variables[v].dimensions:
             return "python", f"'{c}.{v}' is an element of an array; the kernel exchanges scalars only"
     if library() is None:
-        return "python", (f"the kernel library is not built, or was built from another kernel.c ({library_path()}; "
-                          f"build it with cosim.kernel.build(compiler), which this project's build step does)")
+        where = library_path()
+        why = (UNAVAILABLE[0] if UNAVAILABLE else "not built" if not where.exists()
+               else "built from another kernel.c")
+        return "python", f"the compiled kernel is not available ({where}: {why}); the Python loop is about 20 " \
+                         f"times slower"
     if plan.derivative_links:
         return "kernel", "fixed-step loop with order-1 input derivatives in C"
     return "kernel", "fixed-step loop with held inputs in C"

@@ -72,6 +72,7 @@ def _simulate(plan, progress, stop):
                      scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step, kinds=kinds,
                      exact=recorder.exact(columns, kinds) if recorder else None)
         out.metrics = metrics(plan, out)
+        out.origins = {name: comp.origin for name, comp in plan.components.items()}
         out.step_control = step_stats
         out.iteration = getattr(algorithm, "stats", None)
         if pacer is not None:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from . import coupling, graph, interpolation
 from . import registry as registries
-from .blocks import built_block_path, contract, profiles
+from .blocks import built_block_path, contract, owner, profiles
 from .errors import ScenarioError, close_names
 from .fmu import array_element, element_name, read_fmu, split_element
 from .memo import DesignMemo
@@ -46,6 +46,7 @@ class Component:
     forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
     isolate: bool = False     # run the FMU in a worker process of its own (cosim.isolation)
+    origin: dict = field(default_factory=dict)   # where the FMU came from: registry, path, sha256
     clocked: bool = False     # it has FMI 3 clocks (cosim.clocks): Co-Simulation in event mode
 
     def clock_of(self, var):
@@ -475,9 +476,7 @@ def _component(name, spec, base_dir, notes):
     else:
         path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
         block_contract = contract(block, f"{key}.block", base_dir)
-        if not path.is_file():
-            build = registries.required(key, base_dir).build_command
-            raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
+        registries.ensure_built(owner(block, key, base_dir), path, key, block)
         info = read_fmu(path, key, interface)
     comp = Component(interface=interface, name=name, path=path, info=info, block=block, contract=block_contract,
                      ports=dict(spec.get("ports", {})))
@@ -490,7 +489,21 @@ def _component(name, spec, base_dir, notes):
     _coupling(comp, spec.get("feedthrough"), key, notes)
     comp.input_order = _input_order(spec, comp.contract, key)
     comp.isolate = bool(spec.get("isolate", False))
+    comp.origin = {"registry": owner(block, key, base_dir).source if "fmu" not in spec else "the scenario (fmu:)",
+                   "path": str(path), "sha256": _sha256(path)}
     return comp
+
+
+_DIGESTS = {}   # (path, mtime, size) -> SHA-256 of the file
+
+
+def _sha256(path):
+    import hashlib
+    stat = Path(path).stat()
+    stamp = (str(path), stat.st_mtime_ns, stat.st_size)
+    if stamp not in _DIGESTS:
+        _DIGESTS[stamp] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return _DIGESTS[stamp]
 
 
 def _check_isolated(components, links, outputs):

@@ -151,6 +151,7 @@ def summary(result):
         "loop_time_s": result.loop_time,
         "real_time_factor": _json_number(result.real_time_factor),
         "metrics": {k: _json_number(v) for k, v in result.metrics.items()},
+        "components": getattr(result, "origins", {}),   # where each component's FMU came from
         **extra,
     }
 

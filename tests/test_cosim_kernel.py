@@ -190,19 +190,21 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     monkeypatch.setenv("COSIM_KERNEL", str(ROOT / "build" / "no-such-kernel.so"))
     monkeypatch.setattr(kernel, "_LIB", None)
     loop, text = reason("torque_estimation")
-    assert loop == "python" and text.startswith("the kernel library is not built") and "no-such-kernel" in text
+    assert loop == "python" and text.startswith("the compiled kernel is not available") and "no-such-kernel" in text
+    assert "no-such-kernel.so: not built)" in text
     r = cosim.run(cosim.from_dict(scenario_data("closed_loop_observer", stop=0.5), base_dir=SCENARIOS))
     assert r.status == "ok"   # the Python loop ran
 
 
 def test_validate_names_the_stepping_loop(fmu_dir):
-    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", cwd=ROOT)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with held inputs in C)"
-    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.input_derivatives=1", cwd=ROOT)
-    assert r.stdout.splitlines()[-1] == "stepping loop: kernel (fixed-step loop with order-1 input derivatives in C)"
-    r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=false", cwd=ROOT)
-    assert r.stdout.splitlines()[-1] == "stepping loop: python (run.kernel is false)"
+    def loop_line(*options):
+        r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", *options, cwd=ROOT)
+        assert r.returncode == 0, r.stderr
+        return next(line for line in r.stdout.splitlines() if line.startswith("stepping loop: "))
+    assert loop_line() == "stepping loop: kernel (fixed-step loop with held inputs in C)"
+    assert loop_line("--set", "run.input_derivatives=1") == (
+        "stepping loop: kernel (fixed-step loop with order-1 input derivatives in C)")
+    assert loop_line("--set", "run.kernel=false") == "stepping loop: python (run.kernel is false)"
     r = run_cli("validate", SCENARIOS / "torque_estimation.yaml", "--set", "run.kernel=3", cwd=ROOT)
     assert r.returncode == 2 and r.stderr.startswith("error: run.kernel: ")
 

@@ -72,8 +72,8 @@ def test_rejections(tmp_path, change, message):
      "components.a: a component needs fmu: or block:, got {\"parameters\": {\"k\": 1}}"),
     ("components: {a-b: {fmu: x.fmu}}\nrun: {stop: 1, step: 0.1}\n",
      "components.a-b: component names are identifiers (letters, digits, _), got 'a-b'"),
-    ("components: {a: {fmu: x.fmu, backend: julia}}\nrun: {stop: 1, step: 0.1}\n",
-     "components.a.backend: 'julia' is not one of python, native"),
+    ("components: {a: {fmu: x.fmu, backend: 5}}\nrun: {stop: 1, step: 0.1}\n",
+     "components.a.backend: expected string, got 5"),
     ("components: {a: {fmu: x.fmu, parameters: {k: {a: 1}}}}\nrun: {stop: 1, step: 0.1}\n",
      "components.a.parameters.k: expected a number, string or boolean, or a list of them (an array's values), got "
      "{\"a\": 1}"),

@@ -353,8 +353,8 @@ def main(argv=None):
                   validate=not args.no_validate)
 
 
-def report(results, validate=True, base=None):
-    """Print one line per FMU (and fmpy's validation); returns the number of problems."""
+def report(results, validate=True, base=None, say=print):
+    """Say one line per FMU (and fmpy's validation); returns the number of problems."""
     problems = 0
     for block, fmi_version, path, seconds in results:
         shown = path.relative_to(base) if base and base in path.parents else path
@@ -364,7 +364,7 @@ def report(results, validate=True, base=None):
             found = validate_fmu(str(path))
             problems += len(found)
             line += "  fmpy validate: " + ("no problems" if not found else "; ".join(found))
-        print(line)
+        say(line)
     return problems
 
 
