@@ -16,7 +16,7 @@ Native backend (build/fmus/native/fmi2/<Block>.fmu and fmi3/<Block>.fmu): the bl
 
 The co-simulation master's stepping kernel (cosim/kernel.c) is compiled with the same compiler into
 cosim/build/libcosim_kernel.so, beside the master's own code (see docs/cosim.md, "The compiled kernel"),
-with the native backend.
+with the native backend; so is its Model Exchange partition (cosim/me_kernel.c, cosim/build/libcosim_me.so).
 """
 import argparse
 import hashlib
@@ -165,13 +165,14 @@ def main(argv=None):
         from fmus.native import build_native
         results = build_native.build_all(out / "native", args.only, integer_variants=True)
         problems += build_native.report(results, validate=not args.no_validate, base=out.parent)
-        from cosim import kernel
-        t0 = time.perf_counter()
-        try:
-            print(f"{kernel.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  cosim stepping kernel")
-        except RuntimeError as e:
-            problems += 1
-            print(f"error: {e}", file=sys.stderr)
+        from cosim import kernel, me_kernel
+        for module, what in ((kernel, "cosim stepping kernel"), (me_kernel, "cosim Model Exchange partition")):
+            t0 = time.perf_counter()
+            try:
+                print(f"{module.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  {what}")
+            except RuntimeError as e:
+                problems += 1
+                print(f"error: {e}", file=sys.stderr)
     return 1 if problems else 0
 
 

@@ -69,23 +69,36 @@ def library_path():
     return Path(os.environ["COSIM_KERNEL"]) if os.environ.get("COSIM_KERNEL") else BUILD_DIR / LIBRARY_NAME
 
 
-def build(compiler, out_dir=BUILD_DIR):
-    """Compile kernel.c into out_dir/libcosim_kernel.so with `compiler`; returns the path."""
+def build(compiler, out_dir=BUILD_DIR, source=SOURCE, name=LIBRARY_NAME, stamp="KERNEL_SOURCE_HASH"):
+    """Compile kernel.c (or `source`, stamped with its hash as the macro `stamp`) into out_dir/libcosim_kernel.so
+    (or `name`) with `compiler`; returns the path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / LIBRARY_NAME
-    tmp = out_dir / (LIBRARY_NAME + ".tmp")
-    cmd = [compiler] + CFLAGS + [f'-DKERNEL_SOURCE_HASH="{source_hash()}"', str(SOURCE), "-o", str(tmp), "-lm"]
+    target = out_dir / name
+    tmp = out_dir / (name + ".tmp")
+    cmd = [compiler] + CFLAGS + [f'-D{stamp}="{source_hash(source)}"', str(source), "-o", str(tmp), "-lm"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
-        raise RuntimeError(f"kernel: compilation failed:\n{' '.join(cmd)}\n{done.stderr}")
+        raise RuntimeError(f"{Path(source).stem}: compilation failed:\n{' '.join(cmd)}\n{done.stderr}")
     tmp.replace(target)
     return target
 
 
-def source_hash():
-    """SHA-1 of kernel.c: the library must have been compiled from this very source."""
-    return hashlib.sha1(SOURCE.read_bytes()).hexdigest()
+def source_hash(source=SOURCE):
+    """SHA-1 of kernel.c (or `source`): the library must have been compiled from this very source."""
+    return hashlib.sha1(Path(source).read_bytes()).hexdigest()
+
+
+def load_stamped(path, stamp, source):
+    """The library at `path` when its function `stamp` returns the hash of `source`, else None."""
+    if not path.exists():
+        return None
+    lib = ctypes.CDLL(str(path))
+    function = getattr(lib, stamp, None)
+    if function is None:
+        return None
+    function.restype = ctypes.c_char_p
+    return lib if function().decode() == source_hash(source) else None
 
 
 _LIB = None
@@ -95,15 +108,8 @@ def library():
     """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
     global _LIB
     if _LIB is None:
-        path = library_path()
-        if not path.exists():
-            return None
-        lib = ctypes.CDLL(str(path))
-        stamp = getattr(lib, "kernel_source_hash", None)
-        if stamp is None:
-            return None
-        stamp.restype = ctypes.c_char_p
-        if stamp().decode() != source_hash():
+        lib = load_stamped(library_path(), "kernel_source_hash", SOURCE)
+        if lib is None:
             return None
         lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
         lib.kernel_run.restype = c_int

@@ -18,6 +18,7 @@ from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
 import numpy as np
 from fmpy.fmi2 import fmi2EventInfo
 
+from . import me_kernel
 from .algorithms import Slave
 from .instance import TERMINATED, FmiFailure
 
@@ -169,6 +170,8 @@ class Partition:
         self.terminated_by = None    # ... and its name
         self.reset_pending = False   # a clocked event happened: the solver restarts at the next step
         self.solver = None
+        self.compiled = None         # the solver in C (cosim.me_kernel.CompiledSolver), or None ...
+        self.why_not = None          # ... and why not
         self.x = np.zeros(self.nx)
         self.dx = np.zeros(self.nx)
         self.z = np.zeros(self.nz)
@@ -242,8 +245,9 @@ class Partition:
         """After exitInitializationMode: event iteration, continuous-time mode, the solver at the initial state."""
         if self._event_iteration(t, enter=False):   # FMI 2 and 3 leave initialization in event mode
             raise FmiFailure(None, PARTITION, 3, t, detail="an FMU asked to terminate in the initial event iteration")
-        self.solver = make_solver(self, t)
         self.external_before = self.store[self.external].copy()
+        self.solver = make_solver(self, t)
+        self.compiled = self.solver if isinstance(self.solver, me_kernel.CompiledSolver) else None
         self.discrete_before = self._discrete_values()
 
     def clocked_event(self, t, prepare, finish):
@@ -287,6 +291,8 @@ class Partition:
         for m in self.models:
             m.enter_continuous_mode(t)
         self.next_event = next_event
+        if self.compiled is not None:   # the C step goes on with it (called back from there)
+            self.compiled.p.next_event = next_event
         self.propagate(t)
         if self.discrete:
             self.discrete_before = self._discrete_values()   # what the event mode set
@@ -325,6 +331,11 @@ class Partition:
                     self.terminated_at = t
                     return TERMINATED
                 self.solver.reset(t, self.states(t))
+        if self.compiled is not None:   # the rest in C (cosim/me_kernel.c me_step)
+            status = self.compiled.step(t)
+            if status == 0 and len(self.signal_slots):
+                self.store[self.signal_slots] = self.saved_signals
+            return status
         external = self.store[self.external]
         if not np.array_equal(external, self.external_before):   # a CS output or an input event moved an input
             self.external_before = external
@@ -335,7 +346,9 @@ class Partition:
             # held inputs jump at every communication point: the solver must not step past one
             horizon = t_end if self.held else self._next_break(self.time, self.plan.stop)
             t_stop = min(horizon, self.next_event)
-            root, t_reached, x = self.solver.advance(self.time, min(t_end, t_stop), t_stop)
+            root, stopped, t_reached, x = self.solver.advance(self.time, min(t_end, t_stop), t_stop)
+            # a stop at a signal break is an event when discrete inputs may have jumped there
+            root = root or stopped and bool(self.discrete) and self._break_at(t_reached)
             self.time = t_reached
             self.set_point(t_reached, x)
             step_event = False
@@ -372,9 +385,14 @@ class Partition:
 # --- solvers -------------------------------------------------------------------------------------------------------
 
 def make_solver(partition, t):
+    """The compiled CVODE (cosim.me_kernel) when the partition allows it, else CVode or a scipy solver in Python."""
     name = partition.settings["solver"]
     if name == "cvode":
-        return CVode(partition, t)
+        rtol = partition.settings["rtol"]
+        # fmpy's CVodeSolver sets abstol = (atol / rtol) * rtol (its dummy state's: rtol): the same numbers in C
+        abstol = partition.absolute_tolerances(t) / rtol * rtol if partition.nx else np.array([rtol])
+        solver = me_kernel.compiled(partition, t, abstol)
+        return solver if solver is not None else CVode(partition, t)
     return ScipySolver(partition, t, name)
 
 
@@ -433,17 +451,19 @@ class CVode:
                                   relativeTolerance=rtol, maxNumSteps=1_000_000)
 
     def advance(self, t, t_out, t_stop):
-        """Integrate from t to t_out, never past t_stop; (root found, time reached, states there)."""
+        """Integrate from t to t_out, never past t_stop; (root found, stop time reached, time reached, states
+        there)."""
         self.set_stop(self.solver.cvode_mem, t_stop)
         try:
-            root, _, t_reached = self.solver.step(t, t_out)
+            returned, roots, t_reached = self.solver.step(t, t_out)
         except RuntimeError as e:
             if self.failure:
                 raise self.failure from None
             raise FmiFailure(None, PARTITION, 3, t, detail=f"CVode failed: {e}") from None
         if self.failure:
             raise self.failure
-        return root, t_reached, self.x[:self.p.nx].copy()
+        root = bool(np.any(roots))   # fmpy's flag > 0 is a root (CV_ROOT_RETURN) or the stop time (CV_TSTOP_RETURN)
+        return root, returned and not root, t_reached, self.x[:self.p.nx].copy()
 
     def reset(self, t, x):
         self.t = t
@@ -467,7 +487,7 @@ class ScipySolver:
         self.segment = None
 
     def advance(self, t, t_out, t_stop):
-        """Integrate from t to t_out, never past t_stop; (False, time reached, states there)."""
+        """Integrate from t to t_out, never past t_stop; (False, False, time reached, states there)."""
         from scipy.integrate import solve_ivp
         p, s = self.p, self.p.settings
         if self.segment is None or t_out > self.segment.t[-1]:
@@ -482,7 +502,7 @@ class ScipySolver:
             self.segment = None
         else:
             self.x = self.segment.sol(t_out)
-        return False, t_out, self.x
+        return False, False, t_out, self.x
 
     def reset(self, t, x):
         self.x = np.array(x, dtype=float)

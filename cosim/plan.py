@@ -20,7 +20,7 @@ from .fmu import array_element, element_name, read_fmu, split_element
 from .memo import DesignMemo
 from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
-from .signals import make_signal, signal_breaks
+from .signals import converted, make_signal, signal_breaks
 from .units import UnitMismatch, conversion
 from . import values as fmi_values
 
@@ -895,8 +895,7 @@ def _signal(i, s, components, drivers, base_dir):
     function = make_signal(s, key, base_dir)
     breaks = signal_breaks(s, getattr(function, "times", None))
     if scale != 1.0 or offset != 0.0:
-        raw = function
-        function = lambda t: scale * raw(t) + offset  # noqa: E731 (converted once per chunk, not per step)
+        function = converted(function, scale, offset)
     links = []
     for element in comp.elements(var):   # a signal onto a whole array drives every element
         _drive(drivers, comp, element, key, f"{comp.name}.{comp.display(element)}")

@@ -127,11 +127,24 @@ def make_signal(spec, key, base_dir="."):
         interpolation = spec.get("interpolation", "linear")
         function = lambda t: table(t, times, values, interpolation)  # noqa: E731
         function.times = times
+        function.kind, function.arguments = kind, {"times": times, "values": values, "interpolation": interpolation}
         return function
     if kind == "chirp" and parameter(spec, "duration") <= 0.0:
         raise ScenarioError(f"{key}.duration", f"must be > 0, got {params['duration']}")
-    function = SIGNALS[kind]
-    return lambda t: np.asarray(function(t, **params), dtype=float)
+    signal = SIGNALS[kind]
+    function = lambda t: np.asarray(signal(t, **params), dtype=float)  # noqa: E731
+    # what the function computes, for the compiled Model Exchange partition (cosim/me_kernel.c evaluates it)
+    function.kind = kind
+    function.arguments = {name: parameter(spec, name) for name in list(inspect.signature(signal).parameters)[1:]}
+    return function
+
+
+def converted(function, scale, offset):
+    """The signal `function` in another unit: scale * function(t) + offset (its description kept)."""
+    wrapped = lambda t: scale * function(t) + offset  # noqa: E731 (converted once per chunk, not per step)
+    wrapped.kind, wrapped.arguments = getattr(function, "kind", None), getattr(function, "arguments", None)
+    wrapped.conversion = (scale, offset)
+    return wrapped
 
 
 def signal_breaks(spec, table_times=None):
