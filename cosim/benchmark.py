@@ -27,7 +27,8 @@ def bench(scenario, steps=2000):
     kernel_us = floor_us = None
     if loop == "kernel":
         _, kernel_us = _loop_us(plan)
-        floor_us = _floor_us(plan, n)
+        # the C floor makes the CS components' own calls; a Model Exchange partition's step is its own floor
+        floor_us = _floor_us(plan, n) if not plan.me_order else None
     master_us = kernel_us if loop == "kernel" else python_us
     in_c = kernel.library() is not None
     per_fmu = {name: _bare_dostep(comp, plan, n, in_c) for name, comp in plan.components.items()
@@ -122,15 +123,19 @@ def format_bench(b):
                  f"({b['steps']} steps)")
     if b["floor_us"] is not None:
         lines.append(f"C floor: {b['floor_us']:.2f} us per macro step (the same FMI calls in a bare C loop)")
-    lines.append(f"doStep:  {b['dostep_us']:.2f} us per step, bare, timed in {b['dostep_timed_in']}, sum over FMUs ("
-                 + ", ".join(f"{k} {v:.2f}" for k, v in b["per_fmu_us"].items()) + ")")
+    if b["per_fmu_us"]:
+        lines.append(f"doStep:  {b['dostep_us']:.2f} us per step, bare, timed in {b['dostep_timed_in']}, sum over FMUs ("
+                     + ", ".join(f"{k} {v:.2f}" for k, v in b["per_fmu_us"].items()) + ")")
+    else:
+        lines.append("doStep:  none (only Model Exchange components: the partition has no doStep)")
     ratios = []
     if b["floor_us"]:
         ratios += [f"kernel / C floor {b['kernel_us'] / b['floor_us']:.2f}",
                    f"python / C floor {b['python_us'] / b['floor_us']:.2f}"]
     if b["kernel_us"]:
         ratios.append(f"python / kernel {b['python_us'] / b['kernel_us']:.2f}")
-    ratios.append(f"{b['loop']} / bare doStep {b['ratio']:.2f}")
+    if b["per_fmu_us"]:
+        ratios.append(f"{b['loop']} / bare doStep {b['ratio']:.2f}")
     lines.append("ratios:  " + ", ".join(ratios))
     return "\n".join(lines)
 

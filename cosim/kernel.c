@@ -11,6 +11,9 @@
    their values at the step's start, then its input derivatives; a source's output derivatives are read after
    its outputs. The slopes of input signals are precomputed by Python per tick (a second chunk).
 
+   A Model Exchange partition is a slave of its own kind (PARTITION_SLAVE): its step, cosim/me_kernel.c me_step,
+   integrates its instances over the step in C and reads their recorded variables on recorded steps.
+
    Only Real (FMI 2) / Float64 (FMI 3) inputs and outputs are handled; Python falls back for other types.
    Arithmetic matches numpy's separately rounded multiply and add (built with -ffp-contract=off). */
 #define _POSIX_C_SOURCE 199309L   /* clock_gettime */
@@ -35,17 +38,20 @@ typedef int (*fmi2_set_der_t)(void *, const unsigned int *, size_t, const int *,
 typedef int (*fmi2_get_der_t)(void *, const unsigned int *, size_t, const int *, double *);
 typedef int (*fmi3_get_der_t)(void *, const uint32_t *, size_t, const int32_t *, double *, size_t);
 typedef int (*fmi3_step_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
+typedef int (*partition_step_t)(void *, double, double, int);   /* cosim/me_kernel.c me_step */
 
 enum { CALL_SET = 0, CALL_STEP = 1, CALL_GET = 2 };
 enum { SEGMENT_DONE = 0, RUN_DONE = 1, FMI_FAILED = 2, ABORTED = 3 };
 enum { SLOPE_SIGNAL = 0, SLOPE_STEPPED = 1, SLOPE_OWN = 2, SLOPE_LAST_TWO = 3 };   /* interpolation.py kinds */
 #define TERMINATED 100   /* pseudo status: an FMI 3 FMU asked to terminate (cosim.instance.TERMINATED) */
 #define EARLY_RETURN 101 /* pseudo status: an FMI 3 FMU returned early (cosim.instance.EARLY_RETURN) */
+#define PARTITION_SLAVE 0 /* Slave.version of the Model Exchange partition: step is me_step, handle its state */
 
 /* One slave. The input table is one row per input: value reference, store slot, scale, offset. The derivative
    table is one row per input with a derivative: its kind and its row in the input table. */
 typedef struct {
-    int version;                 /* 2 or 3 */
+    int version;                 /* 2 or 3, or PARTITION_SLAVE (no inputs or outputs of its own: me_step sets and
+                                    reads its instances, and reads their recorded variables when recording) */
     void *handle;
     void *set, *step, *get;      /* the FMU's own fmi2SetReal/fmi2DoStep/fmi2GetReal (or fmi3 Float64) */
     int64_t n_in;
@@ -183,8 +189,9 @@ static int set_slave(Plan *p, int64_t k, int64_t n) {
     return status;
 }
 
-static int do_step(Slave *s, double t, double h, double *last) {
+static int do_step(Slave *s, double t, double h, double *last, int recording) {
     if (s->version == 2) return ((fmi2_step_t)s->step)(s->handle, t, h, 1);
+    if (s->version == PARTITION_SLAVE) return ((partition_step_t)s->step)(s->handle, t, h, recording);
     bool event = false, terminate = false, early = false;
     int status = ((fmi3_step_t)s->step)(s->handle, t, h, true, &event, &terminate, &early, last);
     if (terminate && status <= 2) return TERMINATED;   /* an FMU that ends the simulation may also say discard */
@@ -222,7 +229,8 @@ static int step_all(Plan *p, int64_t n, double t, int recording) {
         for (int64_t k = 0; k < p->n_slaves; k++)
             if ((status = set_slave(p, k, n)) > 1) return failed(p, k, CALL_SET, status);
         for (int64_t k = 0; k < p->n_slaves; k++)
-            if ((status = do_step(&p->slaves[k], t, h, &p->last_time)) > 1) return failed(p, k, CALL_STEP, status);
+            if ((status = do_step(&p->slaves[k], t, h, &p->last_time, recording)) > 1)
+                return failed(p, k, CALL_STEP, status);
         for (int64_t k = 0; k < p->n_slaves; k++)
             if ((status = get_slave(p, &p->slaves[k], recording)) > 1) return failed(p, k, CALL_GET, status);
         return SEGMENT_DONE;
@@ -230,7 +238,7 @@ static int step_all(Plan *p, int64_t n, double t, int recording) {
     for (int64_t k = 0; k < p->n_slaves; k++) {
         Slave *s = &p->slaves[k];
         if ((status = set_slave(p, k, n)) > 1) return failed(p, k, CALL_SET, status);
-        if ((status = do_step(s, t, h, &p->last_time)) > 1) return failed(p, k, CALL_STEP, status);
+        if ((status = do_step(s, t, h, &p->last_time, recording)) > 1) return failed(p, k, CALL_STEP, status);
         if ((status = get_slave(p, s, recording)) > 1) return failed(p, k, CALL_GET, status);
     }
     return SEGMENT_DONE;
@@ -314,7 +322,7 @@ EXPORT double kernel_floor(Plan *p, int64_t first, int64_t count) {
                 else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
             }
             if (s->n_der) set_derivatives(p, s, n);
-            do_step(s, t, p->h, &p->last_time);
+            do_step(s, t, p->h, &p->last_time, recording);
             get_slave(p, s, recording);
         }
     }
@@ -331,6 +339,6 @@ EXPORT double kernel_dosteps(int version, void *handle, void *step, double t0, d
     double last = 0.0;
     double begin = seconds();
     for (int64_t n = 0; n < count; n++)
-        if (do_step(&s, t0 + (double)n * h, h, &last) > 1) return -1.0;
+        if (do_step(&s, t0 + (double)n * h, h, &last, 0) > 1) return -1.0;
     return seconds() - begin;
 }

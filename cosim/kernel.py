@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .instance import TERMINATED, access
+from .instance import TERMINATED, FmiFailure, access
+from .model_exchange import PARTITION
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
 from .observers import FINITE, LIMIT, Progress
 from .stopping import STOPPED
@@ -36,6 +37,7 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibil
 
 SEGMENT_DONE, RUN_DONE, FMI_FAILED, ABORTED = 0, 1, 2, 3
 SLOPE_KINDS = {"signal": 0, "stepped": 1, "own": 2, "last_two": 3}   # kernel.c SLOPE_*
+PARTITION_SLAVE = 0   # kernel.c: the Slave.version of the Model Exchange partition (cosim/me_kernel.c me_step)
 CALLS = ("set", "step", "get")
 SEGMENT = 4096     # most ticks per kernel call: a stop request (Ctrl-C, timeout) is seen between calls
 
@@ -69,9 +71,10 @@ def library_path():
     return Path(os.environ["COSIM_KERNEL"]) if os.environ.get("COSIM_KERNEL") else BUILD_DIR / LIBRARY_NAME
 
 
-def build(compiler, out_dir=BUILD_DIR, source=SOURCE, name=LIBRARY_NAME, stamp="KERNEL_SOURCE_HASH"):
+def build(compiler, out_dir=BUILD_DIR, source=None, name=LIBRARY_NAME, stamp="KERNEL_SOURCE_HASH"):
     """Compile kernel.c (or `source`, stamped with its hash as the macro `stamp`) into out_dir/libcosim_kernel.so
     (or `name`) with `compiler`; returns the path."""
+    source = source or SOURCE
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / name
@@ -84,9 +87,9 @@ def build(compiler, out_dir=BUILD_DIR, source=SOURCE, name=LIBRARY_NAME, stamp="
     return target
 
 
-def source_hash(source=SOURCE):
+def source_hash(source=None):
     """SHA-1 of kernel.c (or `source`): the library must have been compiled from this very source."""
-    return hashlib.sha1(Path(source).read_bytes()).hexdigest()
+    return hashlib.sha1(Path(source or SOURCE).read_bytes()).hexdigest()
 
 
 def load_stamped(path, stamp, source):
@@ -108,7 +111,7 @@ def library():
     """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
     global _LIB
     if _LIB is None:
-        lib = load_stamped(library_path(), "kernel_source_hash", SOURCE)
+        lib = load_stamped(library_path(), "kernel_source_hash", None)
         if lib is None:
             return None
         lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
@@ -141,7 +144,10 @@ def path(plan):
     if plan.scenario.data.get("run", {}).get("kernel", True) is False:
         return "python", "run.kernel is false"
     if plan.me_order:
-        return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
+        from . import me_kernel
+        reason = me_kernel.kernel_reason(plan)
+        if reason is not None:
+            return "python", f"the Model Exchange partition ({', '.join(plan.me_order)}) steps from Python: {reason}"
     isolated = [n for n, c in plan.components.items() if c.isolate]
     if isolated:
         return "python", f"isolated components ({', '.join(isolated)}) are called in their worker processes from Python"
@@ -165,6 +171,8 @@ def path(plan):
     if library() is None:
         return "python", (f"the kernel library is not built, or was built from another kernel.c ({library_path()}; "
                           f"build it with cosim.kernel.build(compiler), which this project's build step does)")
+    if plan.me_order:
+        return "kernel", f"fixed-step loop with the Model Exchange partition ({', '.join(plan.me_order)}) in C"
     if plan.derivative_links:
         return "kernel", "fixed-step loop with order-1 input derivatives in C"
     return "kernel", "fixed-step loop with held inputs in C"
@@ -177,12 +185,17 @@ def _address(fn):
 class CompiledLoop:
     """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master._loop."""
 
-    def __init__(self, plan, instances, layout, recorder):
+    def __init__(self, plan, instances, layout, recorder, partition=None):
         self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
+        self.partition = partition   # the Model Exchange partition (cosim.model_exchange), compiled, or None
         self.keep = []           # numpy arrays the kernel points into
         self.order = list(plan.order)
         slaves = (_Slave * len(self.order))()
         for k, name in enumerate(self.order):
+            if name == PARTITION:   # cosim/me_kernel.c me_step with the partition's state
+                slaves[k].version, slaves[k].handle = PARTITION_SLAVE, partition.compiled.address
+                slaves[k].step = partition.compiled.step_function
+                continue
             self._slave(slaves[k], instances[name], layout)
         self.slaves = slaves
         store = layout.store
@@ -302,6 +315,11 @@ class CompiledLoop:
     def _failure(self):
         """(component, FMI function, status) of the kernel's failed call."""
         p = self.p
+        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or an FmiFailure
+            try:
+                return PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status))
+            except FmiFailure as f:
+                return f
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
         if p.fail_status == TERMINATED:
@@ -381,11 +399,12 @@ class CompiledLoop:
             p.chunk, p.slopes, p.chunk_first = saved
 
 
-def compiled_loop(plan, instances, layout, recorder):
-    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop)."""
-    if path(plan)[0] != "kernel":
+def compiled_loop(plan, instances, layout, recorder, partition=None):
+    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop).
+    partition: the started Model Exchange partition (cosim.model_exchange.Partition) of a plan with one."""
+    if path(plan)[0] != "kernel" or partition is not None and partition.compiled is None:
         return None
-    return CompiledLoop(plan, instances, layout, recorder)
+    return CompiledLoop(plan, instances, layout, recorder, partition)
 
 
 def bare_dosteps(inst, t0, h, count):

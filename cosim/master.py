@@ -99,7 +99,7 @@ def _simulate(plan, progress, stop):
         else:
             algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
-        compiled = compiled_loop(plan, by_name, layout, recorder)   # None: this plan runs the Python loop
+        compiled = compiled_loop(plan, by_name, layout, recorder, partition)   # None: the Python loop runs
         loop0 = clock.perf_counter()
         if plan.step_control:
             steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,

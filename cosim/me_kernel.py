@@ -157,6 +157,22 @@ def plan_reason(plan):
     return None
 
 
+def kernel_reason(plan):
+    """None when the stepping kernel can step the plan's Model Exchange partition in C, else why not."""
+    reason = plan_reason(plan)
+    if reason is not None:
+        return reason
+    for l in plan.links:
+        c, v = l.to
+        if c in plan.me_order and plan.components[c].info.variables[v].variability != "continuous":
+            return f"'{c}.{v}' is a discrete input (set in event mode from Python)"
+    for e in plan.events:
+        if e.kind == "input" and e.component in plan.me_order and \
+                plan.components[e.component].info.variables[e.variable].variability != "continuous":
+            return f"'{e.component}.{e.variable}' is a discrete input (set in event mode from Python)"
+    return None
+
+
 def _signal_kind(function):
     kind = getattr(function, "kind", None)
     if kind == "table":

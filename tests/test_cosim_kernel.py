@@ -186,7 +186,11 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     assert reason("torque_estimation", kernel=False) == ("python", "run.kernel is false")
     assert reason("torque_estimation", real_time=1.0) == ("python", "run.real_time paces every step from Python")
     assert reason("torque_estimation_me") == \
-        ("python", "the Model Exchange partition runs in Python (column, ecu, tire)")
+        ("kernel", "fixed-step loop with the Model Exchange partition (column, ecu, tire) in C")
+    me = cosim.from_dict(scenario_data("torque_estimation_me"), base_dir=SCENARIOS)
+    me.data["components"]["column"]["solver"]["method"] = "bdf"
+    assert kernel.path(cosim.validate(me)) == ("python", "the Model Exchange partition (column, ecu, tire) steps "
+                                                         "from Python: solver bdf is scipy's, called from Python")
     monkeypatch.setenv("COSIM_KERNEL", str(ROOT / "build" / "no-such-kernel.so"))
     monkeypatch.setattr(kernel, "_LIB", None)
     loop, text = reason("torque_estimation")
