@@ -266,7 +266,11 @@ def _blocks(args):
 
 # bench -----------------------------------------------------------------------------------------------------------
 def _add_bench(p):
-    p.add_argument("scenario")
+    p.add_argument("scenario", nargs="?", help="scenario to time (not with --accuracy)")
+    p.add_argument("--accuracy", metavar="SPEC", help="the accuracy-cost table of the options in SPEC "
+                   "(e.g. cosim/scenarios/accuracy.yaml; cosim.accuracy), written to --out")
+    p.add_argument("--out", help="with --accuracy: the Markdown file to write")
+    p.add_argument("--repeat", type=int, default=3, help="with --accuracy: pairs per row (default 3)")
     p.add_argument("--steps", type=int, default=2000, help="macro steps to time (default 2000)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.add_argument("--vs", action="append", metavar="KEY=VALUE",
@@ -275,6 +279,14 @@ def _add_bench(p):
 
 def _bench(args):
     from .benchmark import bench, format_bench
+    if args.accuracy:
+        from .accuracy import main as accuracy
+        command = f"python -m cosim bench --accuracy {args.accuracy}" + (f" --out {args.out}" if args.out else "")
+        accuracy(args.accuracy, args.out, args.repeat, command)
+        return 0
+    if not args.scenario:
+        print("error: bench needs a scenario (or --accuracy SPEC)", file=sys.stderr)
+        return 2
     try:
         base = bench(_load(args), args.steps)
         print(format_bench(base))

@@ -549,6 +549,9 @@ EXPORT int me_derivatives(Partition *p, double t, const double *x, double *dx) {
     return 0;
 }
 
+/* One input signal at t (tests compare it with cosim/signals.py). */
+EXPORT double me_signal_at(const Signal *s, double t) { return signal_at(s, t); }
+
 EXPORT void me_counts(Partition *p, long *steps, long *rhs_evals) {
     *steps = 0;
     *rhs_evals = 0;

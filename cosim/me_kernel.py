@@ -118,6 +118,8 @@ def library():
         lib.me_derivatives.argtypes = [POINTER(_Partition), c_double, c_void_p, c_void_p]
         lib.me_free.argtypes = [POINTER(_Partition)]
         lib.me_free.restype = None
+        lib.me_signal_at.argtypes = [POINTER(_Signal), c_double]
+        lib.me_signal_at.restype = c_double
         lib.me_counts.argtypes = [POINTER(_Partition), POINTER(c_long), POINTER(c_long)]
         lib.me_counts.restype = None
         _LIB = lib
@@ -353,6 +355,15 @@ class CompiledSolver:
         self.lib.me_counts(byref(self.p), byref(steps), byref(rhs))
         return {"solver_steps": steps.value, "rhs_evaluations": rhs.value, "points": self.p.points,
                 "resets": self.p.resets, "events": self.p.events}
+
+
+def signal_values(function, t):
+    """The C code's values of the input signal `function` (cosim.signals.make_signal) at the times t."""
+    holder = CompiledSolver.__new__(CompiledSolver)
+    holder.keep = []
+    c = _Signal()
+    holder._signal(c, function, 0)
+    return np.array([library().me_signal_at(byref(c), float(x)) for x in t])
 
 
 def continuous_inputs(layout, model):

@@ -21,7 +21,7 @@ import cosim.cli
 from cosim.scenario import schema
 
 SCENARIOS = Path(cosim.cli.__file__).resolve().parent / "scenarios"
-SHIPPED = sorted(p for p in SCENARIOS.glob("*.yaml") if p.name != "report.yaml")
+SHIPPED = sorted(p for p in SCENARIOS.glob("*.yaml") if p.name not in ("report.yaml", "accuracy.yaml"))   # specs
 SCHEMA = schema()
 WORK = Path(tempfile.mkdtemp(prefix="cosim-fuzz-"))
 shutil.copy(SCENARIOS / "tire_steer_rate.csv", WORK)

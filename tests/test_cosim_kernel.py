@@ -16,7 +16,7 @@ from cosim.results import write_csv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
-SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem != "report")
+SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem not in ("report", "accuracy"))   # specs
 ALGORITHMS = ("gauss_seidel", "jacobi")
 
 
