@@ -11,7 +11,9 @@ Towards the co-simulation loop the partition is one slave: its step integrates f
 time events (nextEventTime, event times of the run, signal breakpoints), state events (event indicators
 changing sign, found by the solver's root finding) and step events (completedIntegratorStep), with event
 iteration through fmi2NewDiscreteStates / fmi3UpdateDiscreteStates.
-Solvers: CVode through fmpy's SUNDIALS binding (fmpy.sundials), or scipy's solve_ivp (BDF, LSODA, Radau).
+Solvers: CVode in C with the right-hand side in C (cosim.me_kernel: the same SUNDIALS binary, the same results),
+else CVode through fmpy's SUNDIALS binding (fmpy.sundials; run.kernel: false), or scipy's solve_ivp (BDF, LSODA,
+Radau).
 """
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
 
