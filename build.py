@@ -3,8 +3,9 @@
     python build.py [--out DIR] [--only BLOCK ...] [--backend python|native|all] [--no-validate]
 
 The FMUs are built by fmus/builder.py (see there: the pythonfmu and the native C FMUs). With the native backend
-the co-simulation master's stepping kernel (cosim/kernel.c) is compiled with the same compiler into
-cosim/build/libcosim_kernel.so, beside the master's own code (see docs/cosim.md, "The compiled kernel").
+the co-simulation master's stepping kernel (cosim/kernel.c) and its Model Exchange partition (cosim/me_kernel.c)
+are compiled with the same compiler into cosim/build/, beside the master's own code (see docs/cosim.md, "The
+compiled kernel"; installed, they are compiled on first use, cosim/compiled.py).
 """
 import argparse
 import sys
@@ -29,13 +30,14 @@ def main(argv=None):
     problems = build(args.out, args.only, args.backend, validate=not args.no_validate)
     if args.backend in ("native", "all"):
         from fmus.native import build_native
-        from cosim import kernel
-        t0 = time.perf_counter()
-        try:
-            print(f"{kernel.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  cosim stepping kernel")
-        except RuntimeError as e:
-            problems += 1
-            print(f"error: {e}", file=sys.stderr)
+        from cosim import kernel, me_kernel
+        for module, what in ((kernel, "cosim stepping kernel"), (me_kernel, "cosim Model Exchange partition")):
+            t0 = time.perf_counter()
+            try:
+                print(f"{module.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  {what}")
+            except RuntimeError as e:
+                problems += 1
+                print(f"error: {e}", file=sys.stderr)
     return 1 if problems else 0
 
 

@@ -10,34 +10,31 @@ events, progress, run.abort_above and partial results on failure are those of th
 Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExchange's tables and state; the
 input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
 
-path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is the
-file named by $COSIM_KERNEL, else BUILD_DIR/libcosim_kernel.so beside this module when it was compiled from
-this kernel.c (a clone's build step, build(compiler), puts it there), else the copy in the user's cache folder
-(cosim.memo.cache_dir()/kernel/<source hash>/), compiled there on first use with $CC or cc. Without a compiler
-the Python loop runs, and `run` and `validate` say why.
+path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
+cosim.compiled's: beside this module when a clone's build step compiled it, else compiled into the user's cache
+on first use (or the file named by $COSIM_KERNEL); without it the Python loop runs, and `run` and `validate`
+say why.
 """
 import copy
 import ctypes
-import hashlib
-import os
-import subprocess
 from ctypes import POINTER, Structure, byref, c_double, c_int, c_int64, c_void_p
 from pathlib import Path
 
 import numpy as np
 
-from .instance import TERMINATED, access
+from .compiled import BUILD_DIR, Library
+from .instance import TERMINATED, FmiFailure, access
+from .model_exchange import PARTITION
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
 from .observers import FINITE, LIMIT, Progress
 from .stopping import STOPPED
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
-BUILD_DIR = Path(__file__).resolve().parent / "build"
 LIBRARY_NAME = "libcosim_kernel.so"
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
 
 SEGMENT_DONE, RUN_DONE, FMI_FAILED, ABORTED = 0, 1, 2, 3
 SLOPE_KINDS = {"signal": 0, "stepped": 1, "own": 2, "last_two": 3}   # kernel.c SLOPE_*
+PARTITION_SLAVE = 0   # kernel.c: the Slave.version of the Model Exchange partition (cosim/me_kernel.c me_step)
 CALLS = ("set", "step", "get")
 SEGMENT = 4096     # most ticks per kernel call: a stop request (Ctrl-C, timeout) is seen between calls
 
@@ -67,86 +64,35 @@ class _Plan(Structure):
                 ("fail_column", c_int64), ("last_time", c_double), ("last_h", c_double), ("t_stop", c_double)]
 
 
+KERNEL = Library(SOURCE, LIBRARY_NAME, "KERNEL_SOURCE_HASH", "kernel_source_hash", env="COSIM_KERNEL",
+                 what="co-simulation kernel")
+
+
 def library_path():
     """The kernel library this process uses (it may not exist yet)."""
-    if os.environ.get("COSIM_KERNEL"):
-        return Path(os.environ["COSIM_KERNEL"])
-    beside = BUILD_DIR / LIBRARY_NAME
-    if _stamp(beside) == source_hash():
-        return beside
-    from .memo import cache_dir
-    return cache_dir() / "kernel" / source_hash()[:16] / LIBRARY_NAME
-
-
-def _stamp(path):
-    """The source hash a built library carries, or None (no such file, or not a kernel)."""
-    if not Path(path).is_file():
-        return None
-    try:
-        lib = ctypes.CDLL(str(path))
-    except OSError:
-        return None
-    stamp = getattr(lib, "kernel_source_hash", None)
-    if stamp is None:
-        return None
-    stamp.restype = ctypes.c_char_p
-    return stamp().decode()
+    return KERNEL.path()
 
 
 def build(compiler, out_dir=BUILD_DIR):
     """Compile kernel.c into out_dir/libcosim_kernel.so with `compiler`; returns the path."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / LIBRARY_NAME
-    tmp = out_dir / (LIBRARY_NAME + ".tmp")
-    cmd = [compiler] + CFLAGS + [f'-DKERNEL_SOURCE_HASH="{source_hash()}"', str(SOURCE), "-o", str(tmp), "-lm"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"kernel: compilation failed:\n{' '.join(cmd)}\n{done.stderr}")
-    tmp.replace(target)
-    return target
-
-
-def _first_use_build(path):
-    """Compile the kernel into the cache folder of `path` (under a lock, for concurrent processes)."""
-    import fcntl
-    import shutil
-    import sys
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        UNAVAILABLE.append("no C compiler ($CC, cc or gcc) to compile it on first use")
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path.parent / ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if path.exists():
-            return
-        print(f"note: compiling the co-simulation kernel into {path.parent} (first use)", file=sys.stderr)
-        try:
-            build(compiler, path.parent)
-        except (RuntimeError, OSError) as e:
-            UNAVAILABLE.append(f"compiling it failed: {str(e).splitlines()[0]}")
+    return KERNEL.build(compiler, out_dir)
 
 
 def source_hash():
     """SHA-1 of kernel.c: the library must have been compiled from this very source."""
-    return hashlib.sha1(SOURCE.read_bytes()).hexdigest()
+    return KERNEL.source_hash()
 
 
 _LIB = None
-UNAVAILABLE = []   # why the library could not be compiled here, once per process
 
 
 def library():
-    """The loaded kernel library (compiled into the cache on first use), or None when it cannot be had."""
+    """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
     global _LIB
     if _LIB is None:
-        path = library_path()
-        if not path.exists() and not os.environ.get("COSIM_KERNEL") and not UNAVAILABLE:
-            _first_use_build(path)
-        if _stamp(path) != source_hash():
+        lib = KERNEL.load()
+        if lib is None:
             return None
-        lib = ctypes.CDLL(str(path))
         lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
         lib.kernel_run.restype = c_int
         lib.kernel_floor.argtypes = [POINTER(_Plan), c_int64, c_int64]
@@ -177,7 +123,10 @@ def path(plan):
     if plan.scenario.data.get("run", {}).get("kernel", True) is False:
         return "python", "run.kernel is false"
     if plan.me_order:
-        return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
+        from . import me_kernel
+        reason = me_kernel.kernel_reason(plan)
+        if reason is not None:
+            return "python", f"the Model Exchange partition ({', '.join(plan.me_order)}) steps from Python: {reason}"
     isolated = [n for n, c in plan.components.items() if c.isolate]
     if isolated:
         return "python", f"isolated components ({', '.join(isolated)}) are called in their worker processes from Python"
@@ -199,11 +148,10 @@ def path(plan):
         if plan.components[c].info.variables[v].dimensions:
             return "python", f"'{c}.{v}' is an element of an array; the kernel exchanges scalars only"
     if library() is None:
-        where = library_path()
-        why = (UNAVAILABLE[0] if UNAVAILABLE else "not built" if not where.exists()
-               else "built from another kernel.c")
-        return "python", f"the compiled kernel is not available ({where}: {why}); the Python loop is about 20 " \
+        return "python", f"the compiled kernel is not available ({KERNEL.why_not()}); the Python loop is about 20 " \
                          f"times slower"
+    if plan.me_order:
+        return "kernel", f"fixed-step loop with the Model Exchange partition ({', '.join(plan.me_order)}) in C"
     if plan.derivative_links:
         return "kernel", "fixed-step loop with order-1 input derivatives in C"
     return "kernel", "fixed-step loop with held inputs in C"
@@ -216,12 +164,17 @@ def _address(fn):
 class CompiledLoop:
     """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master._loop."""
 
-    def __init__(self, plan, instances, layout, recorder):
+    def __init__(self, plan, instances, layout, recorder, partition=None):
         self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
+        self.partition = partition   # the Model Exchange partition (cosim.model_exchange), compiled, or None
         self.keep = []           # numpy arrays the kernel points into
         self.order = list(plan.order)
         slaves = (_Slave * len(self.order))()
         for k, name in enumerate(self.order):
+            if name == PARTITION:   # cosim/me_kernel.c me_step with the partition's state
+                slaves[k].version, slaves[k].handle = PARTITION_SLAVE, partition.compiled.address
+                slaves[k].step = partition.compiled.step_function
+                continue
             self._slave(slaves[k], instances[name], layout)
         self.slaves = slaves
         store = layout.store
@@ -341,6 +294,11 @@ class CompiledLoop:
     def _failure(self):
         """(component, FMI function, status) of the kernel's failed call."""
         p = self.p
+        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or an FmiFailure
+            try:
+                return PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status))
+            except FmiFailure as f:
+                return f
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
         if p.fail_status == TERMINATED:
@@ -420,11 +378,12 @@ class CompiledLoop:
             p.chunk, p.slopes, p.chunk_first = saved
 
 
-def compiled_loop(plan, instances, layout, recorder):
-    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop)."""
-    if path(plan)[0] != "kernel":
+def compiled_loop(plan, instances, layout, recorder, partition=None):
+    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop).
+    partition: the started Model Exchange partition (cosim.model_exchange.Partition) of a plan with one."""
+    if path(plan)[0] != "kernel" or partition is not None and partition.compiled is None:
         return None
-    return CompiledLoop(plan, instances, layout, recorder)
+    return CompiledLoop(plan, instances, layout, recorder, partition)
 
 
 def bare_dosteps(inst, t0, h, count):

@@ -16,7 +16,7 @@ from cosim.results import write_csv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
-SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem != "report")
+SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem not in ("report", "accuracy"))   # specs
 ALGORITHMS = ("gauss_seidel", "jacobi")
 
 
@@ -186,7 +186,11 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     assert reason("torque_estimation", kernel=False) == ("python", "run.kernel is false")
     assert reason("torque_estimation", real_time=1.0) == ("python", "run.real_time paces every step from Python")
     assert reason("torque_estimation_me") == \
-        ("python", "the Model Exchange partition runs in Python (column, ecu, tire)")
+        ("kernel", "fixed-step loop with the Model Exchange partition (column, ecu, tire) in C")
+    me = cosim.from_dict(scenario_data("torque_estimation_me"), base_dir=SCENARIOS)
+    me.data["components"]["column"]["solver"]["method"] = "bdf"
+    assert kernel.path(cosim.validate(me)) == ("python", "the Model Exchange partition (column, ecu, tire) steps "
+                                                         "from Python: solver bdf is scipy's, called from Python")
     monkeypatch.setenv("COSIM_KERNEL", str(ROOT / "build" / "no-such-kernel.so"))
     monkeypatch.setattr(kernel, "_LIB", None)
     loop, text = reason("torque_estimation")
@@ -228,12 +232,10 @@ def test_bench_vs_applies_its_overrides_to_an_ssp_too(fmu_dir, tmp_path):
 
 
 def test_a_library_built_from_another_kernel_c_is_not_loaded(fmu_dir, tmp_path, monkeypatch):
+    from cosim.compiled import Library, compiler
     other = tmp_path / "kernel.c"
     other.write_text(kernel.SOURCE.read_text() + "\n/* another version */\n")
-    monkeypatch.setattr(kernel, "SOURCE", other)
-    from fmus.native.build_native import compiler
-    built = kernel.build(compiler(), tmp_path)
-    monkeypatch.undo()
+    built = Library(other, kernel.LIBRARY_NAME, kernel.KERNEL.macro, kernel.KERNEL.function).build(compiler(), tmp_path)
     monkeypatch.setenv("COSIM_KERNEL", str(built))
     monkeypatch.setattr(kernel, "_LIB", None)
     assert kernel.library() is None
