@@ -11,31 +11,30 @@ Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExch
 input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
 
 path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
-built by build(compiler) into BUILD_DIR, beside this module (or the file named by $COSIM_KERNEL); without it,
-or when it was compiled from another kernel.c (its source hash differs), the Python loop runs.
+cosim.compiled's: beside this module when a clone's build step compiled it, else compiled into the user's cache
+on first use (or the file named by $COSIM_KERNEL); without it the Python loop runs, and `run` and `validate`
+say why.
 """
 import copy
 import ctypes
-import hashlib
-import os
-import subprocess
 from ctypes import POINTER, Structure, byref, c_double, c_int, c_int64, c_void_p
 from pathlib import Path
 
 import numpy as np
 
-from .instance import TERMINATED, access
+from .compiled import BUILD_DIR, Library
+from .instance import TERMINATED, FmiFailure, access
+from .model_exchange import PARTITION
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
 from .observers import FINITE, LIMIT, Progress
 from .stopping import STOPPED
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
-BUILD_DIR = Path(__file__).resolve().parent / "build"
 LIBRARY_NAME = "libcosim_kernel.so"
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
 
 SEGMENT_DONE, RUN_DONE, FMI_FAILED, ABORTED = 0, 1, 2, 3
 SLOPE_KINDS = {"signal": 0, "stepped": 1, "own": 2, "last_two": 3}   # kernel.c SLOPE_*
+PARTITION_SLAVE = 0   # kernel.c: the Slave.version of the Model Exchange partition (cosim/me_kernel.c me_step)
 CALLS = ("set", "step", "get")
 SEGMENT = 4096     # most ticks per kernel call: a stop request (Ctrl-C, timeout) is seen between calls
 
@@ -71,27 +70,23 @@ class _Schedule(Structure):
                 ("owner", c_void_p), ("back", c_void_p), ("size", c_void_p), ("span", c_void_p)]
 
 
+KERNEL = Library(SOURCE, LIBRARY_NAME, "KERNEL_SOURCE_HASH", "kernel_source_hash", env="COSIM_KERNEL",
+                 what="co-simulation kernel")
+
+
 def library_path():
-    return Path(os.environ["COSIM_KERNEL"]) if os.environ.get("COSIM_KERNEL") else BUILD_DIR / LIBRARY_NAME
+    """The kernel library this process uses (it may not exist yet)."""
+    return KERNEL.path()
 
 
 def build(compiler, out_dir=BUILD_DIR):
     """Compile kernel.c into out_dir/libcosim_kernel.so with `compiler`; returns the path."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / LIBRARY_NAME
-    tmp = out_dir / (LIBRARY_NAME + ".tmp")
-    cmd = [compiler] + CFLAGS + [f'-DKERNEL_SOURCE_HASH="{source_hash()}"', str(SOURCE), "-o", str(tmp), "-lm"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"kernel: compilation failed:\n{' '.join(cmd)}\n{done.stderr}")
-    tmp.replace(target)
-    return target
+    return KERNEL.build(compiler, out_dir)
 
 
 def source_hash():
     """SHA-1 of kernel.c: the library must have been compiled from this very source."""
-    return hashlib.sha1(SOURCE.read_bytes()).hexdigest()
+    return KERNEL.source_hash()
 
 
 _LIB = None
@@ -101,15 +96,8 @@ def library():
     """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
     global _LIB
     if _LIB is None:
-        path = library_path()
-        if not path.exists():
-            return None
-        lib = ctypes.CDLL(str(path))
-        stamp = getattr(lib, "kernel_source_hash", None)
-        if stamp is None:
-            return None
-        stamp.restype = ctypes.c_char_p
-        if stamp().decode() != source_hash():
+        lib = KERNEL.load()
+        if lib is None:
             return None
         lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
         lib.kernel_run.restype = c_int
@@ -141,7 +129,10 @@ def path(plan):
     if plan.scenario.data.get("run", {}).get("kernel", True) is False:
         return "python", "run.kernel is false"
     if plan.me_order:
-        return "python", "the Model Exchange partition runs in Python (" + ", ".join(plan.me_order) + ")"
+        from . import me_kernel
+        reason = me_kernel.kernel_reason(plan)
+        if reason is not None:
+            return "python", f"the Model Exchange partition ({', '.join(plan.me_order)}) steps from Python: {reason}"
     isolated = [n for n, c in plan.components.items() if c.isolate]
     if isolated:
         return "python", f"isolated components ({', '.join(isolated)}) are called in their worker processes from Python"
@@ -163,8 +154,10 @@ def path(plan):
         if plan.components[c].info.variables[v].dimensions:
             return "python", f"'{c}.{v}' is an element of an array; the kernel exchanges scalars only"
     if library() is None:
-        return "python", (f"the kernel library is not built, or was built from another kernel.c ({library_path()}; "
-                          f"build it with cosim.kernel.build(compiler), which this project's build step does)")
+        return "python", f"the compiled kernel is not available ({KERNEL.why_not()}); the Python loop is about 20 " \
+                         f"times slower"
+    if plan.me_order:
+        return "kernel", f"fixed-step loop with the Model Exchange partition ({', '.join(plan.me_order)}) in C"
     if plan.derivative_links:
         return "kernel", "fixed-step loop with order-1 input derivatives in C"
     if plan.schedule is not None:
@@ -179,13 +172,18 @@ def _address(fn):
 class CompiledLoop:
     """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master._loop."""
 
-    def __init__(self, plan, instances, layout, recorder):
+    def __init__(self, plan, instances, layout, recorder, partition=None):
         self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
+        self.partition = partition   # the Model Exchange partition (cosim.model_exchange), compiled, or None
         self.keep = []           # numpy arrays the kernel points into
         self.order = list(plan.order)
         split = [n for n in self.order if plan.schedule is not None and n in plan.schedule.groups]
         slaves = (_Slave * (len(self.order) + len(split)))()
         for k, name in enumerate(self.order):
+            if name == PARTITION:   # cosim/me_kernel.c me_step with the partition's state
+                slaves[k].version, slaves[k].handle = PARTITION_SLAVE, partition.compiled.address
+                slaves[k].step = partition.compiled.step_function
+                continue
             self._slave(slaves[k], instances[name], layout, self._inputs(name, "end") if name in split else None)
         for k, name in enumerate(split, start=len(self.order)):   # the inputs a late step sets at its start
             self._slave(slaves[k], instances[name], layout, self._inputs(name, "start"))
@@ -341,6 +339,11 @@ class CompiledLoop:
     def _failure(self):
         """(component, FMI function, status) of the kernel's failed call."""
         p = self.p
+        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or an FmiFailure
+            try:
+                return PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status))
+            except FmiFailure as f:
+                return f
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
         if p.fail_status == TERMINATED:
@@ -420,11 +423,12 @@ class CompiledLoop:
             p.chunk, p.slopes, p.chunk_first = saved
 
 
-def compiled_loop(plan, instances, layout, recorder):
-    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop)."""
-    if path(plan)[0] != "kernel":
+def compiled_loop(plan, instances, layout, recorder, partition=None):
+    """The master's hook: a CompiledLoop when `plan` takes the kernel path, else None (the Python loop).
+    partition: the started Model Exchange partition (cosim.model_exchange.Partition) of a plan with one."""
+    if path(plan)[0] != "kernel" or partition is not None and partition.compiled is None:
         return None
-    return CompiledLoop(plan, instances, layout, recorder)
+    return CompiledLoop(plan, instances, layout, recorder, partition)
 
 
 def bare_dosteps(inst, t0, h, count):

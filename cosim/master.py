@@ -73,6 +73,7 @@ def _simulate(plan, progress, stop):
                      scenario=plan.scenario.name, algorithm=plan.algorithm, step=plan.step, kinds=kinds,
                      exact=recorder.exact(columns, kinds) if recorder else None)
         out.metrics = metrics(plan, out)
+        out.origins = {name: comp.origin for name, comp in plan.components.items()}
         out.step_control = step_stats
         out.iteration = getattr(algorithm, "stats", None)
         if point is not None:   # loops solved at the communication point
@@ -108,7 +109,7 @@ def _simulate(plan, progress, stop):
         else:
             algorithm = ALGORITHMS[plan.algorithm](slaves)
         pacer = make_pacer(plan)
-        compiled = compiled_loop(plan, by_name, layout, recorder)   # None: this plan runs the Python loop
+        compiled = compiled_loop(plan, by_name, layout, recorder, partition)   # None: the Python loop runs
         loop0 = clock.perf_counter()
         if plan.step_control:
             steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,

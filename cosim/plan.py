@@ -14,13 +14,13 @@ from pathlib import Path
 
 from . import coupling, graph, interpolation, rates
 from . import registry as registries
-from .blocks import built_block_path, contract, profiles
+from .blocks import built_block_path, contract, owner, profiles
 from .errors import ScenarioError, close_names
 from .fmu import array_element, element_name, read_fmu, split_element
 from .memo import DesignMemo
 from .model_exchange import PARTITION
 from .scenario import DEFAULT_ALGORITHM
-from .signals import make_signal, signal_breaks
+from .signals import converted, make_signal, signal_breaks
 from .units import UnitMismatch, conversion
 from . import values as fmi_values
 
@@ -46,6 +46,7 @@ class Component:
     forbidden: list = field(default_factory=list)    # [(output port, input port)] feedthrough the contract forbids
     input_order: int = None   # highest input derivative order its FMU takes (contract/scenario); None: 1
     isolate: bool = False     # run the FMU in a worker process of its own (cosim.isolation)
+    origin: dict = field(default_factory=dict)   # where the FMU came from: registry, path, sha256
     clocked: bool = False     # it has FMI 3 clocks (cosim.clocks): Co-Simulation in event mode
     step: float = None        # its own communication step in s (multi-rate, cosim.rates), or None: run.step
     exchange: str = None      # 'sampled': exchanged as under Jacobi inside a Gauss-Seidel system (cosim.rates)
@@ -273,7 +274,8 @@ def build_plan(scenario):
     iterated = "iterate_loops" in run or run.get("input_derivatives") == interpolation.HERMITE
     order, warnings = _order(components, links, algorithm, iterate=iterated, given=run.get("order"))
     schedule = rates.schedule(components, links, order, algorithm, periods)
-    rates.check(schedule, run, steps, step, last_step, clocks)
+    rates.check(schedule, run, steps, step, last_step, clocks,
+                [n for n, c in components.items() if c.interface == "model_exchange"])
     sampling = _sampling(components, links, order, algorithm, data["components"], scenario.base_dir)
     me_order, model_exchange = _model_exchange(components, links, data["components"])
     warnings = notes + warnings
@@ -489,9 +491,7 @@ def _component(name, spec, base_dir, notes):
     else:
         path = built_block_path(block, spec.get("backend"), spec.get("fmi_version"), key, base_dir)
         block_contract = contract(block, f"{key}.block", base_dir)
-        if not path.is_file():
-            build = registries.required(key, base_dir).build_command
-            raise ScenarioError(key, f"built block {block} not found at {path}" + (f"; run `{build}`" if build else ""))
+        registries.ensure_built(owner(block, key, base_dir), path, key, block)
         info = read_fmu(path, key, interface)
     comp = Component(interface=interface, name=name, path=path, info=info, block=block, contract=block_contract,
                      ports=dict(spec.get("ports", {})))
@@ -506,7 +506,21 @@ def _component(name, spec, base_dir, notes):
     comp.isolate = bool(spec.get("isolate", False))
     comp.exchange = spec.get("exchange")
     comp.sampling_parameter = spec.get("sampling_parameter")
+    comp.origin = {"registry": owner(block, key, base_dir).source if "fmu" not in spec else "the scenario (fmu:)",
+                   "path": str(path), "sha256": _sha256(path)}
     return comp
+
+
+_DIGESTS = {}   # (path, mtime, size) -> SHA-256 of the file
+
+
+def _sha256(path):
+    import hashlib
+    stat = Path(path).stat()
+    stamp = (str(path), stat.st_mtime_ns, stat.st_size)
+    if stamp not in _DIGESTS:
+        _DIGESTS[stamp] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return _DIGESTS[stamp]
 
 
 def _check_isolated(components, links, outputs):
@@ -911,8 +925,7 @@ def _signal(i, s, components, drivers, base_dir):
     function = make_signal(s, key, base_dir)
     breaks = signal_breaks(s, getattr(function, "times", None))
     if scale != 1.0 or offset != 0.0:
-        raw = function
-        function = lambda t: scale * raw(t) + offset  # noqa: E731 (converted once per chunk, not per step)
+        function = converted(function, scale, offset)
     links = []
     for element in comp.elements(var):   # a signal onto a whole array drives every element
         _drive(drivers, comp, element, key, f"{comp.name}.{comp.display(element)}")

@@ -232,8 +232,9 @@ def schedule(components, links, order, algorithm, periods):
                     sampled=sampled)
 
 
-def check(schedule, run, steps, tick, last_step, clocks):
-    """Refuse what a multi-rate or sampled plan does not run, in one line each."""
+def check(schedule, run, steps, tick, last_step, clocks, model_exchange=()):
+    """Refuse what a multi-rate or sampled plan does not run, in one line each. model_exchange: the names of
+    the components that run through Model Exchange."""
     if schedule is None:
         return
     what = "multi-rate steps" if any(p != 1 for p in schedule.spans.values()) else \
@@ -245,6 +246,9 @@ def check(schedule, run, steps, tick, last_step, clocks):
         raise ScenarioError("run.input_derivatives", f"does not combine with {what} (yet): the inputs are held")
     if clocks:
         raise ScenarioError("components", f"FMI 3 clocks do not combine with {what} (yet)")
+    if model_exchange:
+        raise ScenarioError(f"components.{model_exchange[0]}.interface",
+                            f"model_exchange does not combine with {what} (yet)")
     if last_step != tick:
         raise ScenarioError("run.stop", f"is not a whole number of steps after run.start; {what} need whole steps")
     for name, p in schedule.spans.items():
