@@ -230,7 +230,8 @@ def test_sweep_on_workers_that_cannot_see_the_clients_folder(fmu_dir, tmp_path):
     with LocalCluster(n_workers=0, processes=True, dashboard_address=None) as cluster:
         workers = [subprocess.Popen(["unshare", "--mount", "--propagation", "private", "sh", "-c", script, str(user),
                                      sys.executable, cluster.scheduler_address],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(2)]
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                    env=dict(os.environ, PYTHONPATH=str(ROOT))) for _ in range(2)]   # the master
         try:
             with Client(cluster.scheduler_address) as client:
                 client.wait_for_workers(2, timeout=120)
