@@ -26,11 +26,12 @@ SCENARIOS = ROOT / "cosim" / "scenarios"
 
 
 def _cs(path):
+    """A shipped co-simulation scenario (not a report or accuracy spec, no Model Exchange component)."""
     data = yaml.safe_load(path.read_text())
-    return not any(c.get("interface") == "model_exchange" for c in data["components"].values())
+    return "components" in data and not any(c.get("interface") == "model_exchange" for c in data["components"].values())
 
 
-SHIPPED_CS = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem != "report" and _cs(p))
+SHIPPED_CS = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if _cs(p))
 
 
 def _export(name, tmp_path, overrides=None, check_jacobi=True):
