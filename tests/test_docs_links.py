@@ -14,15 +14,16 @@ FENCE = re.compile(r"^\s*(```|~~~)")
 CODE_SPAN = re.compile(r"(`+).*?\1")
 
 
-def prose(text):
-    """The lines of a Markdown text outside fenced code blocks, with inline code spans blanked: (number, line)."""
+def prose(text, spans=False):
+    """The lines of a Markdown text outside fenced code blocks, (number, line), with inline code spans blanked
+    unless `spans`."""
     fenced = False
     for number, line in enumerate(text.splitlines(), 1):
         if FENCE.match(line):
             fenced = not fenced
             continue
         if not fenced:
-            yield number, CODE_SPAN.sub("", line)
+            yield number, line if spans else CODE_SPAN.sub("", line)
 
 
 def slug(heading):
@@ -34,7 +35,7 @@ def slug(heading):
 def anchors(path):
     """Every heading anchor of a Markdown file, with GitHub's -1, -2, ... for repeated headings."""
     seen, found = {}, set()
-    for _, line in prose(path.read_text(encoding="utf-8")):
+    for _, line in prose(path.read_text(encoding="utf-8"), spans=True):
         match = re.match(r"^#{1,6}\s+(.*?)\s*#*\s*$", line)
         if match:
             base = slug(match.group(1))
@@ -69,9 +70,11 @@ def test_slugs_follow_github():
 
 def test_a_broken_link_is_found(tmp_path):
     (tmp_path / "a.md").write_text("# Top\n\n[ok](#top) [bad](#nope) [file](b.md) `[code](#nope)`\n"
-                                   "```\n[fenced](missing.md)\n```\n")
+                                   "```\n# not a heading\n[fenced](missing.md)\n```\n"
+                                   "## Signals (`inputs:`)\n[ok](#signals-inputs) [fenced](#not-a-heading)\n")
     assert broken_links(tmp_path / "a.md") == [(3, "#nope", "no heading with the anchor #nope in a.md"),
-                                               (3, "b.md", "no such file")]
+                                               (3, "b.md", "no such file"),
+                                               (9, "#not-a-heading", "no heading with the anchor #not-a-heading in a.md")]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
