@@ -1,5 +1,4 @@
-"""Command line: python -m cosim {run, validate, info, check-block, certify, bench, report, export-ssp,
-sweep} ...
+"""Command line: `cosim COMMAND ...` (or `python -m cosim`); `cosim --help` lists the commands of the COMMANDS table.
 
 `run` and `validate` also take an SSP archive (system.ssp) in place of a scenario YAML.
 
