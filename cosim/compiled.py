@@ -99,7 +99,8 @@ class Library:
             try:
                 self.build(cc, path.parent)
             except (RuntimeError, OSError) as e:
-                self.unavailable = f"compiling it failed: {str(e).splitlines()[0]}"
+                errors = [line for line in str(e).splitlines() if "error" in line] or str(e).splitlines()
+                self.unavailable = f"compiling it failed: {errors[0]}"
 
     def why_not(self):
         """Why load() gives None, as a clause."""

@@ -271,7 +271,8 @@ static int step_scheduled(Plan *p, int64_t n, double t) {
         int status;
         if (r->kind[i] == CALL_SET) status = set_inputs(s, p->store);
         else if (r->kind[i] == CALL_STEP)
-            status = do_step(s, r->back[i] ? p->t0 + (double)(n - r->back[i]) * p->h : t, r->size[k], &p->last_time);
+            status = do_step(s, r->back[i] ? p->t0 + (double)(n - r->back[i]) * p->h : t, r->size[k], &p->last_time,
+                             p->next_row >= 0 && p->next_row - end < r->span[k]);
         else status = get_outputs(s, p->store, p->next_row >= 0 && p->next_row - end < r->span[k]);
         if (status > 1) return failed(p, r->owner[i], r->kind[i], status);
     }
@@ -350,7 +351,7 @@ static void floor_scheduled(Plan *p, int64_t n, double t) {
             if (s->version == 2) ((fmi2_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf);
             else ((fmi3_set_t)s->set)(s->handle, s->in_vr, (size_t)s->n_in, s->in_buf, (size_t)s->n_in);
         } else if (r->kind[i] == CALL_STEP) {
-            do_step(s, r->back[i] ? p->t0 + (double)(n - r->back[i]) * p->h : t, r->size[k], &p->last_time);
+            do_step(s, r->back[i] ? p->t0 + (double)(n - r->back[i]) * p->h : t, r->size[k], &p->last_time, 0);
         } else {
             get_outputs(s, p->store, next_row - end < r->span[k]);
         }
