@@ -14,7 +14,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
+sys.path.insert(0, str(Path(__file__).parent))
 from cosim_testkit import fixture_fmus, run_cli  # noqa: E402
+from interop_tools import SSP_STEP as STEP, SSP_STOP as STOP, ecos_ssp, ecos_simulation, fmpy_ssp  # noqa: E402
+from interop_tools import libcosim_ssp as _libcosim, libcosim_ssp_load_code, ssp_overrides as _overrides  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.plan import build_plan  # noqa: E402
@@ -24,15 +27,7 @@ from cosim.ssp_import import load_ssp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
-STEP = {"torque_estimation": 0.0005, "closed_loop_lqr": 0.001}
-STOP = 4.0
 TOL = 1e-6
-
-
-def _overrides(name):
-    h = STEP[name]
-    return {"run.algorithm": "jacobi", "run.stop": STOP, "run.step": h, "run.output_interval": h,
-            "inputs[0].t_release": STOP / 2, "run.input_derivatives": 0}  # the other masters hold the inputs
 
 
 @pytest.fixture(scope="module")
@@ -85,24 +80,6 @@ def test_fmpy_validates_the_signal_source_fmu(exported, tmp_path):
 
 # --- libcosim -------------------------------------------------------------------------------------------------
 
-def _libcosim(path, step, steps, columns):
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_ssp_file(ssp_path=str(path), step_size=int(round(step * 1e9)))
-    index = {s.name.decode(): s.index for s in ex.slave_infos()}
-    refs = {n: {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=i)} for n, i in index.items()}
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer=observer)
-    where = [(index[c.split(".")[0]], refs[c.split(".")[0]][c.split(".")[1]]) for c in columns]
-    rows = []
-    for _ in range(steps):
-        ex.step()
-        rows.append([observer.last_real_values(i, [r])[0] for i, r in where])
-    return np.array(rows)
-
-
 def test_libcosim_runs_exported_torque_estimation_like_cosim_jacobi(exported):
     pytest.importorskip("libcosimpy")
     ours, path, _ = exported["torque_estimation"]
@@ -119,43 +96,20 @@ def test_libcosim_cannot_load_closed_loop_lqr_its_ecu_mode_is_an_enumeration(exp
     pytest.importorskip("libcosimpy")
     _, path, _ = exported["closed_loop_lqr"]
     assert '<ssv:Enumeration value="state_feedback"' in zipfile.ZipFile(path).read("resources/ecu.ssv").decode()
-    code = ("from libcosimpy.CosimExecution import CosimExecution\n"
-            f"CosimExecution.from_ssp_file(ssp_path={str(path)!r}, step_size=1000000)\nprint('loaded')\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-c", libcosim_ssp_load_code(path)], capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "loaded" not in r.stdout
     assert "ssp_parser" in r.stderr
 
 
 # --- fmpy.ssp -------------------------------------------------------------------------------------------------
 
-def _fmpy_parameter_set(path):
-    """fmpy.ssp applies no ParameterBindings and sets Enumerations with int(value): gather the .ssv files into
-    one set with 'component.' names and item names replaced by their values."""
-    from fmpy.ssp.ssd import ParameterSet, read_ssv
-    merged = ParameterSet(name="all")
-    for arcname in zipfile.ZipFile(path).namelist():
-        if arcname.endswith(".ssv"):
-            component = Path(arcname).stem
-            info = load_ssp(path).data["components"][component]
-            fmu = cosim.fmu.read_fmu(info["fmu"])
-            for p in read_ssv(str(path), arcname).parameters:
-                if p.type == "Enumeration":
-                    p.value = str(fmu.enumeration_items(p.name)[p.value])
-                p.name = f"{component}.{p.name}"
-                merged.parameters.append(p)
-    return merged
-
-
 @pytest.mark.parametrize("name", list(STEP))
 def test_fmpy_ssp_runs_the_export_like_cosim_jacobi(exported, name):
     """fmpy.ssp's limits: it records connectors only (every recorded output is a connector in our SSD), it
     ignores LinearTransformation (these scenarios need none) and starts every connector at 0 (so do these)."""
-    from fmpy.ssp.simulation import simulate_ssp
     ours, path, _ = exported[name]
-    h = STEP[name]
-    res = simulate_ssp(str(path), stop_time=STOP - h / 2, step_size=h, parameter_set=_fmpy_parameter_set(path))
-    assert len(res) == ours.steps
-    theirs = np.column_stack([res[c] for c in ours.columns])
+    theirs = fmpy_ssp(path, STEP[name], ours.columns)
+    assert len(theirs) == ours.steps
     _assert_columns_match(ours, theirs, ours.columns)
 
 
@@ -163,10 +117,9 @@ def test_fmpy_ssp_runs_the_export_like_cosim_jacobi(exported, name):
 
 def _ecos():
     try:
-        from ecospy import EcosSimulation
+        return ecos_simulation()
     except (ImportError, OSError) as e:     # OSError: libtbb missing (.ci/run installs it)
         pytest.skip(f"ecospy unavailable: {e}")
-    return EcosSimulation
 
 
 def test_ecos_runs_exported_torque_estimation(exported):
@@ -175,15 +128,9 @@ def test_ecos_runs_exported_torque_estimation(exported):
     outputs depend directly on its inputs (delta, delta_dot): read then, they differ from ours (taken with
     the inputs of the step just done) by up to 1e-5 of their maximum, so the tolerance there is 2e-5. The
     coupling itself is the same: the column the tire drives matches to 1e-11."""
-    EcosSimulation = _ecos()
+    _ecos()
     ours, path, _ = exported["torque_estimation"]
-    sim = EcosSimulation(ssp_path=str(path), step_size=STEP["torque_estimation"])
-    sim.init(parameter_set="torque_estimation")
-    rows = []
-    for _ in range(ours.steps):
-        sim.step(1)
-        rows.append([sim.get_real(c.replace(".", "::", 1)) for c in ours.columns])
-    theirs = np.array(rows)
+    theirs = ecos_ssp(path, STEP["torque_estimation"], ours.steps, ours.columns, "torque_estimation")
     exact = [j for j, c in enumerate(ours.columns) if not c.startswith("tire.")]
     _assert_columns_match(ours, theirs[:, exact], [ours.columns[j] for j in exact])
     for j, column in enumerate(ours.columns):

@@ -173,7 +173,7 @@ def test_libcosim_runs_the_exported_torque_estimation_at_1ms_close_to_our_gauss_
     form; the derived end_of_step is not in the .ssv), runs there within 5 % of RMS of our Gauss-Seidel run
     (measured: omega_sw 0.16 %, the torque estimates 0.3 %)."""
     pytest.importorskip("libcosimpy")
-    from test_ssp import _libcosim
+    from interop_tools import libcosim_ssp as _libcosim
     plan, path, _ = _export("torque_estimation", tmp_path)
     ours = simulate(plan)
     columns = ["column.omega_sw", "ecu.tau_driver_hat", "ecu.tau_load_hat", "ecu.tau_motor"]
@@ -189,7 +189,7 @@ def test_libcosim_runs_the_exported_observer_loop_at_1ms_with_the_ecus_default_f
     so mode is the integer 3, observer_known_inputs), at its default sampling form; within 5 % of RMS of our
     Gauss-Seidel run (measured 0.14 % for omega_sw)."""
     pytest.importorskip("libcosimpy")
-    from test_ssp import _libcosim
+    from interop_tools import libcosim_ssp as _libcosim
     scenario = cosim.load_scenario(SCENARIOS / "closed_loop_observer.yaml")
     ours = cosim.run(scenario)
     ecu = scenario.data["components"]["ecu"]
