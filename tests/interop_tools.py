@@ -29,6 +29,18 @@ def deviation(ours, theirs):
     return float(np.abs(theirs - ours).max() / scale) if scale > 0 else float(np.abs(theirs - ours).max())
 
 
+def shipped_cs(folder):
+    """Names of the shipped co-simulation scenarios in `folder` (not a report or accuracy spec, no Model Exchange
+    component), sorted."""
+    import yaml
+
+    def cs(path):
+        data = yaml.safe_load(path.read_text())
+        return "components" in data and not any(c.get("interface") == "model_exchange"
+                                                for c in data["components"].values())
+    return sorted(p.stem for p in Path(folder).glob("*.yaml") if cs(p))
+
+
 def ssp_overrides(name):
     """The overrides of the SSP comparisons: Jacobi, the step of SSP_STEP, 4 s with the release at 2 s, held inputs
     (the other masters hold them)."""

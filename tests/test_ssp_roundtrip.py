@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from lxml import etree
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "fixtures"))
 sys.path.insert(0, str(ROOT / "tests"))
 from cosim_testkit import run_cli  # noqa: E402
+from interop_tools import shipped_cs  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
@@ -25,13 +25,7 @@ from cosim.ssp_import import load_ssp  # noqa: E402
 SCENARIOS = ROOT / "cosim" / "scenarios"
 
 
-def _cs(path):
-    """A shipped co-simulation scenario (not a report or accuracy spec, no Model Exchange component)."""
-    data = yaml.safe_load(path.read_text())
-    return "components" in data and not any(c.get("interface") == "model_exchange" for c in data["components"].values())
-
-
-SHIPPED_CS = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if _cs(p))
+SHIPPED_CS = shipped_cs(SCENARIOS)   # not a report or accuracy spec, no Model Exchange component
 
 
 def _export(name, tmp_path, overrides=None, check_jacobi=True):
