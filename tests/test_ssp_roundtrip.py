@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from lxml import etree
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "fixtures"))
 sys.path.insert(0, str(ROOT / "tests"))
 from cosim_testkit import run_cli  # noqa: E402
+from interop_tools import shipped_cs  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
@@ -25,13 +25,7 @@ from cosim.ssp_import import load_ssp  # noqa: E402
 SCENARIOS = ROOT / "cosim" / "scenarios"
 
 
-def _cs(path):
-    """A shipped co-simulation scenario (not a report or accuracy spec, no Model Exchange component)."""
-    data = yaml.safe_load(path.read_text())
-    return "components" in data and not any(c.get("interface") == "model_exchange" for c in data["components"].values())
-
-
-SHIPPED_CS = sorted(p.stem for p in SCENARIOS.glob("*.yaml") if _cs(p))
+SHIPPED_CS = shipped_cs(SCENARIOS)   # not a report or accuracy spec, no Model Exchange component
 
 
 def _export(name, tmp_path, overrides=None, check_jacobi=True):
@@ -173,7 +167,7 @@ def test_libcosim_runs_the_exported_torque_estimation_at_1ms_close_to_our_gauss_
     form; the derived end_of_step is not in the .ssv), runs there within 5 % of RMS of our Gauss-Seidel run
     (measured: omega_sw 0.16 %, the torque estimates 0.3 %)."""
     pytest.importorskip("libcosimpy")
-    from test_ssp import _libcosim
+    from interop_tools import libcosim_ssp as _libcosim
     plan, path, _ = _export("torque_estimation", tmp_path)
     ours = simulate(plan)
     columns = ["column.omega_sw", "ecu.tau_driver_hat", "ecu.tau_load_hat", "ecu.tau_motor"]
@@ -189,7 +183,7 @@ def test_libcosim_runs_the_exported_observer_loop_at_1ms_with_the_ecus_default_f
     so mode is the integer 3, observer_known_inputs), at its default sampling form; within 5 % of RMS of our
     Gauss-Seidel run (measured 0.14 % for omega_sw)."""
     pytest.importorskip("libcosimpy")
-    from test_ssp import _libcosim
+    from interop_tools import libcosim_ssp as _libcosim
     scenario = cosim.load_scenario(SCENARIOS / "closed_loop_observer.yaml")
     ours = cosim.run(scenario)
     ecu = scenario.data["components"]["ecu"]
