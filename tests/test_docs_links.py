@@ -1,4 +1,4 @@
-"""Every relative link in docs/*.md resolves: the file exists, and an anchor (`#...`) is the GitHub slug of a
+"""Every relative link in docs/*.md, the README, the changelog and the report resolves: the file exists, and an anchor (`#...`) is the GitHub slug of a
 heading in the file it points to."""
 import re
 from pathlib import Path
@@ -7,7 +7,8 @@ from urllib.parse import unquote
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = sorted((ROOT / "docs").glob("*.md"))
+PAGES = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md", ROOT / "CHANGELOG.md",
+                                                 ROOT / "docs" / "report" / "report.md"]
 
 LINK = re.compile(r"!?\[(?:[^\]\\]|\\.)*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
 FENCE = re.compile(r"^\s*(```|~~~)")
