@@ -10,7 +10,7 @@ Python API:
 User errors raise cosim.ScenarioError (str: "<key path>: <message>").
 """
 from .blocks import check_block, parse_port_map
-from .certify import certify
+from .apps.certify import certify
 from .errors import ScenarioError
 from .plan import build_plan
 from .results import Result, write_all as write_results
@@ -46,8 +46,8 @@ def run(scenario, overrides=None, progress=None):
 
 
 def bench(scenario, steps=2000):
-    """Master cost per macro step vs the bare doStep cost of the same FMUs; see cosim.benchmark.bench."""
-    from .benchmark import bench as _bench
+    """Master cost per macro step vs the bare doStep cost of the same FMUs; see cosim.apps.benchmark.bench."""
+    from .apps.benchmark import bench as _bench
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     return _bench(scenario, steps)

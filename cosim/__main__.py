@@ -1,7 +1,7 @@
 import os
 import sys
 
-from .cli import main
+from .apps.cli import main
 from .loaded import remove_extracted
 
 code = main()

@@ -9,7 +9,7 @@ A loop that does not come back to a step boundary (an FMU call that never return
 process: FMUs run components out of process for that (cosim.isolation, which kills a hung component at the
 deadline). For the in-process case the request calls on_hang(request) once, HANG_GRACE seconds after the timeout,
 if the loop has still not reached a step boundary; the command line writes the rows recorded so far there and
-ends the process (cosim.cli).
+ends the process (cosim.apps.cli).
 """
 import signal
 import threading

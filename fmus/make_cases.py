@@ -3,7 +3,7 @@
     python -m fmus.make_cases [BLOCK ...]
 
 Every case is fmus/contracts/cases/<Block>/<case>.yaml: a scenario whose component `dut` is the FMU under
-test (``cosim certify`` fills it in), with what kind of case it is (cosim/certify.py reads the format):
+test (``cosim certify`` fills it in), with what kind of case it is (cosim/apps/certify.py reads the format):
 
 - equivalence: does the FMU implement this block (for EpsEcu: one of the paper's designs, named by `design`)?
   <case>_ref.csv holds the outputs models/ computes, following the co-simulation protocol the master uses:
@@ -29,7 +29,7 @@ from models.tire import TireModel, TireParams
 STEP = 0.001             # s, every case's communication step (the contracts' `step`)
 INPUT_INTERVAL = 0.005   # s between rows of <case>_in.csv (linearly interpolated)
 OUTPUT_INTERVAL = 0.005  # s between rows of <case>_ref.csv
-TOLERANCE = {"relative": 1e-6, "absolute": 1e-9, "window": 0.05}   # per sample; see cosim/certify.py
+TOLERANCE = {"relative": 1e-6, "absolute": 1e-9, "window": 0.05}   # per sample; see cosim/apps/certify.py
 PHYSICAL_BOUND = 1e3     # no reference value may exceed this (SI): a case that runs away is a broken case
 SPEED = 10.0 / 3.6       # m/s, the vehicle speed of the cases with a tire (torque_estimation's 10 km/h)
 # what each ECU design's equivalence case compares, and whether its loop closes through the tire

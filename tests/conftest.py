@@ -58,8 +58,8 @@ def pytest_unconfigure(config):
     crash. The summary is printed and every file is closed by now."""
     from cosim.loaded import remove_extracted
     remove_extracted()   # os._exit skips atexit
-    if "cosim.ssp_import" in sys.modules:
-        sys.modules["cosim.ssp_import"].remove_unpacked()
+    if "cosim.apps.ssp_import" in sys.modules:
+        sys.modules["cosim.apps.ssp_import"].remove_unpacked()
     shutil.rmtree(CACHE_DIR, ignore_errors=True)
     sys.stdout.flush()
     sys.stderr.flush()

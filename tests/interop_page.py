@@ -23,8 +23,8 @@ import interop_tools as it  # noqa: E402
 import page_kit  # noqa: E402
 from cosim.master import simulate  # noqa: E402
 from cosim.plan import build_plan  # noqa: E402
-from cosim.ssp_export import export_ssp  # noqa: E402
-from cosim.ssp_import import load_ssp  # noqa: E402
+from cosim.apps.ssp_export import export_ssp  # noqa: E402
+from cosim.apps.ssp_import import load_ssp  # noqa: E402
 
 FMU_DIR = page_kit.ROOT / "build" / "fmus"
 SCENARIOS = page_kit.ROOT / "cosim" / "scenarios"

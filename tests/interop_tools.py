@@ -200,7 +200,7 @@ def fmpy_parameter_set(path):
     """fmpy.ssp applies no ParameterBindings and sets Enumerations with int(value): gather the .ssv files into
     one set with 'component.' names and item names replaced by their values."""
     from fmpy.ssp.ssd import ParameterSet, read_ssv
-    from cosim.ssp_import import load_ssp
+    from cosim.apps.ssp_import import load_ssp
     merged = ParameterSet(name="all")
     components = load_ssp(path).data["components"]
     for arcname in zipfile.ZipFile(path).namelist():

@@ -133,7 +133,7 @@ def build_mutants(fmu_dir, dest):
 
 def kill_table(fmu_dir):
     """[(block, mutant, what is wrong, killed, how)] for every mutant, certified against its block."""
-    from cosim.certify import certify
+    from cosim.apps.certify import certify
     dest = tempfile.mkdtemp(prefix="mutants_")
     try:
         paths = build_mutants(fmu_dir, dest)

@@ -1,4 +1,4 @@
-"""Write docs/speed.md: the master's speed, measured now with `cosim bench`'s machinery (cosim.benchmark): the
+"""Write docs/speed.md: the master's speed, measured now with `cosim bench`'s machinery (cosim.apps.benchmark): the
 compiled kernel, the Python loop and the C floor side by side in one call per row, the multi-rate tick, the end-to-end
 `cosim run`, isolated components and the sweep's speed-up of 2 workers over 1.
 
@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import cosim  # noqa: E402
 import page_kit  # noqa: E402
-from cosim.benchmark import bench  # noqa: E402
+from cosim.apps.benchmark import bench  # noqa: E402
 
 SCENARIOS = page_kit.ROOT / "cosim" / "scenarios"
 PYTHON_BLOCKS = {f"components.{c}.backend": "python" for c in ("column", "tire", "ecu")}
@@ -43,7 +43,7 @@ MULTI_RATE = "torque_estimation_ecu_2ms"
 
 
 def bench_median(name, overrides, steps, repeat):
-    """cosim.benchmark.bench of a shipped scenario `repeat` times: the first result with every time the median
+    """cosim.apps.benchmark.bench of a shipped scenario `repeat` times: the first result with every time the median
     over the repeats, and 'python_per_kernel', 'kernel_per_floor' the medians of the ratios of each call."""
     runs = [bench(cosim.load_scenario(SCENARIOS / f"{name}.yaml", overrides or None), steps) for _ in range(repeat)]
     out = dict(runs[0])
@@ -125,9 +125,11 @@ def isolation_table(held, isolated):
 
 def sweep_speedup(folder, repeat=3):
     """{workers: [wall seconds]} of the 16-case Monte-Carlo of closed_loop_lqr on LocalClusters of 1 and 2
-    workers in turn (cosim.sweep.time_workers, as `cosim sweep --time-workers 1,2`)."""
+    workers in turn (cosim.apps.sweep.time_workers, as `cosim sweep --time-workers 1,2`)."""
     from cosim.plan import build_plan
-    from cosim.sweep import make_cases, parse_samples, prepare, time_workers
+    from cosim.apps.sweep_cases import make_cases, parse_samples
+    from cosim.apps.sweep_bundle import prepare
+    from cosim.apps.sweep import time_workers
     scenario = cosim.load_scenario(SCENARIOS / "closed_loop_lqr.yaml")
     count, dists = parse_samples(SWEEP_SAMPLES)
     cases = make_cases(build_plan(scenario), [], count, dists, 0)

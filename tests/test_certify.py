@@ -13,7 +13,7 @@ import yaml
 
 import cosim
 from cosim.blocks import check_block
-from cosim.certify import cases_dir, certify, load_cases, read_csv, sample_tolerance
+from cosim.apps.certify import cases_dir, certify, load_cases, read_csv, sample_tolerance
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "vendor"))
@@ -266,6 +266,6 @@ def test_cases_exercise_the_physics():
 
 def test_the_block_catalog_in_docs_is_current():
     """docs/blocks.md is what `cosim blocks` writes from the contracts and the registry's implementations."""
-    from cosim.catalog import catalog
+    from cosim.apps.catalog import catalog
     assert catalog() == (ROOT / "docs" / "blocks.md").read_text()
     assert "| observer_poles | [-300, -330, -360] | the known-input observer's 3 poles, 1/s, each < 0. |" in catalog()

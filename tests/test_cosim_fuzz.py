@@ -3,7 +3,7 @@
 Three sources: scenarios generated from the published JSON Schema (cosim/scenario.schema.json, by the small
 schema-to-strategy translation below), byte-level mutations of the shipped scenario files, and --set strings
 whose keys are the dotted paths the schema describes.
-cosim.cli.main runs in this process, so any exception that escapes it fails the test with its traceback.
+cosim.apps.cli.main runs in this process, so any exception that escapes it fails the test with its traceback.
 A fourth test runs 30 short runs with --set strings (exit 0, 1 or 2). The example counts are fixed and
 derandomized, so CI runs the same bounded set.
 """
@@ -17,10 +17,10 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import cosim.cli
+import cosim.apps.cli
 from cosim.scenario import schema
 
-SCENARIOS = Path(cosim.cli.__file__).resolve().parent / "scenarios"
+SCENARIOS = Path(cosim.apps.cli.__file__).resolve().parent / "scenarios"
 SHIPPED = sorted(p for p in SCENARIOS.glob("*.yaml") if p.name not in ("report.yaml", "accuracy.yaml"))   # specs
 SCHEMA = schema()
 WORK = Path(tempfile.mkdtemp(prefix="cosim-fuzz-"))
@@ -131,7 +131,7 @@ def _object(node):
 def _validate(text, *sets):
     path = WORK / "scenario.yaml"
     path.write_bytes(text if isinstance(text, bytes) else text.encode("utf-8", "surrogatepass"))
-    code = cosim.cli.main(["validate", str(path), *[a for s in sets for a in ("--set", s)]])
+    code = cosim.apps.cli.main(["validate", str(path), *[a for s in sets for a in ("--set", s)]])
     assert code in (0, 2)
 
 
@@ -220,7 +220,7 @@ def test_short_runs_with_set_strings(capsys, source, sets):
     path.write_text(source.read_text())
     bounds = ["run.start=0", "run.stop=0.02", "run.step=0.001", "run.output_interval=0.001"]
     argv = ["run", str(path), "--out", str(WORK / "out"), "--quiet", "--no-plots"]
-    code = cosim.cli.main(argv + [a for s in list(sets) + bounds for a in ("--set", s)])
+    code = cosim.apps.cli.main(argv + [a for s in list(sets) + bounds for a in ("--set", s)])
     assert code in (0, 1, 2)
     capsys.readouterr()
 

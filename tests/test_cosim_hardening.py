@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
 from cosim_testkit import REPO, fixture_fmus, run_cli  # noqa: E402
 
 import cosim  # noqa: E402
-import cosim.cli  # noqa: E402
+import cosim.apps.cli  # noqa: E402
 from cosim import master  # noqa: E402
 
 OBSERVER = REPO / "cosim" / "scenarios" / "closed_loop_observer.yaml"
@@ -22,7 +22,7 @@ ALIAS_BOMB = "".join(f"  b{i}: &b{i} [{', '.join([f'*b{i - 1}'] * 10)}]\n" for i
 
 def _cli(capsys, *argv):
     """(exit code, stderr) of `python -m cosim ARGV` run in this process (an exception would fail the test)."""
-    code = cosim.cli.main([str(a) for a in argv])
+    code = cosim.apps.cli.main([str(a) for a in argv])
     return code, capsys.readouterr().err
 
 

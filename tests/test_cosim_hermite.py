@@ -14,7 +14,7 @@ import cosim
 import cosim.kernel
 from cosim.errors import ScenarioError
 from cosim.interpolation import hermite_derivatives, signal_weights
-from cosim.report import Report
+from cosim.apps.report import Report
 from models import reference
 
 from test_cosim_input_derivatives import REFERENCE, SCENARIOS, T, plan_of, scenario, slopes

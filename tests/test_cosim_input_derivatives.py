@@ -16,7 +16,7 @@ import yaml
 
 import cosim
 from cosim.errors import ScenarioError
-from cosim.report import Report
+from cosim.apps.report import Report
 from models import reference
 
 SCENARIOS = Path(cosim.__file__).parent / "scenarios"

@@ -13,7 +13,8 @@ sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
 from cosim_testkit import ball_fixture, types_fixture  # noqa: E402
 
 import cosim  # noqa: E402
-from cosim import accuracy, kernel, me_kernel  # noqa: E402
+from cosim import kernel, me_kernel  # noqa: E402
+from cosim.apps import accuracy  # noqa: E402
 from cosim.signals import make_signal  # noqa: E402
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"

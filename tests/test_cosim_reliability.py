@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
 from cosim_testkit import REPO, trouble_fixture  # noqa: E402
 
 import cosim  # noqa: E402
-import cosim.cli  # noqa: E402
+import cosim.apps.cli  # noqa: E402
 from cosim.instance import CRASHED, TIMED_OUT  # noqa: E402
 from cosim.isolation import ChildLost, call_out_of_process  # noqa: E402
 
@@ -27,7 +27,7 @@ def cli(*argv):
     """(exit code, stderr) of python -m cosim ARGV in this process."""
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = cosim.cli.main([str(a) for a in argv])
+        code = cosim.apps.cli.main([str(a) for a in argv])
     return code, err.getvalue()
 
 
@@ -159,7 +159,7 @@ def test_isolated_components_give_the_same_bytes(fmu_dir, tmp_path, name, sets):
 
 
 def test_an_isolated_component_is_stepped_in_python_and_said_so(fmu_dir, capsys):
-    code = cosim.cli.main(["validate", str(SCENARIOS / "closed_loop_lqr.yaml"), "--set",
+    code = cosim.apps.cli.main(["validate", str(SCENARIOS / "closed_loop_lqr.yaml"), "--set",
                            "components.ecu.isolate=true"])
     assert code == 0
     assert ("stepping loop: python (isolated components (ecu) are called in their worker processes from Python)"
@@ -186,7 +186,7 @@ def test_call_out_of_process_returns_raises_and_reports_crashes_and_timeouts():
 
 def test_certify_with_isolate_and_timeout_reports_a_crashing_case_and_runs_the_others(fmu_dir, monkeypatch, capsys):
     import importlib
-    module = importlib.import_module("cosim.certify")   # cosim.certify is also the function
+    module = importlib.import_module("cosim.apps.certify")   # cosim.apps.certify is also the function
     real = module.run_case
 
     def run_case(case, *args):
@@ -194,7 +194,7 @@ def test_certify_with_isolate_and_timeout_reports_a_crashing_case_and_runs_the_o
             os.abort()
         return real(case, *args)
     monkeypatch.setattr(module, "run_case", run_case)
-    code = cosim.cli.main(["certify", "LuGreTire", str(fmu_dir / "native" / "fmi2" / "LuGreTire.fmu"),
+    code = cosim.apps.cli.main(["certify", "LuGreTire", str(fmu_dir / "native" / "fmi2" / "LuGreTire.fmu"),
                            "--isolate", "--timeout", "60"])
     out = capsys.readouterr().out
     assert code == 1

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from cosim.report import DEFAULT_SPEC, Report, load_spec
+from cosim.apps.report import DEFAULT_SPEC, Report, load_spec
 from cosim.results import Result
 
 T = np.arange(0.0, 10.0, 1e-3)

@@ -13,7 +13,7 @@ from cosim_testkit import run_cli  # noqa: E402
 
 import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
-from cosim.sweep import make_cases, parse_grid, parse_samples, split_values  # noqa: E402
+from cosim.apps.sweep_cases import make_cases, parse_grid, parse_samples, split_values  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
@@ -113,10 +113,10 @@ def _sweep_cli(*argv):
     """(exit code, stderr) of python -m cosim sweep ARGV in this process (refusals come before any cluster)."""
     import contextlib
     import io
-    import cosim.cli
+    import cosim.apps.cli
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = cosim.cli.main(["sweep"] + [str(a) for a in argv])
+        code = cosim.apps.cli.main(["sweep"] + [str(a) for a in argv])
     return code, err.getvalue()
 
 
@@ -184,7 +184,7 @@ def test_an_ssp_base_sweeps_and_a_bad_later_case_fails_alone(fmu_dir, tmp_path):
 
 
 def load_ssp_(path):
-    from cosim.ssp_import import load_ssp
+    from cosim.apps.ssp_import import load_ssp
     return load_ssp(path, ["components.column.parameters.k=110", "run.input_derivatives=0"])
 
 
@@ -313,8 +313,8 @@ def test_a_hanging_case_with_isolate_is_killed_at_its_timeout_and_keeps_its_rows
 def test_a_case_hanging_in_the_worker_process_gets_its_worker_restarted(hanging, tmp_path, monkeypatch):
     """Without --isolate the stuck FMU call holds the worker: the client restarts that worker after the
     timeout, the master's grace and HANG_MARGIN (shortened here), and the other cases finish."""
-    import cosim.sweep
-    monkeypatch.setattr(cosim.sweep, "HANG_MARGIN", 0.5)
+    import cosim.apps.sweep
+    monkeypatch.setattr(cosim.apps.sweep, "HANG_MARGIN", 0.5)
     code, err = _sweep_cli(hanging, "--grid", "components.clock.parameters.mode=0,2,0,0", "--timeout", "1",
                            "--workers", "2", "--out", tmp_path / "out")
     assert code == 1, err
@@ -329,7 +329,7 @@ def test_a_case_hanging_in_the_worker_process_gets_its_worker_restarted(hanging,
 def test_two_sweeps_into_one_out_each_leave_a_whole_sweep(tmp_path):
     """The folder of a sweep is written beside OUT and put in place under OUT's lock: the one finishing last is
     kept whole, never a mix of both (as for run)."""
-    from cosim.sweep import Output
+    from cosim.apps.sweep import Output
     first, second = Output(tmp_path / "out"), Output(tmp_path / "out")
     first.write_case(0, {"results.csv": b"first"})
     second.write_case(0, {"results.csv": b"second"})
@@ -345,7 +345,7 @@ def test_a_case_runs_as_the_scenario_does_with_what_its_blocks_own_fmus_offer(fm
     """A case is self-contained (its bundle's own registry): the blocks' implementations travel with it, so our
     ECU gets the sampling form the master picks for the exchange (end_of_step here, Gauss-Seidel after the
     column) and the case's results equal a direct run's, byte for byte."""
-    from cosim.sweep import prepare, run_case
+    from cosim.apps.sweep_bundle import prepare, run_case
     scenario = cosim.load_scenario(SCENARIOS / "closed_loop_observer.yaml", ["run.stop=1.0"])
     scenario.data["metrics"] = []   # their windows lie after 1 s
     prepared = prepare(scenario, [{}])

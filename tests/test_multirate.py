@@ -228,7 +228,7 @@ def test_bench_times_the_multirate_kernel_against_every_component_at_every_tick(
     b = cosim.bench(cosim.load_scenario(SHIPPED), steps=500)
     assert b["loop"] == "kernel" and b["steps_per_tick"] == {"column": 1.0, "ecu": 0.5, "tire": 1.0}
     assert b["single_rate_us"] > 0 and b["master_us"] > 0
-    from cosim.benchmark import format_bench
+    from cosim.apps.benchmark import format_bench
     assert "multi-rate: " in format_bench(b) and "with every component stepped every tick (kernel): ratio" in \
         format_bench(b)
 

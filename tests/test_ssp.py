@@ -22,8 +22,8 @@ from interop_tools import libcosim_ssp as _libcosim, libcosim_ssp_load_code, ssp
 import cosim  # noqa: E402
 from cosim.plan import build_plan  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
-from cosim.ssp_export import export_ssp  # noqa: E402
-from cosim.ssp_import import load_ssp  # noqa: E402
+from cosim.apps.ssp_export import export_ssp  # noqa: E402
+from cosim.apps.ssp_import import load_ssp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"

@@ -18,9 +18,10 @@ from lxml import etree
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
 from cosim_testkit import REPO  # noqa: E402
 
-import cosim.cli  # noqa: E402
-from cosim import loaded, ssp_import  # noqa: E402
-from cosim.ssp_import import load_ssp  # noqa: E402
+import cosim.apps.cli  # noqa: E402
+from cosim import loaded  # noqa: E402
+from cosim.apps import ssp_import  # noqa: E402
+from cosim.apps.ssp_import import load_ssp  # noqa: E402
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -135,7 +136,7 @@ def cli(*argv):
     handling escapes and fails the test (that is a traceback)."""
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = cosim.cli.main([str(a) for a in argv])
+        code = cosim.apps.cli.main([str(a) for a in argv])
     return code, err.getvalue()
 
 
@@ -383,7 +384,7 @@ def test_generated_archives_exit_0_1_or_2_without_traceback_leftovers_or_reads_o
     _check_generated(fmus, bait, tmp_path, SSD, ssd_edits, ssv_edits, raw, zips, command)
 
 
-# the same archive with the master settings cosim's export writes (cosim.ssp_export), whose values are mutated too
+# the same archive with the master settings cosim's export writes (cosim.apps.ssp_export), whose values are mutated too
 MASTER_NS = "urn:eps-cosim:ssp-master:1"
 SSD_MASTER = SSD.replace('<ssd:DefaultExperiment startTime="0.0" stopTime="0.05"/>', f"""\
 <ssd:DefaultExperiment startTime="0.0" stopTime="0.05">

@@ -19,8 +19,9 @@ import cosim  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
 from cosim.master import simulate  # noqa: E402
 from cosim.plan import build_plan  # noqa: E402
-from cosim.ssp_export import ANNOTATION, NS, export_ssp  # noqa: E402
-from cosim.ssp_import import load_ssp  # noqa: E402
+from cosim.apps.ssp_annotation import ANNOTATION, NS  # noqa: E402
+from cosim.apps.ssp_export import export_ssp  # noqa: E402
+from cosim.apps.ssp_import import load_ssp  # noqa: E402
 
 SCENARIOS = ROOT / "cosim" / "scenarios"
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import analysis
-from .errors import ScenarioError
+from .. import analysis
+from ..errors import ScenarioError
 
-DEFAULT_SPEC = Path(__file__).with_name("scenarios") / "report.yaml"
+DEFAULT_SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "report.yaml"
 LINE_STYLES = ("-", "--", ":", "-.")  # panels with ``overlay: true``: curves that may coincide stay apart
 
 

@@ -3,7 +3,7 @@
    resources/signals.txt holds "ROWS COLUMNS" and then ROWS lines "t y_0 ... y_{COLUMNS-1}" with increasing t.
    Output j (value reference j) is y_j at the current time, linear between samples and held beyond the ends; a
    time within SNAP (a fraction of the sample interval) of a sample gives that sample exactly.
-   The modelDescription (written by cosim.ssp_export) declares the outputs; the binary is the same for every table. */
+   The modelDescription (written by cosim.apps.ssp_export) declares the outputs; the binary is the same for every table. */
 #include <ctype.h>
 #include <stdio.h>
 #include <stdlib.h>

@@ -8,12 +8,12 @@ export_ssp(plan, out) writes out (.ssp, a zip):
   resources/<component>.ssv   one parameter set per component: its parameters and start values, the design
                               hook's output included, and the inputs held constant by `constant` signals
   resources/signals.fmu       the other input signals, sampled at every macro step into a generic table
-                              FMU (cosim/signal_source.c, linear between samples); absent when not needed
+                              FMU (cosim/apps/signal_source.c, linear between samples); absent when not needed
   resources/export.log        what was exported and what SSP 1.0 cannot say (timed events)
 The SSD is validated against the SSP 1.0 schema shipped with fmpy before the archive is written.
 
 What SSP 1.0 has no place for, but this master needs to reproduce the run, goes into an annotation of ours on the
-DefaultExperiment (type ANNOTATION, namespace NS['cosim']; cosim.ssp_import applies it): the algorithm, run.step,
+DefaultExperiment (type ANNOTATION, namespace NS['cosim']; cosim.apps.ssp_import applies it): the algorithm, run.step,
 output interval, abort bound, input derivatives, initialization, iterated loops and step control, the recorded
 variables, and per component its order, its own step, its exchange and its sampling parameter. The signal source
 is ordered last, so that its values reach the receivers in the tick they do in the scenario's run. A sampling
@@ -30,35 +30,20 @@ import tempfile
 import uuid
 import zipfile
 from pathlib import Path
-from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
+from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
 import numpy as np
 
-from .errors import ScenarioError
-from .fmu import type_family
-from .units import BASE_NAMES, resolve
+from ..errors import ScenarioError
+from ..fmu import type_family
+from ..units import BASE_NAMES, resolve
+from .ssp_annotation import ANNOTATION, SSP_TYPE, number, qualified, write_annotation
 
-NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "cosim": "urn:eps-cosim:ssp-master:1"}
-for _prefix, _uri in NS.items():
-    register_namespace(_prefix, _uri)
-ANNOTATION = "org.eps-cosim.master"     # ssc:Annotation type of the master settings (reverse domain notation)
 JACOBI_CHECK_SECONDS = 1.0              # simulated time of the export's Jacobi check
 JACOBI_GROWTH = 10.0                    # a column this many times larger than in the scenario's own run: diverged
 SOURCE_NAME = "signals"                 # element name and FMU file stem of the generated signal source
 SOURCE_C = Path(__file__).resolve().parent / "signal_source.c"
-SSP_TYPE = {"float": "Real", "int": "Integer", "bool": "Boolean", "string": "String", "enum": "Enumeration"}
 ZIP_DATE = (2020, 1, 1, 0, 0, 0)
-
-
-def _q(prefix, tag):
-    return f"{{{NS[prefix]}}}{tag}"
-
-
-def _number(x):
-    return repr(float(x))
 
 
 def _xml(root):
@@ -77,16 +62,16 @@ def _ssv_value(comp, var, value):
     if family == "bool":
         return "Boolean", "true" if value else "false"
     if family == "float":
-        return "Real", _number(value)
+        return "Real", number(value)
     return SSP_TYPE[family], str(value)
 
 
 def _parameter_set(name, values):
     """An .ssv document: values is [(variable, SSV type, value text)]."""
-    root = Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": name})
-    params = SubElement(root, _q("ssv", "Parameters"))
+    root = Element(qualified("ssv", "ParameterSet"), {"version": "1.0", "name": name})
+    params = SubElement(root, qualified("ssv", "Parameters"))
     for var, kind, text in values:
-        SubElement(SubElement(params, _q("ssv", "Parameter"), {"name": var}), _q("ssv", kind), {"value": text})
+        SubElement(SubElement(params, qualified("ssv", "Parameter"), {"name": var}), qualified("ssv", kind), {"value": text})
     return _xml(root)
 
 
@@ -116,9 +101,9 @@ def _unit_element(parent, name, unit, unit_tag="Unit", base_tag="BaseUnit"):
     """A unit definition in SI base units (FMI UnitDefinitions and SSP Units have the same shape)."""
     attrs = {b: str(e) for b, e in zip(BASE_NAMES, unit.exponents) if e}
     if unit.factor != 1.0:
-        attrs["factor"] = _number(unit.factor)
+        attrs["factor"] = number(unit.factor)
     if unit.offset != 0.0:
-        attrs["offset"] = _number(unit.offset)
+        attrs["offset"] = number(unit.offset)
     SubElement(SubElement(parent, unit_tag, {"name": name}), base_tag, attrs)
 
 
@@ -141,8 +126,8 @@ def _source_fmu(outputs, table, start, stop, step, directory):
         defs = SubElement(root, "UnitDefinitions")
         for name, unit in units.items():
             _unit_element(defs, name, unit)
-    SubElement(root, "DefaultExperiment", {"startTime": _number(start), "stopTime": _number(stop),
-                                           "stepSize": _number(step)})
+    SubElement(root, "DefaultExperiment", {"startTime": number(start), "stopTime": number(stop),
+                                           "stepSize": number(step)})
     mv = SubElement(root, "ModelVariables")
     for vr, (name, unit, _, description) in enumerate(outputs):
         sv = SubElement(mv, "ScalarVariable", {"name": name, "valueReference": str(vr), "description": description,
@@ -174,11 +159,11 @@ def _source_fmu(outputs, table, start, stop, step, directory):
 
 def _connector(parent, name, kind, family, unit=None, enum_type=None):
     attrs = {"name": name, "kind": kind}
-    c = SubElement(parent, _q("ssd", "Connector"), attrs)
+    c = SubElement(parent, qualified("ssd", "Connector"), attrs)
     type_attrs = {"unit": unit} if unit and family == "float" else {}
     if family == "enum":
         type_attrs = {"name": enum_type}
-    SubElement(c, _q("ssc", SSP_TYPE[family]), type_attrs)
+    SubElement(c, qualified("ssc", SSP_TYPE[family]), type_attrs)
 
 
 def validate_ssd(xml_bytes):
@@ -245,58 +230,13 @@ def _check_out(out):
         raise ScenarioError("--out", f"cannot write {out}: {parent} is not writable")
 
 
-def _annotation(plan, source):
-    """The ssd:Annotations element carrying the master settings (see the module); source: the signal source's
-    element name, or None."""
-    run = plan.scenario.data.get("run", {})
-    attrs = {"algorithm": plan.algorithm, "step": _number(plan.run_step),
-             "outputInterval": _number(run.get("output_interval", plan.run_step))}
-    if plan.abort_above is not None:
-        attrs["abortAbove"] = _number(plan.abort_above)
-    if plan.input_derivative_order:
-        attrs["inputDerivatives"] = str(plan.input_derivative_order)
-    for key, name in (("init_iterations", "initIterations"), ("init_tolerance", "initTolerance")):
-        if key in run:
-            attrs[name] = repr(run[key])
-    annotations = Element(_q("ssd", "Annotations"))
-    master = SubElement(SubElement(annotations, _q("ssc", "Annotation"), {"type": ANNOTATION}),
-                        _q("cosim", "Master"), attrs)
-    order = [n for n in plan.order if n in plan.components] + ([source] if source else [])
-    for i, name in enumerate(order):
-        entry = {"name": name, "order": str(i)}
-        comp = plan.components.get(name)
-        if comp is not None:
-            if comp.step is not None or plan.schedule is not None:
-                entry["step"] = _number(plan.step * (plan.schedule.spans[name] if plan.schedule else 1))
-            if comp.exchange:
-                entry["exchange"] = comp.exchange
-            if name in plan.sampling:
-                entry["samplingParameter"] = plan.sampling[name]
-        elif plan.schedule is not None:   # the signal source: every tick, as the scenario's signals
-            entry["step"] = _number(plan.step)
-        SubElement(master, _q("cosim", "Component"), entry)
-    for key, name, fields in (("iterate_loops", "IterateLoops", (("tolerance", "tolerance"),
-                                                                  ("max_iterations", "maxIterations"),
-                                                                  ("scheme", "scheme"))),
-                              ("step_control", "StepControl", (("tolerance", "tolerance"), ("min_step", "minStep"),
-                                                               ("max_step", "maxStep")))):
-        if key in run:
-            SubElement(master, _q("cosim", name), {attr: (str(run[key][k]) if isinstance(run[key][k], str)
-                                                          else repr(run[key][k]))
-                                                   for k, attr in fields if k in run[key]})
-    outputs = SubElement(master, _q("cosim", "Outputs"))
-    for _, c, v in plan.outputs:
-        SubElement(outputs, _q("cosim", "Output"), {"name": f"{c}.{v}"})
-    return annotations
-
-
 def _short_run(scenario, seconds, changes):
     """A Result of `scenario` cut to its first `seconds`, with the run keys in `changes` (None deletes one), or
     None when such a plan cannot be built."""
     import copy
-    from . import master
-    from .plan import build_plan
-    from .scenario import from_dict
+    from .. import master
+    from ..plan import build_plan
+    from ..scenario import from_dict
     data = copy.deepcopy(scenario.data)
     run = data.setdefault("run", {})
     start = run.get("start", 0.0)
@@ -356,36 +296,22 @@ def jacobi_check(plan, seconds=JACOBI_CHECK_SECONDS):
             f"its annotation ({plan.algorithm})")
 
 
-def export_ssp(plan, out, check_jacobi=True):
-    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines). The archive is
-    written beside `out` and renamed onto it, so a failed export leaves no half archive. check_jacobi: run the
-    short Jacobi check (jacobi_check) and log its warning."""
-    out = Path(out)
-    _refuse_what_ssp_cannot_say(plan)
-    _check_out(out)
-    scenario = plan.scenario
-    log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
-           f"step {plan.run_step:g} s ({plan.algorithm}; the SSP leaves the master algorithm to the tool, our "
-           f"annotation {ANNOTATION} records it)"]
-    held, sampled, ticks, columns = _signals(plan, log)
-
-    units = {}
-    root = Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": scenario.name})
-    system = SubElement(root, _q("ssd", "System"), {"name": scenario.name})
-    elements = SubElement(system, _q("ssd", "Elements"))
+def _component_elements(plan, elements, held, sampled, log):
+    """One ssd:Component per FMU, with its connectors and parameter binding. Returns (files {arcname: FMU path},
+    parameter sets {arcname: .ssv bytes}, enumerations {type: items}, units {name: definition})."""
     connected_in = {l.to for l in plan.links if l.source}
     connected_out = {l.source for l in plan.links if l.source}
     connected_out |= {(c, v) for _, c, v in plan.outputs
                       if plan.components[c].info.variables[v].causality == "output"}   # recorded outputs too
-    files, parameter_sets, enumerations = {}, {}, {}
+    files, parameter_sets, enumerations, units = {}, {}, {}, {}
     for name, comp in plan.components.items():
         source = f"resources/{comp.path.name}"
         if source in files and files[source] != comp.path:
             source = f"resources/{name}_{comp.path.name}"
         files[source] = comp.path
-        element = SubElement(elements, _q("ssd", "Component"),
+        element = SubElement(elements, qualified("ssd", "Component"),
                              {"name": name, "type": "application/x-fmu-sharedlibrary", "source": source})
-        connectors = SubElement(element, _q("ssd", "Connectors"))
+        connectors = SubElement(element, qualified("ssd", "Connectors"))
         values = dict(comp.start)
         values.update(comp.parameters)
         if name in plan.sampling:   # derived from the exchange: another tool gets the FMU's default
@@ -423,91 +349,131 @@ def export_ssp(plan, out, check_jacobi=True):
                            f"left out of resources/{name}.ssv")
         if values:
             ssv = f"resources/{name}.ssv"
-            parameter_sets[ssv] = _parameter_set(scenario.name, [(v, *_ssv_value(comp, v, x)) for v, x in values.items()])
-            bindings = SubElement(element, _q("ssd", "ParameterBindings"))
-            SubElement(bindings, _q("ssd", "ParameterBinding"), {"source": ssv})
+            parameter_sets[ssv] = _parameter_set(plan.scenario.name,
+                                                 [(v, *_ssv_value(comp, v, x)) for v, x in values.items()])
+            bindings = SubElement(element, qualified("ssd", "ParameterBindings"))
+            SubElement(bindings, qualified("ssd", "ParameterBinding"), {"source": ssv})
         if len(connectors) == 0:
             element.remove(connectors)
     for (c, v), value in held.items():
         log.append(f"{c}.{v}: constant signal {value:g} is a start value in resources/{c}.ssv")
+    return files, parameter_sets, enumerations, units
 
-    connections = SubElement(system, _q("ssd", "Connections"))
+
+def _source_element(plan, elements, connections, sampled, ticks, columns, work, log):
+    """The signal source's ssd:Component and its connections; its FMU is built in `work`. Returns
+    (arcname, FMU path)."""
+    outputs = []
+    source_connectors = Element(qualified("ssd", "Connectors"))
+    for link, spec in sampled:
+        comp = plan.components[link.to[0]]
+        unit = comp.info.unit(link.to[1])
+        label = f"{link.to[0]}_{link.to[1]}"
+        outputs.append((label, unit, resolve(unit, comp.info.units) if unit else None,
+                        f"{link.key}: {spec['type']} signal into {link.to[0]}.{link.to[1]}"))
+        _connector(source_connectors, label, "output", "float", unit)
+        SubElement(connections, qualified("ssd", "Connection"),
+                   {"startElement": SOURCE_NAME, "startConnector": label,
+                    "endElement": link.to[0], "endConnector": link.to[1]})
+        log.append(f"{link.key}: {spec['type']} signal into {link.to[0]}.{link.to[1]} sampled every "
+                   f"{plan.step:g} s in resources/{SOURCE_NAME}.fmu (output '{label}')")
+    table = np.column_stack([ticks] + columns)
+    path = _source_fmu(outputs, table, plan.start, plan.stop, plan.step, work)
+    arcname = f"resources/{SOURCE_NAME}.fmu"
+    element = SubElement(elements, qualified("ssd", "Component"),
+                         {"name": SOURCE_NAME, "type": "application/x-fmu-sharedlibrary", "source": arcname})
+    element.append(source_connectors)
+    return arcname, path
+
+
+def _connection_elements(plan, connections, log):
+    """One ssd:Connection per scenario connection, with a LinearTransformation where the units differ."""
+    for link in plan.links:
+        if link.source is None:
+            continue
+        conn = SubElement(connections, qualified("ssd", "Connection"),
+                          {"startElement": link.source[0], "startConnector": link.source[1],
+                           "endElement": link.to[0], "endConnector": link.to[1]})
+        if link.scale != 1.0 or link.offset != 0.0:
+            SubElement(conn, qualified("ssc", "LinearTransformation"),
+                       {"factor": number(link.scale), "offset": number(link.offset)})
+            log.append(f"{link.key}: {link.source[0]}.{link.source[1]} -> {link.to[0]}.{link.to[1]} converts "
+                       f"units: LinearTransformation factor {link.scale:.12g}, offset {link.offset:.12g}")
+
+
+def _definitions(root, enumerations, units):
+    """The ssd:Enumerations and ssd:Units of the system (the units that have a definition)."""
+    if enumerations:
+        enums = SubElement(root, qualified("ssd", "Enumerations"))
+        for enum_name, items in enumerations.items():
+            en = SubElement(enums, qualified("ssc", "Enumeration"), {"name": enum_name})
+            for item, value in items.items():
+                SubElement(en, qualified("ssc", "Item"), {"name": item, "value": str(value)})
+    defined = {u: d for u, d in units.items() if d is not None}
+    if defined:
+        node = SubElement(root, qualified("ssd", "Units"))
+        for unit_name, unit in defined.items():
+            _unit_element(node, unit_name, unit, qualified("ssc", "Unit"), qualified("ssc", "BaseUnit"))
+
+
+def _write_archive(out, ssd, parameter_sets, files, log):
+    """The zip beside `out`, renamed onto it: a failed write leaves no half archive."""
+    partial = None
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        partial = out.parent / f".{out.name}.tmp-{os.getpid()}"
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", ssd)
+            for arcname, data in parameter_sets.items():
+                zf.writestr(arcname, data)
+            for arcname, path in files.items():
+                zf.write(path, arcname)
+            zf.writestr("resources/export.log", "\n".join(log) + "\n")
+        os.replace(partial, out)
+        partial = None
+    except OSError as e:
+        raise ScenarioError("--out", f"cannot write {out}: {e.strerror or e}") from None
+    finally:
+        if partial is not None and partial.exists():
+            partial.unlink()
+
+
+def export_ssp(plan, out, check_jacobi=True):
+    """Write the SSP archive of a checked Plan to `out`; returns the export log (list of lines). The archive is
+    written beside `out` and renamed onto it, so a failed export leaves no half archive. check_jacobi: run the
+    short Jacobi check (jacobi_check) and log its warning."""
+    out = Path(out)
+    _refuse_what_ssp_cannot_say(plan)
+    _check_out(out)
+    scenario = plan.scenario
+    log = [f"scenario {scenario.name}: {len(plan.components)} components, stop {plan.stop:g} s, "
+           f"step {plan.run_step:g} s ({plan.algorithm}; the SSP leaves the master algorithm to the tool, our "
+           f"annotation {ANNOTATION} records it)"]
+    held, sampled, ticks, columns = _signals(plan, log)
+    root = Element(qualified("ssd", "SystemStructureDescription"), {"version": "1.0", "name": scenario.name})
+    system = SubElement(root, qualified("ssd", "System"), {"name": scenario.name})
+    elements = SubElement(system, qualified("ssd", "Elements"))
+    files, parameter_sets, enumerations, units = _component_elements(plan, elements, held, sampled, log)
+    connections = SubElement(system, qualified("ssd", "Connections"))
     work = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
     try:
         if sampled:
-            outputs = []
-            source_connectors = Element(_q("ssd", "Connectors"))
-            for link, spec in sampled:
-                comp = plan.components[link.to[0]]
-                unit = comp.info.unit(link.to[1])
-                label = f"{link.to[0]}_{link.to[1]}"
-                outputs.append((label, unit, resolve(unit, comp.info.units) if unit else None,
-                                f"{link.key}: {spec['type']} signal into {link.to[0]}.{link.to[1]}"))
-                _connector(source_connectors, label, "output", "float", unit)
-                SubElement(connections, _q("ssd", "Connection"),
-                           {"startElement": SOURCE_NAME, "startConnector": label,
-                            "endElement": link.to[0], "endConnector": link.to[1]})
-                log.append(f"{link.key}: {spec['type']} signal into {link.to[0]}.{link.to[1]} sampled every "
-                           f"{plan.step:g} s in resources/{SOURCE_NAME}.fmu (output '{label}')")
-            table = np.column_stack([ticks] + columns)
-            path = _source_fmu(outputs, table, plan.start, plan.stop, plan.step, work)
-            source_source = f"resources/{SOURCE_NAME}.fmu"
-            files[source_source] = path
-            element = SubElement(elements, _q("ssd", "Component"),
-                                 {"name": SOURCE_NAME, "type": "application/x-fmu-sharedlibrary",
-                                  "source": source_source})
-            element.append(source_connectors)
-        for link in plan.links:
-            if link.source is None:
-                continue
-            conn = SubElement(connections, _q("ssd", "Connection"),
-                              {"startElement": link.source[0], "startConnector": link.source[1],
-                               "endElement": link.to[0], "endConnector": link.to[1]})
-            if link.scale != 1.0 or link.offset != 0.0:
-                SubElement(conn, _q("ssc", "LinearTransformation"),
-                           {"factor": _number(link.scale), "offset": _number(link.offset)})
-                log.append(f"{link.key}: {link.source[0]}.{link.source[1]} -> {link.to[0]}.{link.to[1]} converts "
-                           f"units: LinearTransformation factor {link.scale:.12g}, offset {link.offset:.12g}")
+            arcname, path = _source_element(plan, elements, connections, sampled, ticks, columns, work, log)
+            files[arcname] = path
+        _connection_elements(plan, connections, log)
         if len(connections) == 0:
             system.remove(connections)
-        if enumerations:
-            enums = SubElement(root, _q("ssd", "Enumerations"))
-            for enum_name, items in enumerations.items():
-                en = SubElement(enums, _q("ssc", "Enumeration"), {"name": enum_name})
-                for item, value in items.items():
-                    SubElement(en, _q("ssc", "Item"), {"name": item, "value": str(value)})
-        defined = {u: d for u, d in units.items() if d is not None}
-        if defined:
-            node = SubElement(root, _q("ssd", "Units"))
-            for unit_name, unit in defined.items():
-                _unit_element(node, unit_name, unit, _q("ssc", "Unit"), _q("ssc", "BaseUnit"))
-        experiment = SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": _number(plan.start),
-                                                                       "stopTime": _number(plan.stop)})
-        experiment.append(_annotation(plan, SOURCE_NAME if sampled else None))
+        _definitions(root, enumerations, units)
+        experiment = SubElement(root, qualified("ssd", "DefaultExperiment"), {"startTime": number(plan.start),
+                                                                              "stopTime": number(plan.stop)})
+        experiment.append(write_annotation(plan, SOURCE_NAME if sampled else None))
         ssd = _xml(root)
         validate_ssd(ssd)
         log.append("SystemStructure.ssd validates against the SSP 1.0 schema (fmpy/ssp/schema)")
         warning = jacobi_check(plan) if check_jacobi else None
         if warning:
             log.append(warning)
-        partial = None
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            partial = out.parent / f".{out.name}.tmp-{os.getpid()}"
-            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
-                zf.writestr("SystemStructure.ssd", ssd)
-                for arcname, data in parameter_sets.items():
-                    zf.writestr(arcname, data)
-                for arcname, path in files.items():
-                    zf.write(path, arcname)
-                zf.writestr("resources/export.log", "\n".join(log) + "\n")
-            os.replace(partial, out)
-            partial = None
-        except OSError as e:
-            raise ScenarioError("--out", f"cannot write {out}: {e.strerror or e}") from None
-        finally:
-            if partial is not None and partial.exists():
-                partial.unlink()
+        _write_archive(out, ssd, parameter_sets, files, log)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return log

@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import registry as registries
-from .blocks import SAFE_LOADER, check_block, contract, profiles
-from .errors import ScenarioError
-from .fmu import read_fmu
+from .. import registry as registries
+from ..blocks import SAFE_LOADER, check_block, contract, profiles
+from ..errors import ScenarioError
+from ..fmu import read_fmu
 
 KINDS = ("equivalence", "acceptance")
 
@@ -96,7 +96,7 @@ class Certificate:
 
 def cases_dir(block):
     """<contracts folder of the registry that has the block>/cases/<block>."""
-    from .blocks import owner
+    from ..blocks import owner
     return Path(owner(block, "block").contracts_dir) / "cases" / block
 
 
@@ -175,9 +175,9 @@ def _scenario(case, block, fmu_path, ports, parameters, info, spec):
 
 def run_case(case, block, fmu_path, ports, parameters=None):
     """Run one case on the FMU; a CaseResult."""
-    from .master import simulate
-    from .plan import build_plan
-    from .scenario import from_dict
+    from ..master import simulate
+    from ..plan import build_plan
+    from ..scenario import from_dict
     spec = contract(block, "block")
     result = CaseResult(case.name, case.kind, False, design=case.design, profile=case.profile)
     info = read_fmu(fmu_path, "FMU")
@@ -264,7 +264,7 @@ def certify(block, fmu_path, ports=None, designs=None, parameters=None, runner=N
     ports: contract port -> FMU variable; designs: the designs the FMU implements as configured (run their
     equivalence cases with `parameters` only); parameters: FMU parameters for every case (contract units);
     runner: called as run_case is, to run a case (default run_case; `certify --isolate` runs each out of process)."""
-    from . import coupling
+    from .. import coupling
     spec = contract(block, "block")
     ports, parameters = dict(ports or {}), dict(parameters or {})
     coupling.check_port_map(ports, spec, "--ports")

@@ -10,8 +10,8 @@ import inspect
 import re
 import sys
 
-from . import registry as registries
-from .blocks import load_contracts, profiles
+from .. import registry as registries
+from ..blocks import load_contracts, profiles
 
 
 def _hook_arguments(function_name, python_path):

@@ -7,7 +7,7 @@ silently; Scenario.ssp_notes says how the import chose what the archive leaves o
 units are converted from the FMUs' UnitDefinitions as for any scenario.
 SSP 1.0 has no step size: run.step is the smallest DefaultExperiment stepSize of the FMUs (or --set run.step).
 An archive exported by cosim carries the master settings in an annotation of ours on the DefaultExperiment
-(cosim.ssp_export: algorithm, steps, order, exchange, loops, recorded variables), which is applied, so the import
+(cosim.apps.ssp_export: algorithm, steps, order, exchange, loops, recorded variables), which is applied, so the import
 reproduces the scenario's run; another tool's archive runs with Jacobi, as libcosim, Ecos and fmpy.ssp run it, and
 a warning says so.
 
@@ -28,12 +28,11 @@ from urllib.parse import unquote
 
 from lxml import etree
 
-from .errors import ScenarioError
-from .fmu import read_fmu, type_family
-from .scenario import from_dict
-from .ssp_export import ANNOTATION, NS as EXPORT_NS, SSP_TYPE
+from ..errors import ScenarioError
+from ..fmu import read_fmu, type_family
+from ..scenario import from_dict
+from .ssp_annotation import ANNOTATION, NS, SSP_TYPE, label_of, parse_number, read_annotation, tag_of
 
-NS = {**EXPORT_NS, "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 SSV_TYPE = "application/x-ssp-parameter-set"
 SSD_NAME = "SystemStructure.ssd"
@@ -76,25 +75,14 @@ def remove_unpacked():
         shutil.rmtree(_UNPACKED.pop(), ignore_errors=True)
 
 
-def _tag(element):
-    qname = etree.QName(element)
-    prefix = next((p for p, uri in NS.items() if uri == qname.namespace), qname.namespace)
-    return f"{prefix}:{qname.localname}"
-
-
-def _label(element):
-    name = element.get("name")
-    return _tag(element) + (f" '{name}'" if name else "")
-
-
 def _unread_children(element, where, warnings):
     """Warn about every child element of `element` that the importer does not apply."""
-    allowed = UNDERSTOOD.get(_tag(element), set())
+    allowed = UNDERSTOOD.get(tag_of(element), set())
     for child in element:
         if not isinstance(child.tag, str):
             continue            # comments, processing instructions
-        if _tag(child) not in allowed:
-            warnings.append(f"{where}: {_label(child)} is not supported by the importer and was ignored")
+        if tag_of(child) not in allowed:
+            warnings.append(f"{where}: {label_of(child)} is not supported by the importer and was ignored")
 
 
 # --- the archive ---------------------------------------------------------------------------------------------
@@ -240,13 +228,6 @@ def parse_xml(data, what):
 
 # --- values ----------------------------------------------------------------------------------------------------
 
-def _number(text, key):
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        raise ScenarioError(key, f"'{text}' is not a number") from None
-
-
 def _parameter_values(parameter_set, prefix, where, warnings):
     """{name: (SSV type, value text)} of an ssv:ParameterSet, names with `prefix` stripped."""
     values = {}
@@ -271,8 +252,8 @@ def _parameter_values(parameter_set, prefix, where, warnings):
 
 def _parameter_set(root, what):
     """`root` when it is an ssv:ParameterSet, else an error naming what it is."""
-    if not isinstance(root.tag, str) or _tag(root) != "ssv:ParameterSet":
-        raise ScenarioError(what, f"root element is {_tag(root) if isinstance(root.tag, str) else root.tag}, not "
+    if not isinstance(root.tag, str) or tag_of(root) != "ssv:ParameterSet":
+        raise ScenarioError(what, f"root element is {tag_of(root) if isinstance(root.tag, str) else root.tag}, not "
                                   f"ssv:ParameterSet ({NS['ssv']}): its parameters cannot be applied")
     return root
 
@@ -317,8 +298,8 @@ def _load(archive, unzip, overrides):
     if SSD_NAME not in archive.entries:
         raise ScenarioError(None, f"{archive.name} has no {SSD_NAME}")
     root = parse_xml(archive.read(SSD_NAME, SSD_NAME), SSD_NAME)
-    if _tag(root) != "ssd:SystemStructureDescription":
-        raise ScenarioError(SSD_NAME, f"root element is {_tag(root)}, not ssd:SystemStructureDescription")
+    if tag_of(root) != "ssd:SystemStructureDescription":
+        raise ScenarioError(SSD_NAME, f"root element is {tag_of(root)}, not ssd:SystemStructureDescription")
     warnings = []
     _unread_children(root, SSD_NAME, warnings)
     system = root.find("ssd:System", NS)
@@ -332,8 +313,8 @@ def _load(archive, unzip, overrides):
     for index, element in enumerate(elements if elements is not None else []):
         if not isinstance(element.tag, str):
             continue
-        if _tag(element) != "ssd:Component":
-            warnings.append(f"{where_system}: {_label(element)} is not supported by the importer and was ignored")
+        if tag_of(element) != "ssd:Component":
+            warnings.append(f"{where_system}: {label_of(element)} is not supported by the importer and was ignored")
             continue
         name = element.get("name")
         where = f"Component '{name}'"
@@ -395,8 +376,8 @@ def _load(archive, unzip, overrides):
         entry = {"from": f"{ends[0]}.{ends[1]}", "to": f"{ends[2]}.{ends[3]}"}
         lt = c.find("ssc:LinearTransformation", NS)
         if lt is not None:
-            entry["transformation"] = {"factor": _number(lt.get("factor", 1.0), f"{where} LinearTransformation.factor"),
-                                       "offset": _number(lt.get("offset", 0.0), f"{where} LinearTransformation.offset")}
+            entry["transformation"] = {"factor": parse_number(lt.get("factor", 1.0), f"{where} LinearTransformation.factor"),
+                                       "offset": parse_number(lt.get("offset", 0.0), f"{where} LinearTransformation.offset")}
         connections.append(entry)
 
     for name, spec in components.items():
@@ -467,7 +448,7 @@ def _run_settings(root, infos, warnings, notes):
         _unread_children(de, "DefaultExperiment", warnings)
         for attribute, key in (("startTime", "start"), ("stopTime", "stop")):
             if de.get(attribute) is not None:
-                run[key] = _number(de.get(attribute), f"DefaultExperiment.{attribute}")
+                run[key] = parse_number(de.get(attribute), f"DefaultExperiment.{attribute}")
         for annotation in de.findall("ssd:Annotations/ssc:Annotation", NS):
             if annotation.get("type") != ANNOTATION:
                 warnings.append(f"DefaultExperiment: Annotation of type '{annotation.get('type')}' is not "
@@ -477,99 +458,21 @@ def _run_settings(root, infos, warnings, notes):
             else:
                 master = annotation
     if master is not None:
-        extras = _master(master, run, infos, warnings)
+        extras = read_annotation(master, run, infos, warnings)
     else:
         notes.append(f"{SSD_NAME} has no {ANNOTATION} annotation (not exported by cosim): run with "
                      f"run.algorithm jacobi, as libcosim, Ecos and fmpy.ssp run it (--set run.algorithm=gauss_seidel "
                      f"to change)")
     if "stop" not in run:
-        stops = [_number(e.stopTime, f"Component '{n}' FMU DefaultExperiment.stopTime") for n, e in experiments
+        stops = [parse_number(e.stopTime, f"Component '{n}' FMU DefaultExperiment.stopTime") for n, e in experiments
                  if e.stopTime is not None]
         if stops:
             run["stop"] = min(stops)
             warnings.append(f"no DefaultExperiment stopTime in the SSD: run.stop = {run['stop']:g} from the FMUs")
-    steps = [_number(e.stepSize, f"Component '{n}' FMU DefaultExperiment.stepSize") for n, e in experiments
+    steps = [parse_number(e.stepSize, f"Component '{n}' FMU DefaultExperiment.stepSize") for n, e in experiments
              if e.stepSize is not None]
     if steps and "step" not in run:
         run["step"] = min(steps)
     return run, extras
 
 
-MASTER_RUN = {"algorithm": ("algorithm", ("jacobi", "gauss_seidel")), "step": ("step", float), "outputInterval": ("output_interval", float),
-              "abortAbove": ("abort_above", float), "inputDerivatives": ("input_derivatives", int),
-              "initIterations": ("init_iterations", int), "initTolerance": ("init_tolerance", float)}
-MASTER_PARTS = {"IterateLoops": ("iterate_loops", {"tolerance": ("tolerance", float),
-                                                    "maxIterations": ("max_iterations", int),
-                                                    "scheme": ("scheme", ("auto", "communication_point",
-                                                                          "rollback"))}),
-                "StepControl": ("step_control", {"tolerance": ("tolerance", float), "minStep": ("min_step", float),
-                                                 "maxStep": ("max_step", float)})}
-MASTER_COMPONENT = {"step": ("step", float), "exchange": ("exchange", ("sampled",)),
-                    "samplingParameter": ("sampling_parameter", str)}
-
-
-def _attributes(element, table, where, warnings):
-    """{scenario key: typed value} of the attributes of `element` named in `table` {attribute: (key, type)};
-    an unknown attribute is a warning."""
-    out = {}
-    for attribute, text in element.attrib.items():
-        if attribute not in table:
-            if attribute != "name" and attribute != "order":
-                warnings.append(f"{where}: attribute '{attribute}' is not supported by the importer and was ignored")
-            continue
-        key, kind = table[attribute]
-        if isinstance(kind, tuple):
-            if text not in kind:
-                raise ScenarioError(f"{where}.{attribute}", f"'{text}' is not one of {', '.join(kind)}")
-            out[key] = text
-        elif kind is str:
-            out[key] = text
-        elif kind is int:
-            try:
-                out[key] = int(text)
-            except ValueError:
-                raise ScenarioError(f"{where}.{attribute}", f"'{text}' is not an integer") from None
-        else:
-            out[key] = _number(text, f"{where}.{attribute}")
-    return out
-
-
-def _master(annotation, run, infos, warnings):
-    """Apply our annotation (cosim.ssp_export) to `run`; returns {component: extra scenario keys}. Its values are
-    checked like a scenario's (the schema, then the plan); what it has but the importer does not know is a
-    warning."""
-    where = f"Annotation '{ANNOTATION}'"
-    content = [c for c in annotation if isinstance(c.tag, str)]
-    if len(content) != 1 or _tag(content[0]) != "cosim:Master":
-        raise ScenarioError(where, f"expected one cosim:Master element ({NS['cosim']})")
-    master = content[0]
-    run.update(_attributes(master, MASTER_RUN, f"{where} Master", warnings))
-    extras, order = {}, {}
-    for child in master:
-        if not isinstance(child.tag, str):
-            continue
-        tag = _tag(child)
-        if tag == "cosim:Component":
-            name = child.get("name")
-            key = f"{where} Component '{name}'"
-            if name not in infos:
-                raise ScenarioError(key, f"'{name}' is not a component of the system")
-            extras[name] = _attributes(child, MASTER_COMPONENT, key, warnings)
-            if child.get("order") is not None:
-                try:
-                    order[name] = int(child.get("order"))
-                except ValueError:
-                    raise ScenarioError(f"{key}.order", f"'{child.get('order')}' is not an integer") from None
-        elif tag.startswith("cosim:") and tag[6:] in MASTER_PARTS:
-            key, table = MASTER_PARTS[tag[6:]]
-            run[key] = _attributes(child, table, f"{where} {tag[6:]}", warnings)
-        elif tag == "cosim:Outputs":
-            run["outputs"] = [o.get("name") or "" for o in child if isinstance(o.tag, str) and _tag(o) == "cosim:Output"]
-        else:
-            warnings.append(f"{where}: {_label(child)} is not supported by the importer and was ignored")
-    if order:
-        if sorted(order.values()) != list(range(len(order))):
-            raise ScenarioError(f"{where} Component.order", f"the orders {sorted(order.values())} are not 0 .. "
-                                                            f"{len(order) - 1}, each once")
-        run["order"] = sorted(order, key=order.get)
-    return {name: extra for name, extra in extras.items() if extra}

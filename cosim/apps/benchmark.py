@@ -3,11 +3,11 @@ import copy
 import dataclasses
 import time as clock
 
-from . import kernel
-from .interpolation import with_derivatives
-from .instance import FmiFailure, Instance, failure_text as _failure_text
-from .master import simulate, start
-from .plan import build_plan
+from .. import kernel
+from ..interpolation import with_derivatives
+from ..instance import FmiFailure, Instance, failure_text as _failure_text
+from ..master import simulate, start
+from ..plan import build_plan
 
 
 def bench(scenario, steps=2000):
@@ -47,7 +47,7 @@ def bench(scenario, steps=2000):
 
 def _single_rate(scenario, plan, steps, loop):
     """The multi-rate fields of bench: the same system with every component stepped every tick."""
-    from .errors import ScenarioError
+    from ..errors import ScenarioError
     flat = copy.copy(scenario)
     flat.data = copy.deepcopy(scenario.data)
     for spec in flat.data["components"].values():

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 from .report import call
 
 DIVERGED = float("inf")
@@ -79,7 +79,7 @@ def error(result, signal, reference, ref_signal):
 def measure(spec, repeat=3, say=print):
     """Every row of the table: {option, setting, loop, error, cost, us_per_step, note}; and the baseline's."""
     import cosim
-    from . import kernel
+    from .. import kernel
     folder = spec["_dir"]
     reference = call(spec["reference"]["function"], "reference.function", **(spec["reference"].get("args") or {}))
     ref_signal = spec["reference"]["signal"]
@@ -131,7 +131,7 @@ def vs_fmpy(path, overrides=None, repeat=3, say=print):
     largest difference of their recorded values relative to each variable's largest magnitude."""
     import cosim
     from fmpy import simulate_fmu
-    from . import loaded
+    from .. import loaded
     overrides = dict(overrides or {})
     plan = cosim.validate(cosim.load_scenario(path, overrides))
     if len(plan.components) != 1 or not plan.me_order:
