@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 import cosim.apps.cli
 from cosim.scenario import schema
 
-SCENARIOS = Path(cosim.apps.cli.__file__).resolve().parent / "scenarios"
+SCENARIOS = Path(cosim.apps.cli.__file__).resolve().parents[1] / "scenarios"
 SHIPPED = sorted(p for p in SCENARIOS.glob("*.yaml") if p.name not in ("report.yaml", "accuracy.yaml"))   # specs
 SCHEMA = schema()
 WORK = Path(tempfile.mkdtemp(prefix="cosim-fuzz-"))
