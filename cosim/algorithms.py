@@ -3,10 +3,14 @@
 A slave is anything that sets its inputs from the store, steps, and writes its outputs back into the store
 (an FMU instance through the exchange, or the Model Exchange partition). An algorithm is built once per run
 from the slaves in plan order and the step size; its step(t, recording) advances every slave from t to t + h
-and returns None, or (slave name, FMI function, status) of the first call that failed.
+and returns None, or the cosim.errors.Failure (slave name, FMI function, status, t) of the first call that failed.
 A new algorithm is a new class registered in ALGORITHMS; the loop in cosim.master does not change.
 """
 from dataclasses import dataclass
+
+from .errors import Failure, Status
+
+WARNING = Status.WARNING   # a raw call's status above this fails the step
 
 
 @dataclass
@@ -46,14 +50,14 @@ class FixedSequence:
         recording_ = tuple(c[0] for c in record_calls)
 
         def step(t, recording):
-            """Advance every slave from t; None or (slave, FMI function, status) of the first failed call."""
+            """Advance every slave from t; None or the Failure of the first failed call."""
             functions = recording_ if recording else plain
             for f in functions:
                 status = f(t)
-                if status > 1:
+                if status > WARNING:
                     calls = record_calls if recording else plain_calls
                     _, who, function = calls[functions.index(f)]
-                    return who, function, status
+                    return Failure(who, function, status, t)
             return None
         self.step = step   # a closure: it runs once per communication step
 
@@ -111,7 +115,7 @@ class Scheduled:
         tick = [0]
 
         def step(t, recording):
-            """Run tick n's calls; None or (slave, FMI function, status) of the first failed call."""
+            """Run tick n's calls; None or the Failure of the first failed call."""
             n = tick[0]
             tick[0] = n + 1
             end = n + 1
@@ -123,7 +127,7 @@ class Scheduled:
                     status = f(t0 + (n - back) * h)
                 else:
                     status = f(t)
-                if status > 1:
-                    return who, function, status
+                if status > WARNING:
+                    return Failure(who, function, status, t)
             return None
         self.step = step

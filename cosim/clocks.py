@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 
 
 from .errors import ScenarioError
-from .instance import TERMINATED, FmiFailure
+from .errors import Failure, Status
+from .instance import TERMINATED
 from .scenario import is_multiple
 
 PERIODIC = ("constant", "fixed", "tunable", "changing")
@@ -213,16 +214,16 @@ class Scheduler:
                 interval = given.get(c, c.interval)
                 if c.variability in PERIODIC:
                     if interval is None:
-                        raise FmiFailure(None, f"{unit.name}.{c.name}", 3, t, detail=f"the FMU gave no interval for "
-                                                                                    f"{c.variability} clock {c.name}")
+                        raise Failure(None, f"{unit.name}.{c.name}", Status.ERROR, t,
+                                      message=f"the FMU gave no interval for {c.variability} clock {c.name}")
                     self._periodic(c, interval, c.shift, 0, t)
         self.next = 0
 
     def _periodic(self, c, interval, shift, n, t):
         for what, value in (("interval", interval), ("shift", shift)):
             if not is_multiple(value, self.h) and not (what == "shift" and value == 0.0):
-                raise FmiFailure(None, f"{c.component}.{c.name}", 3, t,
-                                 detail=f"the clock's {what} is {value:g} s, not a whole number of run.step "
+                raise Failure(None, f"{c.component}.{c.name}", Status.ERROR, t,
+                                 message=f"the clock's {what} is {value:g} s, not a whole number of run.step "
                                         f"({self.h:g} s): clocks tick on communication points")
         key = (c.component, c.name)
         self.period[key] = ticks(interval, self.h)
@@ -237,7 +238,7 @@ class Scheduler:
         return nxt
 
     def tick(self, n, t):
-        """Run the clock ticks due at tick n (time t); None, or (component, FMI function, status) of a failure."""
+        """Run the clock ticks due at tick n (time t); None, or the cosim.errors.Failure of a failure."""
         try:
             queue = [self.plan.clocks[key] for key, k in self.due.items() if k == n]
             for key in [key for key, k in self.due.items() if k == n]:
@@ -258,8 +259,8 @@ class Scheduler:
                     pending.discard(name)
                     outcome = self._activate(unit, mine, n, t)
                     if outcome == TERMINATED:
-                        return (name if unit.kind != "model_exchange" else "model_exchange",
-                                "fmi3UpdateDiscreteStates", TERMINATED)
+                        return Failure(name if unit.kind != "model_exchange" else "model_exchange",
+                                       "fmi3UpdateDiscreteStates", TERMINATED, t)
                     triggered += outcome
                 queue = [self.plan.clocks[target] for c in triggered for target in c.triggers]
             for unit in self.units.values():
@@ -267,7 +268,7 @@ class Scheduler:
                     unit.inst.check("fmi3EnterStepMode", unit.inst.raw("fmi3EnterStepMode")(unit.handle), t)
                     unit.in_event_mode = False
                     unit.inst.event_pending = False
-        except FmiFailure as f:
+        except Failure as f:
             return f
         self.next = self._upcoming(n + 1)
         return None
@@ -335,8 +336,8 @@ class Scheduler:
         for c, interval in unit.intervals(t).items():
             if c.variability == "countdown":
                 if not is_multiple(interval, self.h):
-                    raise FmiFailure(None, f"{c.component}.{c.name}", 3, t,
-                                     detail=f"the countdown clock's interval is {interval:g} s, not a whole number of "
+                    raise Failure(None, f"{c.component}.{c.name}", Status.ERROR, t,
+                                     message=f"the countdown clock's interval is {interval:g} s, not a whole number of "
                                             f"run.step ({self.h:g} s): clocks tick on communication points")
                 self.due[(c.component, c.name)] = n + ticks(interval, self.h)
             else:

@@ -14,7 +14,8 @@ from ctypes import POINTER, c_bool, c_char_p, c_double, c_float, c_size_t, c_uin
 
 import numpy as np
 
-from .instance import FmiFailure, access
+from .errors import Failure, Status
+from .instance import access
 from .values import store_of, value_range
 
 STORE_IDS = {"float": 0, "wide": 1, "object": 2}
@@ -86,7 +87,7 @@ class Inputs:
 
 
 def out_of_range(name, values, inputs, t):
-    """FmiFailure naming the first value that the input's type cannot take (NaN, outside its range)."""
+    """cosim.errors.Failure naming the first value that the input's type cannot take (NaN, outside its range)."""
     lo, hi = inputs.range if inputs.range else (-FLOAT32_MAX, FLOAT32_MAX)
     for i, x in enumerate(values):
         if not lo <= x <= hi:
@@ -94,8 +95,8 @@ def out_of_range(name, values, inputs, t):
             shown = int(x) if x.is_integer() else x
             what = (f"is not a {inputs.kind} value" if x != x else
                     f"is outside the range of {inputs.kind} ({lo:g} .. {hi:g})")
-            return FmiFailure(None, f"{name}: input value reference {inputs.entry_vr[i]}", 3, t,
-                              detail=f"{shown} {what}; the run stops rather than wrap or clip it")
+            return Failure(None, f"{name}: input value reference {inputs.entry_vr[i]}", Status.ERROR, t,
+                              message=f"{shown} {what}; the run stops rather than wrap or clip it")
     return None
 
 
@@ -137,7 +138,7 @@ def make_setter(fn, handle, inputs, store, fmi3, layout=None, name=""):
 
 
 def _check(values, inputs, name, t):
-    """FmiFailure for the first value the input's type cannot take, or None (values already rounded)."""
+    """cosim.errors.Failure for the first value the input's type cannot take, or None (values already rounded)."""
     if inputs.kind == "Float32":
         bad = np.isfinite(values) & (np.abs(values) > FLOAT32_MAX)   # inf and nan stay inf and nan in Float32
     elif inputs.kind == "Boolean":

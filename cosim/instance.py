@@ -1,7 +1,7 @@
 """One FMU instance: loading, instantiation with captured logging, raw FMI calls and the lifecycle.
 
 Instance wraps fmpy's FMU2Slave / FMU3Slave (Co-Simulation) or FMU2Model / FMU3Model (Model Exchange) and exposes
-the raw ctypes FMI functions the exchange and the algorithms call. FmiFailure is what any failed call raises.
+the raw ctypes FMI functions the exchange and the algorithms call. A failed call raises cosim.errors.Failure.
 """
 from collections import deque
 from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_size_t, c_uint, c_void_p, cast
@@ -11,14 +11,12 @@ from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3ScheduledExecution, FMU3Slave
 
 from . import loaded
+from .errors import Failure, Status
 from .fmu import type_family
 
-STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-TERMINATED = 100          # pseudo status: an FMI 3 FMU asked to terminate the simulation
-EARLY_RETURN = 101        # pseudo status: an FMI 3 FMU returned early, which the master does not allow
+# the master's pseudo statuses (cosim.errors.Status), by their short names
+TERMINATED, EARLY_RETURN, TIMED_OUT, CRASHED = Status.TERMINATED, Status.EARLY_RETURN, Status.TIMED_OUT, Status.CRASHED
 FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3   # fmi2StatusKind
-TIMED_OUT = 102           # pseudo status: an isolated FMU did not answer by the deadline; its process was killed
-CRASHED = 103             # pseudo status: the process of an isolated FMU died during the call
 FREE_AFTER_FATAL = False  # see Instance.close
 
 FMI2_ACCESS = {"float": ("Real", c_double), "int": ("Integer", c_int), "enum": ("Integer", c_int),
@@ -30,14 +28,7 @@ FMI3_ACCESS = {"Float64": ("Float64", c_double), "Float32": ("Float32", c_float)
                "String": ("String", c_char_p), "Binary": ("Binary", c_void_p), "Clock": ("Clock", c_bool)}
 
 
-class FmiFailure(Exception):
-    """An FMI call returned discard, error or fatal (or fmpy raised while loading/instantiating).
-
-    instance None: a failure of the master's own (function names the part, detail the reason)."""
-
-    def __init__(self, instance, function, status, time=None, detail=None):
-        self.instance, self.function, self.status, self.time, self.detail = instance, function, status, time, detail
-        super().__init__(function)
+FmiFailure = Failure   # the former name of cosim.errors.Failure, kept for importers
 
 
 def access(info, var):
@@ -83,7 +74,7 @@ class Instance:
                 try:
                     self.fmu = IsolatedFmu(self, self.unzip, stop)
                 except WorkerLost as lost:
-                    raise FmiFailure(self, "load", lost.status, detail=lost.detail) from None
+                    raise Failure(self.name, "load", lost.status, message=lost.detail, instance=self) from None
                 return
             if self.model_exchange:
                 cls, identifier = (FMU2Model, FMU3Model)[self.version - 2], md.modelExchange.modelIdentifier
@@ -93,10 +84,10 @@ class Instance:
                 cls, identifier = (FMU2Slave, FMU3Slave)[self.version - 2], md.coSimulation.modelIdentifier
             self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=identifier,
                            instanceName=component.name)
-        except FmiFailure:
+        except Failure:
             raise
         except Exception as e:
-            raise FmiFailure(self, "load", 3, detail=str(e)) from None
+            raise Failure(self.name, "load", Status.ERROR, message=str(e), instance=self) from None
 
     # logging ---------------------------------------------------------------------------------------------------
     def _record(self, status, category, message):
@@ -125,8 +116,8 @@ class Instance:
                 self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
                                      self._record(status, category, message), **options)
         except Exception as e:
-            status, detail = getattr(e, "status", 3), getattr(e, "detail", None) or str(e)
-            raise FmiFailure(self, f"{self.prefix}Instantiate", status, detail=detail) from None
+            status, detail = getattr(e, "status", Status.ERROR), getattr(e, "detail", None) or str(e)
+            raise Failure(self.name, f"{self.prefix}Instantiate", status, message=detail, instance=self) from None
         self.handle = self.fmu.component
         self.instantiated = True
         self.mode = "instantiated"
@@ -162,14 +153,14 @@ class Instance:
         return getattr(self.fmu.dll, name)
 
     def check(self, function, status, t=None):
-        """Raise FmiFailure for discard/error/fatal."""
-        if status > 1:
-            if status >= 4:
+        """Raise cosim.errors.Failure for discard, error, fatal or a pseudo status."""
+        if status > Status.WARNING:
+            if status >= Status.FATAL:
                 self.dead = True
-            elif status == 3:
+            elif status == Status.ERROR:
                 self.failed = True
             detail = self.fmu.worker.lost.detail if status in (TIMED_OUT, CRASHED) and self.isolated else None
-            failure = FmiFailure(self, function, status, t, detail)
+            failure = Failure(self.name, function, status, t, detail, instance=self)
             if self.failure is None:
                 self.failure = failure
             raise failure
@@ -259,10 +250,10 @@ class Instance:
             status = do(handle, t, size(t), final, a, b, c, d)
             if clocked and event.value:
                 self.event_pending = True
-            if terminate.value and status <= 2:   # an FMU that ends the simulation may also say discard
+            if terminate.value and status <= Status.DISCARD:   # an FMU that ends the simulation may also say discard
                 self.terminated_at = last.value
                 return TERMINATED
-            if early.value and status <= 1:   # instantiated with earlyReturnAllowed false
+            if early.value and status <= Status.WARNING:   # instantiated with earlyReturnAllowed false
                 return EARLY_RETURN
             return status
         return step
@@ -329,14 +320,13 @@ def failure_text(failure, t):
     inst = failure.instance
     when = f" at t = {t:.6g}" if t is not None else ""
     if inst is None:   # not an FMI call: `function` names what failed, `detail` says how
-        return f"{failure.function}{when}: {failure.detail}"
-    status = STATUS[failure.status] if 0 <= failure.status < len(STATUS) else str(failure.status)
-    text = f"{inst.name}: {failure.function} returned {status}{when}"
-    if failure.status in (TIMED_OUT, CRASHED):   # an isolated FMU's process: the detail says what happened
+        return f"{failure.function}{when}: {failure.message}"
+    text = f"{inst.name}: {failure.function} returned {failure.status.text}{when}"
+    if failure.status in (TIMED_OUT, CRASHED):   # an isolated FMU's process: the message says what happened
         verb = "did not return" if failure.status == TIMED_OUT else "crashed"
-        return f"{inst.name}: {failure.function} {verb}{when}: {failure.detail}" + _log_text(inst)
-    if failure.detail:
-        text += f" ({failure.detail})"
+        return f"{inst.name}: {failure.function} {verb}{when}: {failure.message}" + _log_text(inst)
+    if failure.message:
+        text += f" ({failure.message})"
     return text + _log_text(inst)
 
 

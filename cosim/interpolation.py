@@ -39,12 +39,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, Status
 from .exchange import chain
 from .model_exchange import PARTITION
 
 ORDERS = (0, 1, 3)
 HERMITE = 3   # the order whose inputs follow the cubic between both ends of the step
+WARNING = Status.WARNING   # a raw call's status above this fails it
 
 
 def interpolates(component):
@@ -111,7 +112,7 @@ def hermite_derivatives(v0, d0, v1, d1, h):
 
 def with_derivatives(plan, instances, layout, slaves):
     """The slaves with the input derivatives of ``plan.derivative_links`` wired in (the same slaves when there
-    are none); reads the sources' output derivatives at the start time (FmiFailure if that fails). The exchange
+    are none); reads the sources' output derivatives at the start time (cosim.errors.Failure if that fails). The exchange
     is kept as layout.derivatives (the compiled kernel runs from it)."""
     if not plan.derivative_links:
         return slaves
@@ -267,7 +268,7 @@ class DerivativeExchange:
                     inputs, j = entries[i]
                     values[m] = snap[inputs.src[j]] * inputs.scale[j] + inputs.offset[j]
                 status = set_real(handle, value_vr, len(stepped), value_buf)
-                if status > 1:
+                if status > WARNING:
                     return status
             return set_derivatives(handle, vr, n, order, rate_buf)
         return set_rates
@@ -325,7 +326,7 @@ class DerivativeExchange:
                 value_buf[n] = snap.item(int(inputs.src[j])) * float(inputs.scale[j]) + float(inputs.offset[j])
             if valued:
                 status = set_real(handle, value_vr, len(valued), value_buf)
-                if status > 1:
+                if status > WARNING:
                     return status
             return set_derivatives(handle, vr, m, order, buf)
         return set_derivatives_3

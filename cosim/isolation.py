@@ -250,7 +250,7 @@ class _Forwarders:
     """`dll` of an IsolatedFmu: attribute access gives a forwarder with the raw ctypes function's signature.
 
     A DEFERRED call returns ok at once and is sent with the next other call. When one of them fails there, that
-    next call raises the FmiFailure of the deferred one, through the instance's check (the status names the
+    next call raises the cosim.errors.Failure of the deferred one, through the instance's check (the status names the
     deferred function, the time is the last communication point or SetTime the instance was given)."""
 
     def __init__(self, fmu):
@@ -297,7 +297,7 @@ class _Forwarders:
                 return lost.status
             if reply[0] == "deferred":
                 deferred, status = calls[reply[1]][0], reply[2]
-                fmu.instance.check(deferred, status, fmu.time)   # raises FmiFailure
+                fmu.instance.check(deferred, status, fmu.time)   # raises cosim.errors.Failure
             write_back(args, reply[2])
             return reply[1]
         forward.__name__ = name

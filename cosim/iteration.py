@@ -30,8 +30,7 @@ import numpy as np
 
 from . import graph
 from .algorithms import GaussSeidel
-from .errors import ScenarioError
-from .instance import FmiFailure
+from .errors import Failure, ScenarioError, Status
 from .interpolation import cubic
 from .step_control import Snapshot
 
@@ -199,7 +198,7 @@ class PointLoops:
     """The loops solved at the communication point (scheme communication_point): settle(n, t) makes each loop's
     values agree at t, before anyone steps from t, by Newton's method on F(x) = G(x) - x, where G sets the
     members' inputs and reads their outputs in turn from the unknowns x (no doStep, no FMU state). Raises
-    FmiFailure naming the loop when it does not converge."""
+    cosim.errors.Failure naming the loop when it does not converge."""
 
     def __init__(self, plan, slaves, layout):
         spec = plan.iterate_loops
@@ -223,8 +222,8 @@ class PointLoops:
             store[slots] = x
             for f, who, function in calls:
                 status = f(t)
-                if status > 1:
-                    raise FmiFailure(None, f"{who}: {function}", status, t,
+                if status > Status.WARNING:
+                    raise Failure(None, f"{who}: {function}", status, t,
                                      f"returned {status} while {FUNCTION} solved a loop at the communication point")
             stats["evaluations"] += 1
             return store[slots] - x
@@ -241,7 +240,7 @@ class PointLoops:
                     while not size(r, x) <= tol:   # a NaN residual is not converged
                         if iterations == most:
                             worst = int(np.argmax(np.abs(r) / (1.0 + np.abs(x))))
-                            raise FmiFailure(None, FUNCTION, 3, t, (
+                            raise Failure(None, FUNCTION, Status.ERROR, t, (
                                 f"the loop {'; '.join(loop.names)} did not converge at the communication point in "
                                 f"{most} iterations: residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
                                 f"{loop.sources[worst][0]}.{loop.sources[worst][1]}"))
@@ -260,7 +259,7 @@ class PointLoops:
                         x, r = x_new, r_new
                         iterations += 1
                 except np.linalg.LinAlgError:
-                    raise FmiFailure(None, FUNCTION, 3, t, f"the loop {'; '.join(loop.names)} has a singular "
+                    raise Failure(None, FUNCTION, Status.ERROR, t, f"the loop {'; '.join(loop.names)} has a singular "
                                                            f"Jacobian: its unknowns do not determine it") from None
                 stats["iterations"] += iterations
                 stats["most_iterations_at_a_point"] = max(stats["most_iterations_at_a_point"], iterations)
@@ -343,7 +342,7 @@ class IteratedGaussSeidel:
                     again = False
                     if iterations == most:
                         worst = int(np.argmax(relative(r, x)))
-                        raise FmiFailure(None, FUNCTION, 3, t, (
+                        raise Failure(None, FUNCTION, Status.ERROR, t, (
                             f"the loop {'; '.join(spec.names)} did not converge in {most} iterations: "
                             f"residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
                             f"{stats['unknowns'][worst]}"))
@@ -364,7 +363,7 @@ class IteratedGaussSeidel:
             except Failed as f:
                 return f.args[0]
             except np.linalg.LinAlgError:
-                raise FmiFailure(None, FUNCTION, 3, t, f"the loop {'; '.join(spec.names)} has a singular "
+                raise Failure(None, FUNCTION, Status.ERROR, t, f"the loop {'; '.join(spec.names)} has a singular "
                                                        f"Jacobian: its unknowns do not determine it") from None
             stats["steps"] += 1
             stats["iterations"] += iterations

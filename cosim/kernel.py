@@ -23,11 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from .compiled import BUILD_DIR, Library
-from .instance import TERMINATED, FmiFailure, access
+from .errors import Failure
+from .instance import TERMINATED, access
 from .model_exchange import PARTITION
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
-from .observers import FINITE, LIMIT, Progress
-from .stopping import STOPPED
+from .observers import FINITE, AboveLimit, Progress
+from .stopping import Stopped
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
 LIBRARY_NAME = "libcosim_kernel.so"
@@ -336,13 +337,15 @@ class CompiledLoop:
             s.n_wired = sum(1 for v in variables if v in layout.connected[name])
             s.out_vr, s.out_first = vr.ctypes.data, layout.slot[(name, variables[0])]
 
-    def _failure(self):
-        """(component, FMI function, status) of the kernel's failed call."""
+    def _failure(self, n):
+        """The cosim.errors.Failure of the kernel's failed call (fail_slave, fail_call, fail_status) in the step
+        from tick n."""
         p = self.p
-        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or an FmiFailure
+        t = self.plan.start + n * self.plan.step
+        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or a Failure
             try:
-                return PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status))
-            except FmiFailure as f:
+                return Failure(PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status)), t)
+            except Failure as f:
                 return f
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
@@ -353,10 +356,10 @@ class CompiledLoop:
             names = self.layout.derivatives.call_names(inst.name, self.layout.names[(inst.name, "set")],
                                                        self.layout.names[(inst.name, "get")])
             function = names[0] if call == "set" else names[1]
-        return inst.name, function, int(p.fail_status)
+        return Failure(inst.name, function, int(p.fail_status), t)
 
     def __call__(self, progress=None, stop=None):
-        """Run the loop; returns (steps done, None or (component, function, status)) as cosim.master._loop.
+        """Run the loop; returns (steps done, None or how it ended) as cosim.master._loop.
         stop: a cosim.stopping.StopRequest, looked at between kernel calls (at most SEGMENT ticks apart)."""
         plan, layout, p, lib = self.plan, self.layout, self.p, library()
         t0, h, steps = plan.start, plan.step, plan.steps
@@ -389,13 +392,13 @@ class CompiledLoop:
                 if outcome == RUN_DONE:
                     break
                 if outcome == FMI_FAILED:
-                    return n, self._failure()
+                    return n, self._failure(n)
                 if outcome == ABORTED:
-                    return n, (LIMIT, int(p.fail_column), None)
+                    return n, AboveLimit(int(p.fail_column))
                 if n - 1 == ticker.next:
                     ticker.at((n - 1) / steps, t0 + (n - 1) * h)
                 if stop is not None and stop.reason is not None:
-                    return n, (STOPPED, stop.reason, None)
+                    return n, Stopped(stop.reason)
         finally:
             self.recorder.row = p.row
         if progress:

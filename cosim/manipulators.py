@@ -1,7 +1,7 @@
 """Manipulators: what changes inputs and parameters during a run (timed events, input signals)."""
 import numpy as np
 
-from .instance import FmiFailure
+from .errors import Failure
 
 SIGNAL_CHUNK = 4096       # input signals are evaluated for this many ticks at a time
 
@@ -54,14 +54,14 @@ class TimedEvents:
         self.next = self.events[0].tick if self.events else -1   # the loop compares n with this
 
     def apply(self, n):
-        """Apply every event due at tick n; None or (component, FMI function, status) of a failed set."""
+        """Apply every event due at tick n; None or the cosim.errors.Failure of a failed set."""
         while n == self.next:
             e = self.events[self.index]
             if e.kind == "parameter":
                 try:
                     self.instances[e.component].set_values({e.variable: e.value}, self.plan.start + n * self.plan.step)
-                except FmiFailure as f:
-                    return e.component, f.function, f.status
+                except Failure as f:
+                    return f
             else:
                 self.layout.override_input(e.component, e.variable, e.value)
             self.index += 1

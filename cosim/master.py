@@ -11,17 +11,18 @@ import time as clock
 import numpy as np
 
 from .algorithms import ALGORITHMS, Scheduled, fmu_slave
+from .errors import Failure, Status
 from .exchange import Layout
-from .instance import EARLY_RETURN, TERMINATED, FmiFailure, Instance, failure_text
+from .instance import FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
 from .interpolation import with_derivatives
 from .manipulators import Signals, TimedEvents, signals_into_store
 from .model_exchange import PARTITION, Partition
-from .observers import LIMIT, AbortCheck, Progress, Recorder, metrics
+from .observers import AbortCheck, AboveLimit, Progress, Recorder, metrics
 from .clocks import make_scheduler
 from .pacing import make_pacer
 from .results import Result
-from .stopping import STOPPED, StopRequest
+from .stopping import StopRequest, Stopped
 from . import iteration, step_control
 
 __all__ = ["simulate", "FmiFailure", "Instance"]
@@ -124,13 +125,13 @@ def _simulate(plan, progress, stop):
         ended = _ended(failure, plan, by_name, partition, t_now, size)
         if ended is not None:   # an FMU ended the simulation: a normal end, with the row at that time
             _end_row(ended, by_name, partition, layout, recorder)
-            who = partition.terminated_by if failure[0] == PARTITION else failure[0]
+            who = partition.terminated_by if failure.slave == PARTITION else failure.slave
             status, error = "terminated", f"{who}: the FMU asked to terminate at t = {ended:.6g}"
             simulated = ended - plan.start
             steps_done += 1   # the step it ended in was taken
         elif failure is not None:
             status, error = _failure(failure, plan, by_name, recorder, columns, t_now, stop)
-    except FmiFailure as f:
+    except Failure as f:
         status, error = "failed", failure_text(f, f.time)
     finally:
         getattr(algorithm, "close", lambda: None)()   # frees saved FMU states before the instances
@@ -142,7 +143,7 @@ def _simulate(plan, progress, stop):
 
 def start(plan, instances):
     """Instantiate `instances`, set parameters and start values and initialize them; (layout, recorder, warning
-    text of an unsettled initialization or None). Raises FmiFailure."""
+    text of an unsettled initialization or None). Raises cosim.errors.Failure."""
     for inst in instances:
         inst.instantiate()
         values = dict(inst.component.start)
@@ -184,12 +185,12 @@ def _partition(plan, instances, layout):
 def _ended(failure, plan, instances, partition, t_now, size):
     """The time at which an FMU ended the simulation in the step from t_now (FMI 3 terminateSimulation, FMI 2
     fmi2Terminated after a discard, Model Exchange terminateSimulation), or None."""
-    if failure is None or isinstance(failure, FmiFailure) or failure[0] == LIMIT:
+    if not _raw(failure):
         return None
-    who, function, code = failure
+    who = failure.slave
     if who == PARTITION:
-        return partition.terminated_at if code == TERMINATED else None
-    if code == TERMINATED or code == 2 and function.endswith("DoStep"):
+        return partition.terminated_at if failure.status == Status.TERMINATED else None
+    if failure.status == Status.TERMINATED or failure.discarded_step():
         h = size[0] if isinstance(size, list) else plan.step
         if plan.schedule is not None:   # its own step, which began `back` ticks before t_now
             span = plan.schedule.spans[who]
@@ -209,23 +210,30 @@ def _end_row(t, instances, partition, layout, recorder):
     recorder.record_at(t)
 
 
+def _raw(failure):
+    """True for the Failure of a raw call's status, as the algorithms and the kernel give it: a slave's name and no
+    instance yet (the instance's check makes the full one, with its log); False for a loop's other ends."""
+    return isinstance(failure, Failure) and failure.instance is None and failure.slave is not None
+
+
 def _failure(failure, plan, instances, recorder, columns, t_now, stop):
-    """(status, error text) of a loop that stopped on `failure`: (who, function, status) or an FmiFailure."""
-    if isinstance(failure, FmiFailure):
-        return "failed", failure_text(failure, failure.time)
-    who, function, code = failure
-    if who == STOPPED:
-        return function, stop.message(t_now)
-    if who == LIMIT:
+    """(status, error text) of a loop that stopped on `failure`: a cosim.errors.Failure, Stopped or AboveLimit."""
+    if isinstance(failure, Stopped):
+        return failure.reason, stop.message(t_now)
+    if isinstance(failure, AboveLimit):
         row = recorder.rows[recorder.row - 1]
-        return "failed", AbortCheck(plan.abort_above).message(columns[function], row[1 + function], row[0])
-    if code == EARLY_RETURN:
+        j = failure.column
+        return "failed", AbortCheck(plan.abort_above).message(columns[j], row[1 + j], row[0])
+    if not _raw(failure):
+        return "failed", failure_text(failure, failure.time)
+    who = failure.slave
+    if failure.status == Status.EARLY_RETURN:
         return "failed", (f"{who}: fmi3DoStep returned early (earlyReturn) in the step from t = {t_now:.6g}, "
                           f"although the master instantiated it with earlyReturnAllowed false: the master "
                           f"steps to fixed communication points only")
     try:
-        instances[who].check(function, code, t_now)
-    except FmiFailure as f:
+        instances[who].check(failure.function, failure.status, t_now)
+    except Failure as f:
         return "failed", failure_text(f, t_now)
     return "ok", None
 
@@ -253,13 +261,13 @@ def _initialize(plan, instances, layout):
 
 
 def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None, settle=None):
-    """The stepping loop; returns (steps done, None or (component, function, status) or an FmiFailure).
+    """The stepping loop; returns (steps done, None or how it ended: a cosim.errors.Failure, Stopped or AboveLimit).
 
     pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing).
     clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded.
     stop: a cosim.stopping.StopRequest, looked at before every step.
     settle: optional callable(n, t) solving loops at the communication point t_n before row n is recorded
-    (cosim.iteration.PointLoops); it raises FmiFailure."""
+    (cosim.iteration.PointLoops); it raises cosim.errors.Failure."""
     stop = stop if stop is not None else StopRequest()
     t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
     events = TimedEvents(plan, instances, layout)
@@ -286,7 +294,7 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clo
         if settle is not None:
             try:
                 settle(n, t)
-            except FmiFailure as f:
+            except Failure as f:
                 return n, f
         if n == next_row:
             next_row = record(n, t)
@@ -296,10 +304,10 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clo
         if n == steps:
             break
         if stop.reason is not None:
-            return n, (STOPPED, stop.reason, None)
+            return n, Stopped(stop.reason)
         try:
             failure = step(t, n + 1 == next_row)
-        except FmiFailure as f:       # raised inside the Model Exchange partition
+        except Failure as f:       # raised inside the Model Exchange partition
             failure = f
         if failure:
             return n, failure

@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from .compiled import BUILD_DIR, Library
-from .instance import FmiFailure
+from .errors import Failure, Status
 
 SOURCE = Path(__file__).resolve().parent / "me_kernel.c"
 LIBRARY_NAME = "libcosim_me.so"
 STAMP = "ME_SOURCE_HASH"
 PARTITION = "model_exchange"     # cosim.model_exchange.PARTITION (not imported: that module imports this one)
-TERMINATED = 100                 # cosim.instance.TERMINATED
-STEP_OK, STEP_FAILED = 0, 3
+TERMINATED = Status.TERMINATED
+STEP_OK, STEP_FAILED = Status.OK, Status.ERROR
 FAILED_CALLBACK, FAILED_LOOP, FAILED_SOLVER = -1, -2, -3
 CALLS = ("time", "set_x", "get_x", "dx", "z", "completed", "set", "get")   # me_kernel.c CALL_*; MeModel._names
 SIGNAL_KINDS = {"constant": 0, "step": 1, "ramp": 2, "sine": 3, "chirp": 4, "driver_profile": 5}
@@ -195,7 +195,7 @@ class CompiledSolver:
     def __init__(self, partition, t, abstol):
         self.partition, self.lib = partition, library()
         self.keep = []
-        self.pending = None          # the FmiFailure of the Python event iteration, called back from C
+        self.pending = None          # the cosim.errors.Failure of the Python event iteration, called back from C
         p = self.p = _Partition()
         models = (_Model * max(len(partition.models), 1))()
         for k, (m, s) in enumerate(zip(partition.models, partition.x_slices)):
@@ -287,24 +287,24 @@ class CompiledSolver:
         simulation, -1 when it failed (the failure is kept)."""
         try:
             return 1 if self.partition._event_iteration(t) else 0
-        except FmiFailure as f:
+        except Failure as f:
             self.pending = f
         except BaseException as e:   # nothing may leave a ctypes callback
-            self.pending = FmiFailure(None, PARTITION, 3, t, detail=f"the event iteration raised {e!r}")
+            self.pending = Failure(None, PARTITION, Status.ERROR, t, message=f"the event iteration raised {e!r}")
         return -1
 
     def failure(self):
-        """The FmiFailure of the C code's last failed call."""
+        """The cosim.errors.Failure of the C code's last failed call."""
         p, partition = self.p, self.partition
         k, t = p.fail_model, p.fail_time
         if k == FAILED_CALLBACK:
             return self.pending
         if k == FAILED_LOOP:
-            return FmiFailure(None, PARTITION, 3, t, detail=(
+            return Failure(None, PARTITION, Status.ERROR, t, message=(
                 f"the connections among the Model Exchange components {', '.join(m.name for m in partition.models)} "
                 f"did not settle in {partition.settings['loop_iterations']} sweeps (an algebraic loop)"))
         if k == FAILED_SOLVER:
-            return FmiFailure(None, PARTITION, 3, t, detail=f"CVode failed: {p.message.decode('utf-8', 'replace')}")
+            return Failure(None, PARTITION, Status.ERROR, t, message=f"CVode failed: {p.message.decode('utf-8', 'replace')}")
         m = partition.models[k]
         call = CALLS[p.fail_call]
         name = partition.layout.names[(m.name, call)] if call in ("set", "get") else m._names[call]
@@ -312,9 +312,9 @@ class CompiledSolver:
             return m.inst.failure
         try:
             m.inst.check(name, int(p.fail_status), t)
-        except FmiFailure as f:
+        except Failure as f:
             return f
-        return FmiFailure(m.inst, name, int(p.fail_status), t)
+        return Failure(m.name, name, int(p.fail_status), t, instance=m.inst)
 
     def outcome(self, status):
         """0 or TERMINATED from a C step's status (terminated_at and terminated_by set); raises the failure."""

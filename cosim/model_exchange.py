@@ -22,7 +22,8 @@ from fmpy.fmi2 import fmi2EventInfo
 
 from . import me_kernel
 from .algorithms import Slave
-from .instance import TERMINATED, FmiFailure
+from .errors import Failure, Status
+from .instance import TERMINATED
 
 PARTITION = "model_exchange"     # the partition's name as a slave in plan.order and in messages
 SOLVERS = ("cvode", "bdf", "lsoda", "radau")
@@ -206,7 +207,7 @@ class Partition:
             after = store[self.loop_slots]
             if sweep and np.all(np.abs(after - before) <= LOOP_TOLERANCE * (1.0 + np.abs(after))):
                 return
-        raise FmiFailure(None, PARTITION, 3, t, detail=f"the connections among the Model Exchange components "
+        raise Failure(None, PARTITION, Status.ERROR, t, message=f"the connections among the Model Exchange components "
                                                        f"{', '.join(m.name for m in self.models)} did not settle in "
                                                        f"{self.settings['loop_iterations']} sweeps (an algebraic loop)")
 
@@ -246,7 +247,7 @@ class Partition:
     def start(self, t):
         """After exitInitializationMode: event iteration, continuous-time mode, the solver at the initial state."""
         if self._event_iteration(t, enter=False):   # FMI 2 and 3 leave initialization in event mode
-            raise FmiFailure(None, PARTITION, 3, t, detail="an FMU asked to terminate in the initial event iteration")
+            raise Failure(None, PARTITION, Status.ERROR, t, message="an FMU asked to terminate in the initial event iteration")
         self.external_before = self.store[self.external].copy()
         self.solver = make_solver(self, t)
         self.compiled = self.solver if isinstance(self.solver, me_kernel.CompiledSolver) else None
@@ -286,8 +287,8 @@ class Partition:
             if not more:
                 break
         else:
-            raise FmiFailure(None, PARTITION, 3, t,
-                             detail=f"the event iteration did not settle in {EVENT_ITERATIONS} iterations")
+            raise Failure(None, PARTITION, Status.ERROR, t,
+                             message=f"the event iteration did not settle in {EVENT_ITERATIONS} iterations")
         if finish is not None:
             finish()
         for m in self.models:
@@ -318,7 +319,7 @@ class Partition:
 
     def step(self, t):
         """Integrate from t to t + h (to the stop time in a shorter last step); 0, or TERMINATED; FMI failures
-        raise FmiFailure."""
+        raise cosim.errors.Failure."""
         t_end = t + self.h if t < self.t_last else self.plan.stop_time
         if len(self.signal_slots):
             self.saved_signals[:] = self.store[self.signal_slots]
@@ -423,7 +424,7 @@ class CVode:
             out = np.ctypeslib.as_array(px, (n,))
             try:
                 out[:partition.nx] = partition.derivatives(self.t, self.x)
-            except FmiFailure as f:
+            except Failure as f:
                 self.failure = self.failure or f
                 out[:] = np.nan
 
@@ -431,7 +432,7 @@ class CVode:
             out = np.ctypeslib.as_array(pz, (n,))
             try:
                 out[:] = partition.indicators(self.t, self.x)
-            except FmiFailure as f:
+            except Failure as f:
                 self.failure = self.failure or f
                 out[:] = np.nan
 
@@ -461,7 +462,7 @@ class CVode:
         except RuntimeError as e:
             if self.failure:
                 raise self.failure from None
-            raise FmiFailure(None, PARTITION, 3, t, detail=f"CVode failed: {e}") from None
+            raise Failure(None, PARTITION, Status.ERROR, t, message=f"CVode failed: {e}") from None
         if self.failure:
             raise self.failure
         root = bool(np.any(roots))   # fmpy's flag > 0 is a root (CV_ROOT_RETURN) or the stop time (CV_TSTOP_RETURN)
@@ -497,7 +498,7 @@ class ScipySolver:
                                      method=self.method, rtol=s["rtol"], atol=self.atol, dense_output=True,
                                      max_step=s.get("max_step") or np.inf)
             if self.segment.status < 0:
-                raise FmiFailure(None, PARTITION, 3, t, detail=f"solve_ivp({self.method}) failed: {self.segment.message}")
+                raise Failure(None, PARTITION, Status.ERROR, t, message=f"solve_ivp({self.method}) failed: {self.segment.message}")
         if t_out >= self.segment.t[-1]:
             self.x = self.segment.y[:, -1].copy()
             t_out = float(self.segment.t[-1])

@@ -1,12 +1,12 @@
 """Observers: what watches a run without changing it (the recorder, the abort check, progress, metrics)."""
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
 from .metrics import compute_metrics
 from .plan import record_rows
 
-LIMIT = "<run.abort_above>"  # pseudo component of a failure: a recorded value left the allowed range
 FINITE = sys.float_info.max  # the bound without run.abort_above: a recorded nan or inf fails the run
 
 
@@ -63,6 +63,13 @@ class Recorder:
         return out
 
 
+@dataclass(frozen=True)
+class AboveLimit:
+    """How a stepping loop ends when a recorded value left the allowed range (AbortCheck): the index of the
+    first offending column, time excluded."""
+    column: int
+
+
 class AbortCheck:
     """The run fails when a recorded value is not finite, or its magnitude exceeds run.abort_above (limit)."""
 
@@ -72,11 +79,11 @@ class AbortCheck:
         np_abs = np.abs
 
         def check(row):
-            """None, or (LIMIT, index of the first offending column (time excluded), None) for a recorded row."""
+            """None, or the AboveLimit of a recorded row."""
             values = np_abs(row[1:])
             if values.max(initial=0.0) <= bound:  # false for nan and inf too
                 return None
-            return LIMIT, int(np.argmax(~(values <= bound))), None
+            return AboveLimit(int(np.argmax(~(values <= bound))))
         self.check = check   # a closure: it runs once per recorded tick
 
     def message(self, column, value, t):

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ScenarioError
-from .instance import FmiFailure
+from .errors import Failure
 from .manipulators import TimedEvents, signals_into_store
 from .observers import AbortCheck, Progress
-from .stopping import STOPPED
+from .stopping import Stopped
 
 SAFETY = 0.9            # aim below the tolerance
 GROW, SHRINK = 2.0, 0.2  # largest growth and shrink factor of the step from one step to the next
@@ -176,14 +176,14 @@ def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None
             if n == steps:
                 break
             if stop is not None and stop.reason is not None:
-                return n, (STOPPED, stop.reason, None), stats
+                return n, Stopped(stop.reason), stats
             bound = min(next_row, events.next if events.next > n else steps, steps) - n
             ticks = min(ticks, bound)
             snapshot.save(t)
             while True:
                 size[0] = ticks * h
                 failure = algorithm.step(t, n + ticks == next_row)
-                if failure and failure[2] == 2 and failure[1].endswith("DoStep") and ticks > control.min_ticks:
+                if failure and failure.discarded_step() and ticks > control.min_ticks:
                     snapshot.restore(t)
                     in_store[0] = n
                     stats["discards_retried"] += 1
@@ -210,7 +210,7 @@ def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None
         if progress:
             progress(1.0, t0 + steps * h)
         return steps, None, stats
-    except FmiFailure as f:
+    except Failure as f:
         return n, f, stats
     finally:
         snapshot.free()

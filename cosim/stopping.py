@@ -14,10 +14,17 @@ ends the process (cosim.cli).
 import signal
 import threading
 import time as clock
+from dataclasses import dataclass
 
-STOPPED = "<stopped>"   # pseudo component of a loop's failure tuple: (STOPPED, reason, None)
 HANG_GRACE = 2.0        # seconds after the timeout before a run that reached no step boundary counts as hung
 MAX_TIMEOUT = 1e7       # seconds (about 116 days): a longer timeout is a mistake, not a limit
+
+
+@dataclass(frozen=True)
+class Stopped:
+    """How a stepping loop ends when the run was asked to stop at a step boundary: reason 'interrupted' or
+    'timeout' (StopRequest.reason)."""
+    reason: str
 
 
 class StopRequest:
