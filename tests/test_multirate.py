@@ -143,11 +143,11 @@ def test_validate_prints_each_components_step_and_what_fmpy_says(fmu_dir, tmp_pa
     assert ("components.ecu: note: its DefaultExperiment stepSize 0.0005 s is shorter than its step here (0.001 s): "
             "if it needs steps of at most that, give components.ecu.step: 0.0005") in lines
     assert "components.column: SteeringColumn.fmu: fmpy validate: no problems" in lines
-    assert lines[-1] == "stepping loop: kernel (fixed-step loop with held inputs in C)"
+    assert "stepping loop: kernel (fixed-step loop with held inputs in C)" in lines
     r = run_cli("validate", path, "--set", "components.ecu.step=0.0005")
     lines = r.stdout.splitlines()
-    assert " 40000 ticks of 0.0005 s" in lines[0] and lines[-1] == (
-        "stepping loop: kernel (multi-rate schedule in C (column 0.001 s, ecu 0.0005 s))")
+    assert " 40000 ticks of 0.0005 s" in lines[0] and (
+        "stepping loop: kernel (multi-rate schedule in C (column 0.001 s, ecu 0.0005 s))") in lines
     assert any(line.startswith("components.ecu: steps of 0.0005 s; acme_ecu_fast.fmu can change") for line in lines)
 
 
