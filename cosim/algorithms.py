@@ -4,7 +4,9 @@ A slave is anything that sets its inputs from the store, steps, and writes its o
 (an FMU instance through the exchange, or the Model Exchange partition). An algorithm is built once per run
 from the slaves in plan order and the step size; its step(t, recording) advances every slave from t to t + h
 and returns None, or the cosim.errors.Failure (slave name, FMI function, status, t) of the first call that failed.
-A new algorithm is a new class registered in ALGORITHMS; the loop in cosim.master does not change.
+A new algorithm is a class with the attributes of FixedSequence, registered with register(); run.algorithm names
+it, and neither the loop in cosim.master nor the plan change. What the rest of the master needs to know about an
+algorithm it asks the class (FixedSequence's attributes), never its name.
 """
 from dataclasses import dataclass
 
@@ -41,7 +43,23 @@ class FixedSequence:
 
     Subclasses define sequence(slaves, get): the (function, slave name, FMI function) calls of one step.
     Steps ending on a recorded tick read every recorded variable; the others read connected sources only.
+
+    The class attributes are what the plan, the exchange and the kernel ask of an algorithm:
+    name: the value of run.algorithm that selects it.
+    reads_previous_point: True when every slave sets its inputs from the outputs of the previous communication
+      point (as Jacobi): the slaves' order is free and a direct-feedthrough loop only delays by one step. False
+      when each slave uses the outputs of those before it in plan order within the step (as Gauss-Seidel): the
+      plan orders the slaves by their connections, refuses an unsolved loop, steps multi-rate components late
+      and interpolates between the two ends of the step.
+    iterable: cosim.iteration may re-run its steps from saved FMU states to solve loops (run.iterate_loops with
+      the rollback scheme, run.input_derivatives: 3), which it does with Gauss-Seidel sweeps.
+    kernel_code: the number the compiled kernel (cosim/kernel.c, its `jacobi` flag) runs it by, or None when the
+      kernel does not implement it (the Python loop runs it, and `validate` says why).
     """
+    name = None
+    reads_previous_point = False
+    iterable = False
+    kernel_code = None
 
     def __init__(self, slaves):
         plain_calls = self.sequence(slaves, lambda s: (s.get, s.name, s.get_name))
@@ -68,6 +86,9 @@ class FixedSequence:
 
 class Jacobi(FixedSequence):
     """All slaves set their inputs from the values of the previous communication point, then all step."""
+    name = "jacobi"
+    reads_previous_point = True
+    kernel_code = 1
 
     @staticmethod
     def sequence(slaves, get):
@@ -77,6 +98,9 @@ class Jacobi(FixedSequence):
 
 class GaussSeidel(FixedSequence):
     """Slaves step one after the other in plan order, each using the outputs of those before it."""
+    name = "gauss_seidel"
+    iterable = True
+    kernel_code = 0
 
     @staticmethod
     def sequence(slaves, get):
@@ -84,7 +108,31 @@ class GaussSeidel(FixedSequence):
                                                  get(s)))
 
 
-ALGORITHMS = {"jacobi": Jacobi, "gauss_seidel": GaussSeidel}
+ALGORITHMS = {}   # run.algorithm -> the class: register()
+
+
+def register(cls):
+    """Register the algorithm class `cls` under cls.name, so that run.algorithm: <name> selects it; returns cls
+    (usable as a class decorator).
+
+    cls is built as cls(slaves) (cosim.algorithms.Slave, in plan order) and gives step(t, recording) -> None or
+    the cosim.errors.Failure of the first failed call; it carries FixedSequence's class attributes (subclassing
+    FixedSequence gives them, and its sequence() is then all there is to write). A name already registered for
+    another class is refused (ValueError)."""
+    name = getattr(cls, "name", None)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{cls!r}: an algorithm needs a name (the value of run.algorithm that selects it)")
+    if ALGORITHMS.get(name, cls) is not cls:
+        raise ValueError(f"run.algorithm {name!r} is {ALGORITHMS[name].__qualname__} already")
+    for attribute in ("reads_previous_point", "iterable", "kernel_code"):
+        if not hasattr(cls, attribute):
+            raise ValueError(f"{cls.__qualname__}: an algorithm says {attribute} (see cosim.algorithms.FixedSequence)")
+    ALGORITHMS[name] = cls
+    return cls
+
+
+register(Jacobi)
+register(GaussSeidel)
 
 
 class Scheduled:

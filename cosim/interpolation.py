@@ -232,7 +232,7 @@ class DerivativeExchange:
         def kind(l):
             if l.signal is not None:
                 return "signal"
-            if plan.algorithm == "gauss_seidel" and \
+            if not plan.algorithm_class.reads_previous_point and \
                     position.get(l.source[0], position.get(PARTITION, -1)) < position[l.to[0]]:
                 return "stepped"   # its source stepped before this instance: value and secant set here
             return "own" if source_has_derivative(plan.components, l) else "last_two"

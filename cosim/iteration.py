@@ -87,8 +87,8 @@ def settings(run, algorithm, components, links, order, interpolated=None):
     if interpolated is not None and scheme == "communication_point":
         raise ScenarioError(f"{key}.scheme", "communication_point does not combine with run.input_derivatives: 3, "
                                              "whose loops are iterated over the step (rollback)")
-    if algorithm != "gauss_seidel" and (interpolated is not None or scheme == "rollback"):
-        raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
+    if not algorithm.iterable and (interpolated is not None or scheme == "rollback"):
+        raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm.name}")
     if run.get("step_control") is not None:
         raise ScenarioError(key, "cannot be combined with run.step_control (yet): use one of them")
     tolerance, max_iterations = float(spec.get("tolerance", 1e-9)), int(spec.get("max_iterations", 20))
@@ -171,8 +171,8 @@ def _split_by_scheme(on_loop, scheme, algorithm, components, order, position, in
             chosen, why = "rollback", "asked for" if scheme == "rollback" else "run.input_derivatives: 3"
         elif scheme == "communication_point":
             chosen, why = "communication_point", "asked for"
-        elif algorithm != "gauss_seidel":
-            chosen, why = "communication_point", f"{algorithm} steps from the communication point"
+        elif not algorithm.iterable:
+            chosen, why = "communication_point", f"{algorithm.name} steps from the communication point"
         elif lacking:
             chosen, why = "communication_point", (f"{lacking[0]} ({components[lacking[0]].path.name}) cannot save its "
                                                   f"state" if lacking[0] in components else f"{lacking[0]} follows it")

@@ -127,8 +127,12 @@ def _exchanged(plan):
 
 def path(plan):
     """('kernel' or 'python', reason): the loop `plan` runs in."""
-    if plan.scenario.data.get("run", {}).get("kernel", True) is False:
+    if not plan.kernel:
         return "python", "run.kernel is false"
+    algorithm = plan.algorithm_class
+    if algorithm.kernel_code is None:
+        return "python", (f"the kernel does not implement run.algorithm {plan.algorithm} ({algorithm.__qualname__}); "
+                          f"it steps in Python")
     if plan.me_order:
         from . import me_kernel
         reason = me_kernel.kernel_reason(plan)
@@ -191,7 +195,7 @@ class CompiledLoop:
             slaves[k].n_read = slaves[k].n_wired = 0
         self.slaves = slaves
         store = layout.store
-        p = _Plan(n_slaves=len(self.order), slaves=slaves, jacobi=int(plan.algorithm == "jacobi"),
+        p = _Plan(n_slaves=len(self.order), slaves=slaves, jacobi=plan.algorithm_class.kernel_code,
                   store=store.ctypes.data, t0=plan.start, h=plan.step, steps=plan.steps, every=plan.every,
                   n_cols=len(layout.rec_src), rec_src=layout.rec_src.ctypes.data,
                   rec_scale=layout.rec_scale.ctypes.data, rec_offset=layout.rec_offset.ctypes.data,

@@ -10,7 +10,7 @@ import time as clock
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, Scheduled, fmu_slave
+from .algorithms import Scheduled, fmu_slave
 from .errors import Failure, Status
 from .exchange import Layout
 from .instance import FmiFailure, Instance, failure_text
@@ -108,7 +108,7 @@ def _simulate(plan, progress, stop):
         elif plan.schedule is not None:
             algorithm = Scheduled(plan, {s.name: s for s in slaves}, layout.group_setters)
         else:
-            algorithm = ALGORITHMS[plan.algorithm](slaves)
+            algorithm = plan.algorithm_class(slaves)
         pacer = make_pacer(plan)
         compiled = compiled_loop(plan, by_name, layout, recorder, partition)   # None: the Python loop runs
         loop0 = clock.perf_counter()

@@ -144,7 +144,7 @@ def plan_reason(plan):
     settings = plan.model_exchange
     if settings["solver"] != "cvode":
         return f"solver {settings['solver']} is scipy's, called from Python"
-    if plan.scenario.data.get("run", {}).get("kernel", True) is False:
+    if not plan.kernel:
         return "run.kernel is false"
     if library() is None:
         return f"the compiled Model Exchange partition is not available ({ME.why_not()})"

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import coupling, graph, interpolation, rates
+from .algorithms import ALGORITHMS
 from . import registry as registries
 from .blocks import built_block_path, contract, owner, profiles
 from .errors import ScenarioError, close_names
@@ -182,7 +183,7 @@ class Plan:
     step: float
     steps: int
     every: int                 # record every `every` steps
-    algorithm: str
+    algorithm: str             # run.algorithm, the name algorithm_class is registered under (cosim.algorithms)
     order: list
     outputs: list              # [(column name, component, FMU variable)]
     metrics: list              # metric specs with 'of'/'ref' as column names
@@ -205,8 +206,12 @@ class Plan:
     run_step: float = None      # run.step; `step` is the base tick, shorter when a component steps faster
     schedule: object = None     # cosim.rates.Schedule of a multi-rate or sampled plan, else None
     sampling: dict = field(default_factory=dict)   # {component: sampling parameter} the plan set (_sampling)
+    algorithm_class: object = None   # the class registered as `algorithm`: what the master asks of the algorithm
+    kernel: bool = True         # run.kernel: False keeps the stepping loop in Python (cosim.kernel.path)
 
     def __post_init__(self):
+        if self.algorithm_class is None:
+            self.algorithm_class = ALGORITHMS[self.algorithm]
         if self.last_step is None:
             self.last_step = self.step
         if self.stop_time is None:
@@ -269,7 +274,7 @@ def build_plan(scenario):
     clocks = plan_clocks(components, data["components"], clock_links, step)
     _check_clocked(clocks, components, run, last_step, step)
 
-    algorithm = run.get("algorithm", DEFAULT_ALGORITHM)
+    algorithm = _algorithm(run)
     # a direct-feedthrough loop is iterated with run.iterate_loops, and under order 3, which iterates every loop
     iterated = "iterate_loops" in run or run.get("input_derivatives") == interpolation.HERMITE
     order, warnings = _order(components, links, algorithm, iterate=iterated, given=run.get("order"))
@@ -292,11 +297,11 @@ def build_plan(scenario):
                                  derivative if derivative_order == interpolation.HERMITE else None)
     _check_last_step(last_step, step, run, components, warnings)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
-                steps=steps, every=every, algorithm=algorithm, order=order, outputs=outputs, metrics=metrics,
+                steps=steps, every=every, algorithm=algorithm.name, algorithm_class=algorithm, order=order, outputs=outputs, metrics=metrics,
                 last_step=last_step, stop_time=stop_time, defaults=defaults, clocks=clocks,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
-                abort_above=run.get("abort_above"), real_time=run.get("real_time"),
+                abort_above=run.get("abort_above"), real_time=run.get("real_time"), kernel=run.get("kernel", True),
                 model_exchange=model_exchange, me_order=me_order, step_control=control,
                 iterate_loops=iterate, derivative_links=derivative, input_derivative_order=derivative_order,
                 timeout=run.get("timeout"), run_step=run_step, schedule=schedule, sampling=sampling)
@@ -435,8 +440,8 @@ def _derivative_links(run, components, links, step_controlled, algorithm):
     if setting == interpolation.HERMITE:
         if step_controlled:
             raise ScenarioError(key, "= 3 does not combine with run.step_control: it iterates fixed steps")
-        if algorithm != "gauss_seidel":
-            raise ScenarioError(key, f"= 3 iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
+        if not algorithm.iterable:
+            raise ScenarioError(key, f"= 3 iterates Gauss-Seidel steps; run.algorithm is {algorithm.name}")
     return interpolation.derivative_links(setting, components, links)
 
 
@@ -1012,8 +1017,17 @@ def _event(i, e, components, start, step, steps, stop):
 
 # --- order, outputs, metrics ----------------------------------------------------------------------------------
 
+def _algorithm(run):
+    """The algorithm class run.algorithm names (cosim.algorithms.ALGORITHMS)."""
+    name = run.get("algorithm", DEFAULT_ALGORITHM)
+    if name not in ALGORITHMS:   # the schema refuses it first; a plan built from unchecked data lands here
+        raise ScenarioError("run.algorithm", f"{name!r} is not one of {', '.join(ALGORITHMS)}")
+    return ALGORITHMS[name]
+
+
 def _order(components, links, algorithm, iterate=False, given=None):
-    """(slave order, warnings); a direct-feedthrough loop is an error for gauss_seidel unless it is iterated.
+    """(slave order, warnings); a direct-feedthrough loop is an error for an algorithm in which slaves use the
+    outputs of those before them in the step (gauss_seidel), unless it is iterated; algorithm: its class.
     given: run.order, the scenario's order of the co-simulation components (checked and used as it is).
 
     The Model Exchange components count as one slave, the partition (cosim.model_exchange.PARTITION), whose
@@ -1031,16 +1045,16 @@ def _order(components, links, algorithm, iterate=False, given=None):
         shown = graph.format_loop(f"{n.partition('.')[0]}.{components[n.partition('.')[0]].display(n.partition('.')[2])}"
                                   for n in loop)
         message = f"algebraic loop through direct feedthrough: {shown}"
-        if algorithm == "gauss_seidel" and not iterate:
+        if not algorithm.reads_previous_point and not iterate:
             raise ScenarioError("connections", f"{message}; declare output dependencies in the FMUs "
                                                f"(missing ones mean 'depends on all inputs'), state them with "
                                                f"components.<name>.feedthrough, solve the loop at every step "
                                                f"with run.iterate_loops, or use run.algorithm: jacobi")
-        if algorithm == "jacobi" and not iterate:
+        if algorithm.reads_previous_point and not iterate:
             warnings.append(message + " (jacobi delays every connection by one step)")
     if given is not None:
         return _given_order(given, names, me), warnings
-    if algorithm == "jacobi":
+    if algorithm.reads_previous_point:
         return names, warnings
     return graph.gauss_seidel_order(names, edges, feedthrough), warnings
 
@@ -1094,7 +1108,7 @@ def _sampling(components, links, order, algorithm, specs, base_dir):
         feeding = set().union(*comp.feedthrough.values()) if comp.feedthrough else set()
         sources = {l.source[0] for l in links if l.source and l.to[0] == comp.name and l.to[1] not in feeding}
         slave = {n: (PARTITION if c.interface == "model_exchange" else n) for n, c in components.items()}
-        after = algorithm == "gauss_seidel" and comp.exchange != "sampled" and bool(sources) and all(
+        after = not algorithm.reads_previous_point and comp.exchange != "sampled" and bool(sources) and all(
             position[slave[s]] < position[comp.name] for s in sources)
         comp.parameters[var] = items[SAMPLING[1] if after else SAMPLING[0]]
         chosen[comp.name] = var

@@ -178,9 +178,9 @@ class Schedule:
 
 def schedule(components, links, order, algorithm, periods):
     """The Schedule of a multi-rate or sampled plan, or None when every period is 1 and nothing is sampled
-    (Jacobi samples everything anyway)."""
+    (Jacobi samples everything anyway); algorithm: its class (cosim.algorithms)."""
     sampled = [n for n in order if n in components and components[n].exchange == "sampled"
-               and algorithm == "gauss_seidel"]
+               and not algorithm.reads_previous_point]
     if all(periods.get(n, 1) == 1 for n in order) and not sampled:
         return None
     for name, comp in components.items():
@@ -191,7 +191,7 @@ def schedule(components, links, order, algorithm, periods):
     position = {n: i for i, n in enumerate(order)}
     groups, late = {}, []
     for name in order:
-        if algorithm == "jacobi" or name in sampled or periods[name] == 1:
+        if algorithm.reads_previous_point or name in sampled or periods[name] == 1:
             continue
         inputs = {l.to[1]: l for l in links if l.to[0] == name}
         earlier = {u for u, l in inputs.items() if l.source and position[l.source[0]] < position[name]}
@@ -213,7 +213,7 @@ def schedule(components, links, order, algorithm, periods):
         for name in order:
             p = periods[name]
             starts, ends = r % p == 0, (r + 1) % p == 0
-            if algorithm == "jacobi" or name in sampled:
+            if algorithm.reads_previous_point or name in sampled:
                 if starts:
                     before.append((SET, name, "all", 0))
                     sweep.append((STEP, name, None, 0))

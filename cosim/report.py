@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 
 from . import analysis
+from .algorithms import ALGORITHMS
 from .errors import ScenarioError
 
 DEFAULT_SPEC = Path(__file__).with_name("scenarios") / "report.yaml"
@@ -129,7 +130,7 @@ class Report:
             steps = conv["steps"]
             for algorithm in conv.get("algorithms", ["gauss_seidel"]):
                 for order in conv.get("input_derivatives", [0, 1]):
-                    if order == 3 and algorithm != "gauss_seidel":
+                    if order == 3 and not getattr(ALGORITHMS.get(algorithm), "iterable", False):
                         continue   # order 3 iterates Gauss-Seidel steps only
                     for h in conv.get("steps_by_order", {}).get(order, steps):
                         over = {"run.step": h, "run.output_interval": h, "run.algorithm": algorithm,

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import yaml
 
+from .algorithms import ALGORITHMS
 from .errors import ScenarioError, key_path
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "scenario.schema.json"
@@ -209,21 +210,25 @@ def apply_overrides(data, overrides):
     return data
 
 
-_VALIDATOR = None
+_VALIDATOR = None, None   # (algorithm names, validator)
 
 
 def schema():
-    """The published scenario JSON Schema as a dict."""
+    """The published scenario JSON Schema as a dict, with run.algorithm one of the algorithms registered in
+    this process (cosim.algorithms.register; the file lists the built-in ones)."""
     with open(SCHEMA_PATH) as f:
-        return json.load(f)
+        published = json.load(f)
+    published["$defs"]["run"]["properties"]["algorithm"]["enum"] = list(ALGORITHMS)
+    return published
 
 
 def _validator():
     global _VALIDATOR
-    if _VALIDATOR is None:
+    names = tuple(ALGORITHMS)
+    if _VALIDATOR[0] != names:   # built once, again after an algorithm was registered
         import jsonschema   # here: commands that check no scenario need not import it (40 ms)
-        _VALIDATOR = jsonschema.Draft202012Validator(schema())
-    return _VALIDATOR
+        _VALIDATOR = names, jsonschema.Draft202012Validator(schema())
+    return _VALIDATOR[1]
 
 
 def _show(value):
