@@ -129,6 +129,9 @@ def path(plan):
     """('kernel' or 'python', reason): the loop `plan` runs in."""
     if not plan.kernel:
         return "python", "run.kernel is false"
+    if plan.observers:
+        names = ", ".join(dict.fromkeys(type(o).__name__ for o in plan.observers))
+        return "python", f"observers ({names}) are called between steps from Python"
     algorithm = plan.algorithm_class
     if algorithm.kernel_code is None:
         return "python", (f"the kernel does not implement run.algorithm {plan.algorithm} ({algorithm.__qualname__}); "

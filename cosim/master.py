@@ -18,7 +18,7 @@ from .kernel import compiled_loop
 from .interpolation import with_derivatives
 from .manipulators import Signals, TimedEvents, signals_into_store
 from .model_exchange import PARTITION, Partition
-from .observers import AbortCheck, AboveLimit, Progress, Recorder, metrics
+from .observers import AbortCheck, AboveLimit, Progress, Recorder, Values, after_step, metrics
 from .clocks import make_scheduler
 from .pacing import make_pacer
 from .results import Result
@@ -111,16 +111,21 @@ def _simulate(plan, progress, stop):
             algorithm = plan.algorithm_class(slaves)
         pacer = make_pacer(plan)
         compiled = compiled_loop(plan, by_name, layout, recorder, partition)   # None: the Python loop runs
+        after = after_step(plan, pacer)   # pacing and the plan's observers
+        for observer in plan.observers:
+            observer.started(Values(layout), plan)
         loop0 = clock.perf_counter()
         if plan.step_control:
             steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,
-                                                                progress, pacer, stop)
+                                                                progress, after, stop)
         elif compiled is not None:
             steps_done, failure = compiled(progress, stop)
         else:
-            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, pacer, clocks, stop,
+            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, after, clocks, stop,
                                         point.settle if point is not None else None)
         loop_time = clock.perf_counter() - loop0
+        for observer in plan.observers:
+            observer.ended(steps_done)
         t_now = plan.start + steps_done * plan.step
         ended = _ended(failure, plan, by_name, partition, t_now, size)
         if ended is not None:   # an FMU ended the simulation: a normal end, with the row at that time
@@ -263,7 +268,8 @@ def _initialize(plan, instances, layout):
 def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None, settle=None):
     """The stepping loop; returns (steps done, None or how it ended: a cosim.errors.Failure, Stopped or AboveLimit).
 
-    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing).
+    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing, and the plan's
+    observers: cosim.observers.after_step).
     clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded.
     stop: a cosim.stopping.StopRequest, looked at before every step.
     settle: optional callable(n, t) solving loops at the communication point t_n before row n is recorded

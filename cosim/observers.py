@@ -1,4 +1,5 @@
-"""Observers: what watches a run without changing it (the recorder, the abort check, progress, metrics)."""
+"""Observers: what watches a run without changing it (the recorder, the abort check, progress, metrics), and the
+hook for a user's own: Observer, added to Plan.observers."""
 import sys
 from dataclasses import dataclass
 
@@ -91,6 +92,68 @@ class AbortCheck:
         if not np.isfinite(value):
             return f"{where}: not a finite number (the run diverged or an FMU returned it)"
         return f"{where}: magnitude above run.abort_above = {self.limit:g} (the run diverged)"
+
+
+class Observer:
+    """The base of a user's observer: subclass it, override the hooks you need, and add an instance to the plan's
+    observers before the run (plan.observers.append(obs); cosim.run(..., observers=[obs]) does it for you).
+
+    The loop calls, in this order:
+      started(values, plan): once, after initialization and before the first step; values is a Values;
+      stepped(n, t): after every communication step the run takes, n the tick it reached and t its time (under
+        run.step_control, after every accepted step; a rejected one is not seen);
+      ended(n): once, when the loop ends, n the ticks done (also after a failure or a stop).
+    An observer only reads: the results do not change. A plan with observers runs in the Python loop (the
+    compiled kernel calls no Python between its steps; `validate` does not see them, they are not in the
+    scenario). An exception raised in a hook ends the run with it, like any bug in the caller's code.
+    """
+
+    def started(self, values, plan):
+        pass
+
+    def stepped(self, n, t):
+        pass
+
+    def ended(self, n):
+        pass
+
+
+class Values:
+    """What an observer reads during a run: value(component, variable) is the variable's value in the master's
+    store now, in the FMU's unit (Plan.boundary gives the recorded unit). After a step the connected outputs are
+    current; the other recorded variables are read on recorded ticks only (run.output_interval)."""
+
+    def __init__(self, layout):
+        self._layout = layout
+
+    def value(self, component, variable):
+        layout = self._layout
+        key = (component, variable)
+        if key not in layout.slot:
+            raise KeyError(f"{component}.{variable} is neither connected nor recorded: the master does not read it")
+        where, slot = layout.where[key], layout.slot[key]
+        if where == "wide":
+            return layout.wide_value(slot)
+        if where == "object":
+            return layout.objects[slot]
+        return float(layout.store[slot])
+
+
+def after_step(plan, pace=None):
+    """One callable(n) the loops call after each step that reaches tick n: real-time pacing (cosim.pacing), then
+    the plan's observers' stepped(n, t); None when there is neither."""
+    hooks = [o.stepped for o in plan.observers]
+    if not hooks:
+        return pace
+    t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
+
+    def after(n):
+        if pace is not None:
+            pace(n)
+        t = t0 + n * h if n != steps else t_stop
+        for stepped in hooks:
+            stepped(n, t)
+    return after
 
 
 class Progress:
