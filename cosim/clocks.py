@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from .errors import ScenarioError
 from .errors import Failure, Status
 from .instance import TERMINATED
-from .scenario import is_multiple
+from .rates import is_multiple
 
 PERIODIC = ("constant", "fixed", "tunable", "changing")
 FROM_FMU = ("tunable", "changing")          # intervals the FMU gives, again after each of its events

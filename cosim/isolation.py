@@ -35,8 +35,10 @@ import tempfile
 import time as clock
 from pathlib import Path
 
-from .instance import CRASHED, TIMED_OUT
+from .errors import Status
 from .stopping import HANG_GRACE
+
+CRASHED, TIMED_OUT = Status.CRASHED, Status.TIMED_OUT
 
 WORKER = Path(__file__).resolve().parent / "fmu_worker.py"
 SLICE = 0.25            # seconds between looks at the stop request while a call is pending

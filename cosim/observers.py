@@ -6,9 +6,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .metrics import compute_metrics
-from .plan import record_rows
 
 FINITE = sys.float_info.max  # the bound without run.abort_above: a recorded nan or inf fails the run
+
+
+def record_rows(steps, every):
+    """Rows recorded for `steps` steps recorded every `every` steps (the last step always)."""
+    return steps // every + 1 + (1 if steps % every else 0)
 
 
 class Recorder:

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import coupling, graph, interpolation, rates
+from . import coupling, graph, interpolation, iteration, rates, step_control
 from .algorithms import ALGORITHMS
 from . import registry as registries
 from .blocks import built_block_path, contract, owner, profiles
@@ -20,6 +20,7 @@ from .errors import ScenarioError, close_names
 from .fmu import array_element, element_name, read_fmu, split_element
 from .memo import DesignMemo
 from .model_exchange import PARTITION
+from .observers import record_rows
 from .scenario import DEFAULT_ALGORITHM
 from .signals import converted, make_signal, signal_breaks
 from .units import UnitMismatch, conversion
@@ -290,7 +291,6 @@ def build_plan(scenario):
     _check_isolated(components, links, outputs)
     _check_record_size(steps, every, len(outputs))
     _check_wall_time(run, start, start + steps * step, model_exchange)
-    from . import iteration, step_control   # here: they import the observers, which import this module
     control = step_control.settings(run, step, every, components)
     derivative_order = run.get("input_derivatives") or 0
     derivative = _derivative_links(run, components, links, control, algorithm)
@@ -463,11 +463,6 @@ def _check_wall_time(run, start, stop, model_exchange):
         raise ScenarioError(model_exchange["key"] + ".max_step",
                             f"(run.stop - run.start) / max_step = {(stop - start) / max_step:.3g} solver steps at "
                             f"least, more than the limit {MAX_SOLVER_STEPS:.0e}; raise max_step")
-
-
-def record_rows(steps, every):
-    """Rows recorded for `steps` steps recorded every `every` steps (the last step always)."""
-    return steps // every + 1 + (1 if steps % every else 0)
 
 
 def _check_record_size(steps, every, columns):

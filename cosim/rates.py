@@ -30,9 +30,15 @@ SET, STEP, GET = "set", "step", "get"
 MAX_HYPERPERIOD = 100_000   # ticks in one repetition of the schedule
 
 
+def is_multiple(value, step):
+    """True if value is a positive integer multiple of step within floating-point tolerance."""
+    k = value / step
+    n = round(k)
+    return n >= 1 and abs(k - n) <= 1e-9 * max(1.0, n)
+
+
 def _ratio(value, step):
     """('multiple', m) or ('divisor', d) when value = m step or step / d, else None."""
-    from .scenario import is_multiple
     if is_multiple(value, step):
         return "multiple", round(value / step)
     if is_multiple(step, value):

@@ -12,6 +12,7 @@ import yaml
 
 from .algorithms import ALGORITHMS
 from .errors import ScenarioError, key_path
+from .rates import is_multiple
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "scenario.schema.json"
 DEFAULT_ALGORITHM = "gauss_seidel"
@@ -314,13 +315,6 @@ def _check_finite(node, path):
             _check_finite(v, path + [i])
     elif isinstance(node, float) and not math.isfinite(node):
         raise ScenarioError(key_path(path), f"{node} is not a finite number")
-
-
-def is_multiple(value, step):
-    """True if value is a positive integer multiple of step within floating-point tolerance."""
-    k = value / step
-    n = round(k)
-    return n >= 1 and abs(k - n) <= 1e-9 * max(1.0, n)
 
 
 MAX_STEPS = 10 ** 9   # macro steps of one run (about 4 hours of master time at 14 us per step)

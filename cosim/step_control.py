@@ -14,8 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ScenarioError
-from .errors import Failure
+from .errors import Failure, ScenarioError
 from .manipulators import TimedEvents, signals_into_store
 from .observers import AbortCheck, Progress
 from .stopping import Stopped

@@ -1,4 +1,4 @@
-"""Read the block port contracts (``fmus/contracts/*.yaml``) into FMU variable declarations."""
+"""Read the block port contracts (``fmus/contracts/*.yaml``); fmus.declarations turns them into variables."""
 from pathlib import Path
 
 import yaml
@@ -12,13 +12,3 @@ def load_contract(block):
     with open(path) as f:
         return yaml.safe_load(f)
 
-
-def contract_vars(block):
-    """Vars for the contract's ports; each output's direct feedthrough is the contract's ``depends_on``."""
-    from fmus.declarations import Var
-    c = load_contract(block)
-    out = [Var(p["name"], "input", p["unit"], p["description"], 0.0, min=p.get("min"), max=p.get("max"))
-           for p in c["inputs"]]
-    out += [Var(p["name"], "output", p["unit"], p["description"], 0.0, depends_on=tuple(p.get("depends_on", ())))
-            for p in c["outputs"]]
-    return out

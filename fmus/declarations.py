@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-from fmus.contracts_io import contract_vars
+from fmus.contracts_io import load_contract
 from models import control, ecu
 from models.column import ColumnParams
 from models.params import describe
@@ -40,6 +40,16 @@ class Var:
 
 POSITIVE_MIN = math.ulp(0.0)  # the smallest double above 0: rule "positive" as a declared min (FMI's min is inclusive)
 RULE_MIN = {"nonnegative": 0.0, "positive": POSITIVE_MIN}
+
+
+def contract_vars(block):
+    """Vars for the contract's ports; each output's direct feedthrough is the contract's ``depends_on``."""
+    c = load_contract(block)
+    out = [Var(p["name"], "input", p["unit"], p["description"], 0.0, min=p.get("min"), max=p.get("max"))
+           for p in c["inputs"]]
+    out += [Var(p["name"], "output", p["unit"], p["description"], 0.0, depends_on=tuple(p.get("depends_on", ())))
+            for p in c["outputs"]]
+    return out
 
 
 def params_vars(described, prefix=""):
