@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from .errors import Failure, Status
 
-WARNING = Status.WARNING   # a raw call's status above this fails the step
+WARNING = int(Status.WARNING)   # a raw call's status above this fails the step (a plain int: the hot path)
 
 
 @dataclass

@@ -45,7 +45,7 @@ from .model_exchange import PARTITION
 
 ORDERS = (0, 1, 3)
 HERMITE = 3   # the order whose inputs follow the cubic between both ends of the step
-WARNING = Status.WARNING   # a raw call's status above this fails it
+WARNING = int(Status.WARNING)   # a raw call's status above this fails it (a plain int: the hot path)
 
 
 def interpolates(component):
