@@ -24,8 +24,7 @@ from ctypes import byref, c_bool, c_double, c_int, c_uint
 from dataclasses import dataclass, field
 
 
-from .errors import ScenarioError
-from .errors import Failure, Status
+from .errors import Failure, ScenarioError, Status
 from .instance import TERMINATED
 from .rates import is_multiple
 
@@ -223,8 +222,8 @@ class Scheduler:
         for what, value in (("interval", interval), ("shift", shift)):
             if not is_multiple(value, self.h) and not (what == "shift" and value == 0.0):
                 raise Failure(None, f"{c.component}.{c.name}", Status.ERROR, t,
-                                 message=f"the clock's {what} is {value:g} s, not a whole number of run.step "
-                                        f"({self.h:g} s): clocks tick on communication points")
+                              message=f"the clock's {what} is {value:g} s, not a whole number of run.step "
+                                      f"({self.h:g} s): clocks tick on communication points")
         key = (c.component, c.name)
         self.period[key] = ticks(interval, self.h)
         first = ticks(shift, self.h)
@@ -337,8 +336,8 @@ class Scheduler:
             if c.variability == "countdown":
                 if not is_multiple(interval, self.h):
                     raise Failure(None, f"{c.component}.{c.name}", Status.ERROR, t,
-                                     message=f"the countdown clock's interval is {interval:g} s, not a whole number of "
-                                            f"run.step ({self.h:g} s): clocks tick on communication points")
+                                  message=f"the countdown clock's interval is {interval:g} s, not a whole number of "
+                                          f"run.step ({self.h:g} s): clocks tick on communication points")
                 self.due[(c.component, c.name)] = n + ticks(interval, self.h)
             else:
                 self._periodic(c, interval, 0.0, n, t)   # a new interval from this tick on

@@ -96,7 +96,7 @@ def out_of_range(name, values, inputs, t):
             what = (f"is not a {inputs.kind} value" if x != x else
                     f"is outside the range of {inputs.kind} ({lo:g} .. {hi:g})")
             return Failure(None, f"{name}: input value reference {inputs.entry_vr[i]}", Status.ERROR, t,
-                              message=f"{shown} {what}; the run stops rather than wrap or clip it")
+                           message=f"{shown} {what}; the run stops rather than wrap or clip it")
     return None
 
 

@@ -112,7 +112,7 @@ def hermite_derivatives(v0, d0, v1, d1, h):
 
 def with_derivatives(plan, instances, layout, slaves):
     """The slaves with the input derivatives of ``plan.derivative_links`` wired in (the same slaves when there
-    are none); reads the sources' output derivatives at the start time (cosim.errors.Failure if that fails). The exchange
+    are none); reads the sources' output derivatives at the start time (a Failure if that fails). The exchange
     is kept as layout.derivatives (the compiled kernel runs from it)."""
     if not plan.derivative_links:
         return slaves

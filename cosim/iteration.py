@@ -259,8 +259,9 @@ class PointLoops:
                         x, r = x_new, r_new
                         iterations += 1
                 except np.linalg.LinAlgError:
-                    raise Failure(None, FUNCTION, Status.ERROR, t, f"the loop {'; '.join(loop.names)} has a singular "
-                                                           f"Jacobian: its unknowns do not determine it") from None
+                    raise Failure(None, FUNCTION, Status.ERROR, t,
+                                  f"the loop {'; '.join(loop.names)} has a singular Jacobian: its unknowns do not "
+                                  f"determine it") from None
                 stats["iterations"] += iterations
                 stats["most_iterations_at_a_point"] = max(stats["most_iterations_at_a_point"], iterations)
                 stats["worst_residual"] = max(stats["worst_residual"], size(r, x))
@@ -363,8 +364,9 @@ class IteratedGaussSeidel:
             except Failed as f:
                 return f.args[0]
             except np.linalg.LinAlgError:
-                raise Failure(None, FUNCTION, Status.ERROR, t, f"the loop {'; '.join(spec.names)} has a singular "
-                                                       f"Jacobian: its unknowns do not determine it") from None
+                raise Failure(None, FUNCTION, Status.ERROR, t,
+                              f"the loop {'; '.join(spec.names)} has a singular Jacobian: its unknowns do not "
+                              f"determine it") from None
             stats["steps"] += 1
             stats["iterations"] += iterations
             stats["most_iterations_in_a_step"] = max(stats["most_iterations_in_a_step"], iterations)

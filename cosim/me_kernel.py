@@ -304,7 +304,8 @@ class CompiledSolver:
                 f"the connections among the Model Exchange components {', '.join(m.name for m in partition.models)} "
                 f"did not settle in {partition.settings['loop_iterations']} sweeps (an algebraic loop)"))
         if k == FAILED_SOLVER:
-            return Failure(None, PARTITION, Status.ERROR, t, message=f"CVode failed: {p.message.decode('utf-8', 'replace')}")
+            return Failure(None, PARTITION, Status.ERROR, t,
+                           message=f"CVode failed: {p.message.decode('utf-8', 'replace')}")
         m = partition.models[k]
         call = CALLS[p.fail_call]
         name = partition.layout.names[(m.name, call)] if call in ("set", "get") else m._names[call]

@@ -207,9 +207,10 @@ class Partition:
             after = store[self.loop_slots]
             if sweep and np.all(np.abs(after - before) <= LOOP_TOLERANCE * (1.0 + np.abs(after))):
                 return
-        raise Failure(None, PARTITION, Status.ERROR, t, message=f"the connections among the Model Exchange components "
-                                                       f"{', '.join(m.name for m in self.models)} did not settle in "
-                                                       f"{self.settings['loop_iterations']} sweeps (an algebraic loop)")
+        raise Failure(None, PARTITION, Status.ERROR, t,
+                      message=f"the connections among the Model Exchange components "
+                              f"{', '.join(m.name for m in self.models)} did not settle in "
+                              f"{self.settings['loop_iterations']} sweeps (an algebraic loop)")
 
     def set_point(self, t, x):
         """Set time and states of every instance and resolve the connections."""
@@ -247,7 +248,8 @@ class Partition:
     def start(self, t):
         """After exitInitializationMode: event iteration, continuous-time mode, the solver at the initial state."""
         if self._event_iteration(t, enter=False):   # FMI 2 and 3 leave initialization in event mode
-            raise Failure(None, PARTITION, Status.ERROR, t, message="an FMU asked to terminate in the initial event iteration")
+            raise Failure(None, PARTITION, Status.ERROR, t,
+                          message="an FMU asked to terminate in the initial event iteration")
         self.external_before = self.store[self.external].copy()
         self.solver = make_solver(self, t)
         self.compiled = self.solver if isinstance(self.solver, me_kernel.CompiledSolver) else None
@@ -288,7 +290,7 @@ class Partition:
                 break
         else:
             raise Failure(None, PARTITION, Status.ERROR, t,
-                             message=f"the event iteration did not settle in {EVENT_ITERATIONS} iterations")
+                          message=f"the event iteration did not settle in {EVENT_ITERATIONS} iterations")
         if finish is not None:
             finish()
         for m in self.models:
@@ -498,7 +500,8 @@ class ScipySolver:
                                      method=self.method, rtol=s["rtol"], atol=self.atol, dense_output=True,
                                      max_step=s.get("max_step") or np.inf)
             if self.segment.status < 0:
-                raise Failure(None, PARTITION, Status.ERROR, t, message=f"solve_ivp({self.method}) failed: {self.segment.message}")
+                raise Failure(None, PARTITION, Status.ERROR, t,
+                              message=f"solve_ivp({self.method}) failed: {self.segment.message}")
         if t_out >= self.segment.t[-1]:
             self.x = self.segment.y[:, -1].copy()
             t_out = float(self.segment.t[-1])

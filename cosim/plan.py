@@ -298,7 +298,8 @@ def build_plan(scenario):
                                  derivative if derivative_order == interpolation.HERMITE else None)
     _check_last_step(last_step, step, run, components, warnings)
     return Plan(scenario=scenario, components=components, links=links, events=events, start=start, step=step,
-                steps=steps, every=every, algorithm=algorithm.name, algorithm_class=algorithm, order=order, outputs=outputs, metrics=metrics,
+                steps=steps, every=every, algorithm=algorithm.name, algorithm_class=algorithm, order=order,
+                outputs=outputs, metrics=metrics,
                 last_step=last_step, stop_time=stop_time, defaults=defaults, clocks=clocks,
                 init_iterations=int(run.get("init_iterations", 100)),
                 init_tolerance=float(run.get("init_tolerance", 1e-10)), warnings=warnings,
