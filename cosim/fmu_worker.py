@@ -23,6 +23,7 @@ import signal
 import sys
 
 LOG = []   # (status, category, message) since the last reply
+WARNING = 1   # cosim.errors.Status.WARNING (not imported: the worker runs without the package); above it a call failed
 
 
 class Pipe:
@@ -142,7 +143,7 @@ class Worker:
             if function is None:
                 function = self.functions[name] = getattr(self.fmu.dll, name)
             status = function(self.fmu.component, *args)
-            if i < last and status > 1:
+            if i < last and status > WARNING:
                 return ("deferred", i, status)
         return ("ok", status, contents(objects))
 
