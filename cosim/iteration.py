@@ -30,8 +30,7 @@ import numpy as np
 
 from . import graph
 from .algorithms import GaussSeidel
-from .errors import ScenarioError
-from .instance import FmiFailure
+from .errors import Failure, ScenarioError, Status
 from .interpolation import cubic
 from .step_control import Snapshot
 
@@ -88,8 +87,8 @@ def settings(run, algorithm, components, links, order, interpolated=None):
     if interpolated is not None and scheme == "communication_point":
         raise ScenarioError(f"{key}.scheme", "communication_point does not combine with run.input_derivatives: 3, "
                                              "whose loops are iterated over the step (rollback)")
-    if algorithm != "gauss_seidel" and (interpolated is not None or scheme == "rollback"):
-        raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm}")
+    if not algorithm.iterable and (interpolated is not None or scheme == "rollback"):
+        raise ScenarioError(key, f"iterates Gauss-Seidel steps; run.algorithm is {algorithm.name}")
     if run.get("step_control") is not None:
         raise ScenarioError(key, "cannot be combined with run.step_control (yet): use one of them")
     tolerance, max_iterations = float(spec.get("tolerance", 1e-9)), int(spec.get("max_iterations", 20))
@@ -172,8 +171,8 @@ def _split_by_scheme(on_loop, scheme, algorithm, components, order, position, in
             chosen, why = "rollback", "asked for" if scheme == "rollback" else "run.input_derivatives: 3"
         elif scheme == "communication_point":
             chosen, why = "communication_point", "asked for"
-        elif algorithm != "gauss_seidel":
-            chosen, why = "communication_point", f"{algorithm} steps from the communication point"
+        elif not algorithm.iterable:
+            chosen, why = "communication_point", f"{algorithm.name} steps from the communication point"
         elif lacking:
             chosen, why = "communication_point", (f"{lacking[0]} ({components[lacking[0]].path.name}) cannot save its "
                                                   f"state" if lacking[0] in components else f"{lacking[0]} follows it")
@@ -199,7 +198,7 @@ class PointLoops:
     """The loops solved at the communication point (scheme communication_point): settle(n, t) makes each loop's
     values agree at t, before anyone steps from t, by Newton's method on F(x) = G(x) - x, where G sets the
     members' inputs and reads their outputs in turn from the unknowns x (no doStep, no FMU state). Raises
-    FmiFailure naming the loop when it does not converge."""
+    cosim.errors.Failure naming the loop when it does not converge."""
 
     def __init__(self, plan, slaves, layout):
         spec = plan.iterate_loops
@@ -223,8 +222,8 @@ class PointLoops:
             store[slots] = x
             for f, who, function in calls:
                 status = f(t)
-                if status > 1:
-                    raise FmiFailure(None, f"{who}: {function}", status, t,
+                if status > Status.WARNING:
+                    raise Failure(None, f"{who}: {function}", status, t,
                                      f"returned {status} while {FUNCTION} solved a loop at the communication point")
             stats["evaluations"] += 1
             return store[slots] - x
@@ -241,7 +240,7 @@ class PointLoops:
                     while not size(r, x) <= tol:   # a NaN residual is not converged
                         if iterations == most:
                             worst = int(np.argmax(np.abs(r) / (1.0 + np.abs(x))))
-                            raise FmiFailure(None, FUNCTION, 3, t, (
+                            raise Failure(None, FUNCTION, Status.ERROR, t, (
                                 f"the loop {'; '.join(loop.names)} did not converge at the communication point in "
                                 f"{most} iterations: residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
                                 f"{loop.sources[worst][0]}.{loop.sources[worst][1]}"))
@@ -260,8 +259,9 @@ class PointLoops:
                         x, r = x_new, r_new
                         iterations += 1
                 except np.linalg.LinAlgError:
-                    raise FmiFailure(None, FUNCTION, 3, t, f"the loop {'; '.join(loop.names)} has a singular "
-                                                           f"Jacobian: its unknowns do not determine it") from None
+                    raise Failure(None, FUNCTION, Status.ERROR, t,
+                                  f"the loop {'; '.join(loop.names)} has a singular Jacobian: its unknowns do not "
+                                  f"determine it") from None
                 stats["iterations"] += iterations
                 stats["most_iterations_at_a_point"] = max(stats["most_iterations_at_a_point"], iterations)
                 stats["worst_residual"] = max(stats["worst_residual"], size(r, x))
@@ -343,7 +343,7 @@ class IteratedGaussSeidel:
                     again = False
                     if iterations == most:
                         worst = int(np.argmax(relative(r, x)))
-                        raise FmiFailure(None, FUNCTION, 3, t, (
+                        raise Failure(None, FUNCTION, Status.ERROR, t, (
                             f"the loop {'; '.join(spec.names)} did not converge in {most} iterations: "
                             f"residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
                             f"{stats['unknowns'][worst]}"))
@@ -364,8 +364,9 @@ class IteratedGaussSeidel:
             except Failed as f:
                 return f.args[0]
             except np.linalg.LinAlgError:
-                raise FmiFailure(None, FUNCTION, 3, t, f"the loop {'; '.join(spec.names)} has a singular "
-                                                       f"Jacobian: its unknowns do not determine it") from None
+                raise Failure(None, FUNCTION, Status.ERROR, t,
+                              f"the loop {'; '.join(spec.names)} has a singular Jacobian: its unknowns do not "
+                              f"determine it") from None
             stats["steps"] += 1
             stats["iterations"] += iterations
             stats["most_iterations_in_a_step"] = max(stats["most_iterations_in_a_step"], iterations)

@@ -23,11 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from .compiled import BUILD_DIR, Library
-from .instance import TERMINATED, FmiFailure, access
+from .errors import Failure
+from .instance import TERMINATED, access
 from .model_exchange import PARTITION
 from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
-from .observers import FINITE, LIMIT, Progress
-from .stopping import STOPPED
+from .observers import FINITE, AboveLimit, Progress
+from .stopping import Stopped
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
 LIBRARY_NAME = "libcosim_kernel.so"
@@ -126,8 +127,15 @@ def _exchanged(plan):
 
 def path(plan):
     """('kernel' or 'python', reason): the loop `plan` runs in."""
-    if plan.scenario.data.get("run", {}).get("kernel", True) is False:
+    if not plan.kernel:
         return "python", "run.kernel is false"
+    if plan.observers:
+        names = ", ".join(dict.fromkeys(type(o).__name__ for o in plan.observers))
+        return "python", f"observers ({names}) are called between steps from Python"
+    algorithm = plan.algorithm_class
+    if algorithm.kernel_code is None:
+        return "python", (f"the kernel does not implement run.algorithm {plan.algorithm} ({algorithm.__qualname__}); "
+                          f"it steps in Python")
     if plan.me_order:
         from . import me_kernel
         reason = me_kernel.kernel_reason(plan)
@@ -190,7 +198,7 @@ class CompiledLoop:
             slaves[k].n_read = slaves[k].n_wired = 0
         self.slaves = slaves
         store = layout.store
-        p = _Plan(n_slaves=len(self.order), slaves=slaves, jacobi=int(plan.algorithm == "jacobi"),
+        p = _Plan(n_slaves=len(self.order), slaves=slaves, jacobi=plan.algorithm_class.kernel_code,
                   store=store.ctypes.data, t0=plan.start, h=plan.step, steps=plan.steps, every=plan.every,
                   n_cols=len(layout.rec_src), rec_src=layout.rec_src.ctypes.data,
                   rec_scale=layout.rec_scale.ctypes.data, rec_offset=layout.rec_offset.ctypes.data,
@@ -336,13 +344,15 @@ class CompiledLoop:
             s.n_wired = sum(1 for v in variables if v in layout.connected[name])
             s.out_vr, s.out_first = vr.ctypes.data, layout.slot[(name, variables[0])]
 
-    def _failure(self):
-        """(component, FMI function, status) of the kernel's failed call."""
+    def _failure(self, n):
+        """The cosim.errors.Failure of the kernel's failed call (fail_slave, fail_call, fail_status) in the step
+        from tick n."""
         p = self.p
-        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or an FmiFailure
+        t = self.plan.start + n * self.plan.step
+        if self.order[p.fail_slave] == PARTITION:   # terminated (terminated_at set) or a Failure
             try:
-                return PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status))
-            except FmiFailure as f:
+                return Failure(PARTITION, "integrate", self.partition.compiled.outcome(int(p.fail_status)), t)
+            except Failure as f:
                 return f
         inst = self.instances[self.order[p.fail_slave]]
         call = CALLS[p.fail_call]
@@ -353,10 +363,10 @@ class CompiledLoop:
             names = self.layout.derivatives.call_names(inst.name, self.layout.names[(inst.name, "set")],
                                                        self.layout.names[(inst.name, "get")])
             function = names[0] if call == "set" else names[1]
-        return inst.name, function, int(p.fail_status)
+        return Failure(inst.name, function, int(p.fail_status), t)
 
     def __call__(self, progress=None, stop=None):
-        """Run the loop; returns (steps done, None or (component, function, status)) as cosim.master._loop.
+        """Run the loop; returns (steps done, None or how it ended) as cosim.master._loop.
         stop: a cosim.stopping.StopRequest, looked at between kernel calls (at most SEGMENT ticks apart)."""
         plan, layout, p, lib = self.plan, self.layout, self.p, library()
         t0, h, steps = plan.start, plan.step, plan.steps
@@ -389,13 +399,13 @@ class CompiledLoop:
                 if outcome == RUN_DONE:
                     break
                 if outcome == FMI_FAILED:
-                    return n, self._failure()
+                    return n, self._failure(n)
                 if outcome == ABORTED:
-                    return n, (LIMIT, int(p.fail_column), None)
+                    return n, AboveLimit(int(p.fail_column))
                 if n - 1 == ticker.next:
                     ticker.at((n - 1) / steps, t0 + (n - 1) * h)
                 if stop is not None and stop.reason is not None:
-                    return n, (STOPPED, stop.reason, None)
+                    return n, Stopped(stop.reason)
         finally:
             self.recorder.row = p.row
         if progress:

@@ -10,7 +10,9 @@ from pathlib import Path
 
 import yaml
 
+from .algorithms import ALGORITHMS
 from .errors import ScenarioError, key_path
+from .rates import is_multiple
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "scenario.schema.json"
 DEFAULT_ALGORITHM = "gauss_seidel"
@@ -209,21 +211,25 @@ def apply_overrides(data, overrides):
     return data
 
 
-_VALIDATOR = None
+_VALIDATOR = None, None   # (algorithm names, validator)
 
 
 def schema():
-    """The published scenario JSON Schema as a dict."""
+    """The published scenario JSON Schema as a dict, with run.algorithm one of the algorithms registered in
+    this process (cosim.algorithms.register; the file lists the built-in ones)."""
     with open(SCHEMA_PATH) as f:
-        return json.load(f)
+        published = json.load(f)
+    published["$defs"]["run"]["properties"]["algorithm"]["enum"] = list(ALGORITHMS)
+    return published
 
 
 def _validator():
     global _VALIDATOR
-    if _VALIDATOR is None:
+    names = tuple(ALGORITHMS)
+    if _VALIDATOR[0] != names:   # built once, again after an algorithm was registered
         import jsonschema   # here: commands that check no scenario need not import it (40 ms)
-        _VALIDATOR = jsonschema.Draft202012Validator(schema())
-    return _VALIDATOR
+        _VALIDATOR = names, jsonschema.Draft202012Validator(schema())
+    return _VALIDATOR[1]
 
 
 def _show(value):
@@ -309,13 +315,6 @@ def _check_finite(node, path):
             _check_finite(v, path + [i])
     elif isinstance(node, float) and not math.isfinite(node):
         raise ScenarioError(key_path(path), f"{node} is not a finite number")
-
-
-def is_multiple(value, step):
-    """True if value is a positive integer multiple of step within floating-point tolerance."""
-    k = value / step
-    n = round(k)
-    return n >= 1 and abs(k - n) <= 1e-9 * max(1.0, n)
 
 
 MAX_STEPS = 10 ** 9   # macro steps of one run (about 4 hours of master time at 14 us per step)
