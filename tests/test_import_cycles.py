@@ -114,9 +114,10 @@ def test_no_import_cycles_in_cosim_and_fmus():
 
 def test_the_core_never_imports_the_applications():
     """cosim/apps (command line, report, sweep, SSP, bench, certify) is built on the core, never the reverse; the
-    package's __init__ is the public API and may offer an application's function."""
+    package's __init__ is the public API and may offer an application's function; __main__ is the command line."""
     edges = graph()
-    core = [name for name in edges if name.startswith("cosim.") and not name.startswith("cosim.apps")]
+    core = [name for name in edges if name.startswith("cosim.") and not name.startswith("cosim.apps")
+            and name != "cosim.__main__"]
     assert len(core) > 30
     leaks = {name: sorted(t for t in edges[name] if t.startswith("cosim.apps")) for name in core}
     assert not {name: targets for name, targets in leaks.items() if targets}
