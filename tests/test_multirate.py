@@ -16,7 +16,7 @@ from cosim_testkit import run_cli  # noqa: E402
 import cosim  # noqa: E402
 from cosim import kernel  # noqa: E402
 from cosim.errors import ScenarioError  # noqa: E402
-from cosim.plan import SAMPLING  # noqa: E402
+from cosim.ordering import SAMPLING  # noqa: E402
 from cosim.results import write_csv  # noqa: E402
 
 SCENARIOS = ROOT / "cosim" / "scenarios"
