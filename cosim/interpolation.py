@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import ScenarioError, Status
-from .exchange import chain
+from .channels import chain
 from .model_exchange import PARTITION
 
 ORDERS = (0, 1, 3)

@@ -27,7 +27,7 @@ from .errors import Failure, Status
 SOURCE = Path(__file__).resolve().parent / "me_kernel.c"
 LIBRARY_NAME = "libcosim_me.so"
 STAMP = "ME_SOURCE_HASH"
-PARTITION = "model_exchange"     # cosim.model_exchange.PARTITION (not imported: that module imports this one)
+PARTITION = "model_exchange"     # the partition's name as a slave in plan.order and in messages
 TERMINATED = Status.TERMINATED
 STEP_OK, STEP_FAILED = Status.OK, Status.ERROR
 FAILED_CALLBACK, FAILED_LOOP, FAILED_SOLVER = -1, -2, -3
