@@ -5,7 +5,7 @@ through the function pointers of the binaries fmpy loaded, with the exchange's t
 store slots, unit scale and offset) and the recorder's buffer. Python keeps everything that is not a plain
 step: it applies timed events, evaluates signal chunks and reports progress between segments, so results,
 events, progress, run.abort_above and partial results on failure are those of the Python loop
-(cosim.master._loop), bit for bit.
+(cosim.master.loop), bit for bit.
 
 Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExchange's tables and state; the
 input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
@@ -178,7 +178,7 @@ def _address(fn):
 
 
 class CompiledLoop:
-    """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master._loop."""
+    """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master.loop."""
 
     def __init__(self, plan, instances, layout, recorder, partition=None):
         self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
@@ -366,7 +366,7 @@ class CompiledLoop:
         return Failure(inst.name, function, int(p.fail_status), t)
 
     def __call__(self, progress=None, stop=None):
-        """Run the loop; returns (steps done, None or how it ended) as cosim.master._loop.
+        """Run the loop; returns (steps done, None or how it ended) as cosim.master.loop.
         stop: a cosim.stopping.StopRequest, looked at between kernel calls (at most SEGMENT ticks apart)."""
         plan, layout, p, lib = self.plan, self.layout, self.p, library()
         t0, h, steps = plan.start, plan.step, plan.steps

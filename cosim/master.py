@@ -116,13 +116,18 @@ def _simulate(plan, progress, stop):
             observer.started(Values(layout), plan)
         loop0 = clock.perf_counter()
         if plan.step_control:
-            steps_done, failure, step_stats = step_control.loop(plan, algorithm, size, by_name, layout, recorder,
-                                                                progress, after, stop)
+            controlled = step_control.StepControlled(plan, algorithm, size, by_name, layout)
+            try:
+                steps_done, failure = loop(plan, algorithm, by_name, layout, recorder, progress, after, stop=stop,
+                                           advance=controlled, signals_at=controlled.signals_at)
+            finally:
+                controlled.close()
+            step_stats = controlled.stats
         elif compiled is not None:
             steps_done, failure = compiled(progress, stop)
         else:
-            steps_done, failure = _loop(plan, algorithm, by_name, layout, recorder, progress, after, clocks, stop,
-                                        point.settle if point is not None else None)
+            steps_done, failure = loop(plan, algorithm, by_name, layout, recorder, progress, after, clocks, stop,
+                                       point.settle if point is not None else None)
         loop_time = clock.perf_counter() - loop0
         for observer in plan.observers:
             observer.ended(steps_done)
@@ -265,25 +270,40 @@ def _initialize(plan, instances, layout):
             f"(largest change {float(np.max(change)):.3g})")
 
 
-def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None, settle=None):
-    """The stepping loop; returns (steps done, None or how it ended: a cosim.errors.Failure, Stopped or AboveLimit).
+def loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None, settle=None,
+         advance=None, signals_at=None):
+    """The stepping loop, which owns the ticks: at each tick n the manipulators (timed events, input signals, FMI 3
+    clocks, loops settled at the communication point), then the observers (the recorder at recorded ticks and the
+    abort check on its row), then a macro step, then pacing, the plan's observers and progress. Returns (ticks
+    done, None or how it ended: a cosim.errors.Failure, Stopped or AboveLimit).
 
-    pace: optional callable(steps done) after every macro step (real-time pacing, cosim.pacing, and the plan's
+    advance: callable(n, t, next recorded tick, next event tick) -> (ticks advanced, None or a failure); default
+    one tick of `algorithm` (its step(t, recording)); cosim.step_control.StepControlled takes several.
+    signals_at: callable(n) putting the input signals at tick n into the store (default cosim.manipulators.Signals).
+    pace: optional callable(ticks done) after every macro step (real-time pacing, cosim.pacing, and the plan's
     observers: cosim.observers.after_step).
     clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded.
     stop: a cosim.stopping.StopRequest, looked at before every step.
     settle: optional callable(n, t) solving loops at the communication point t_n before row n is recorded
-    (cosim.iteration.PointLoops); it raises cosim.errors.Failure."""
+    (cosim.iteration.PointLoops); it raises cosim.errors.Failure.
+    The compiled kernel (cosim.kernel.CompiledLoop) is this loop's fast path: the same hooks, run in C."""
     stop = stop if stop is not None else StopRequest()
     t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
     events = TimedEvents(plan, instances, layout)
-    signals_at = Signals(plan, layout).at if layout.signals else None
+    if signals_at is None and layout.signals:
+        signals_at = Signals(plan, layout).at
     abort = AbortCheck(plan.abort_above)
     ticker = Progress(progress, steps)
-    step, record, rows = algorithm.step, recorder.record, recorder.rows
+    record, rows = recorder.record, recorder.rows
+    if advance is None:
+        step = algorithm.step
+
+        def advance(n, t, next_row, next_event):
+            return 1, step(t, n + 1 == next_row)
     next_row, next_event, next_tick = 0, events.next, ticker.next
     next_clock = clocks.next if clocks is not None else -1
-    for n in range(steps + 1):
+    n = 0
+    while True:
         if n == next_event:
             failure = events.apply(n)
             if failure:
@@ -312,16 +332,17 @@ def _loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clo
         if stop.reason is not None:
             return n, Stopped(stop.reason)
         try:
-            failure = step(t, n + 1 == next_row)
-        except Failure as f:       # raised inside the Model Exchange partition
+            ticks, failure = advance(n, t, next_row, next_event)
+        except Failure as f:       # raised inside the Model Exchange partition, or by a state save or restore
             failure = f
         if failure:
             return n, failure
         if pace is not None:
-            pace(n + 1)
-        if n == next_tick:
+            pace(n + ticks)
+        if 0 <= next_tick <= n:
             ticker.at(n / steps, t)
             next_tick = ticker.next
+        n += ticks
     if progress:
         progress(1.0, t_stop)
     return steps, None

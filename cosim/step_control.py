@@ -14,10 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import Failure, ScenarioError
-from .manipulators import TimedEvents, signals_into_store
-from .observers import AbortCheck, Progress
-from .stopping import Stopped
+from .errors import ScenarioError
+from .manipulators import signals_into_store
 
 SAFETY = 0.9            # aim below the tolerance
 GROW, SHRINK = 2.0, 0.2  # largest growth and shrink factor of the step from one step to the next
@@ -129,87 +127,65 @@ def _next_size(ticks, error, lo, hi):
     return int(min(hi, max(lo, int(ticks * factor))))
 
 
-def loop(plan, algorithm, size, instances, layout, recorder, progress, pace=None, stop=None):
-    """The step-controlled loop; returns (ticks done, None or a failure as cosim.master._loop, statistics).
+class StepControlled:
+    """How the stepping loop (cosim.master.loop) advances under run.step_control: from tick n, a macro step of as
+    many ticks as the error estimate allows, bounded by the next recorded and event tick, retried smaller from a
+    snapshot of every FMU state when the estimate rejects it or an FMU discards it. stats: what it did.
 
     algorithm: the plan's, over slaves that may be rolled back and whose doStep has the size size[0] (in
-    seconds, a one-element list read at every call), which this loop sets before each step."""
-    control = plan.step_control
-    t0, h, steps = plan.start, plan.step, plan.steps
-    events = TimedEvents(plan, instances, layout)
-    abort = AbortCheck(plan.abort_above)
-    ticker = Progress(progress, steps)
-    mismatch = InputMismatch(layout, control.tolerance)
-    snapshot = Snapshot(instances.values(), layout.store)
-    stats = {"tolerance": control.tolerance, "steps_taken": 0, "steps_rejected": 0, "discards_retried": 0,
-             "smallest_step": None, "largest_step": None, "worst_accepted_error": 0.0}
+    seconds, a one-element list read at every call), which this sets before each step."""
 
-    in_store = [-1]      # the tick whose signal values the store holds
+    def __init__(self, plan, algorithm, size, instances, layout):
+        self.control = plan.step_control
+        self.plan, self.algorithm, self.size, self.layout = plan, algorithm, size, layout
+        self.mismatch = InputMismatch(layout, self.control.tolerance)
+        self.snapshot = Snapshot(instances.values(), layout.store)
+        self.stats = {"tolerance": self.control.tolerance, "steps_taken": 0, "steps_rejected": 0,
+                      "discards_retried": 0, "smallest_step": None, "largest_step": None,
+                      "worst_accepted_error": 0.0}
+        self.in_store = -1           # the tick whose signal values the store holds
+        self.ticks = self.control.min_ticks
 
-    def signals_at(n):
-        if layout.signals and n != in_store[0]:
-            signals_into_store(layout, plan, n)
-            in_store[0] = n
+    def signals_at(self, n):
+        """The input signals' values at tick n into the store (once per tick: a retried step reads them again)."""
+        if self.layout.signals and n != self.in_store:
+            signals_into_store(self.layout, self.plan, n)
+            self.in_store = n
 
-    def taken(ticks, error):
+    def __call__(self, n, t, next_row, next_event):
+        """(ticks advanced, None or the failure) of one accepted macro step from tick n at time t."""
+        control, h, steps, stats = self.control, self.plan.step, self.plan.steps, self.stats
+        bound = min(next_row, next_event if next_event > n else steps, steps) - n
+        ticks = min(self.ticks, bound)
+        self.snapshot.save(t)
+        while True:
+            self.size[0] = ticks * h
+            failure = self.algorithm.step(t, n + ticks == next_row)
+            if failure and failure.discarded_step() and ticks > control.min_ticks:
+                self.snapshot.restore(t)
+                self.in_store = n
+                stats["discards_retried"] += 1
+                ticks = max(control.min_ticks, ticks // 2)
+                continue
+            if failure:
+                return 0, failure
+            self.signals_at(n + ticks)
+            error = self.mismatch.error(ticks * h)
+            if error > 1.0 and ticks > control.min_ticks:
+                self.snapshot.restore(t)
+                self.in_store = n
+                stats["steps_rejected"] += 1
+                ticks = _next_size(ticks, error, control.min_ticks, ticks - 1)
+                continue
+            break
         stats["steps_taken"] += 1
         step = ticks * h
         stats["smallest_step"] = step if stats["smallest_step"] is None else min(stats["smallest_step"], step)
         stats["largest_step"] = step if stats["largest_step"] is None else max(stats["largest_step"], step)
         stats["worst_accepted_error"] = max(stats["worst_accepted_error"], error)
+        self.ticks = _next_size(ticks, error, control.min_ticks, control.max_ticks)
+        return ticks, None
 
-    n, next_row, ticks = 0, 0, control.min_ticks
-    try:
-        while True:
-            if n == events.next:
-                failure = events.apply(n)
-                if failure:
-                    return n, failure, stats
-            t = t0 + n * h
-            signals_at(n)
-            if n == next_row:
-                next_row = recorder.record(n, t)
-                failure = abort.check(recorder.rows[recorder.row - 1])
-                if failure:
-                    return n, failure, stats
-            if n == steps:
-                break
-            if stop is not None and stop.reason is not None:
-                return n, Stopped(stop.reason), stats
-            bound = min(next_row, events.next if events.next > n else steps, steps) - n
-            ticks = min(ticks, bound)
-            snapshot.save(t)
-            while True:
-                size[0] = ticks * h
-                failure = algorithm.step(t, n + ticks == next_row)
-                if failure and failure.discarded_step() and ticks > control.min_ticks:
-                    snapshot.restore(t)
-                    in_store[0] = n
-                    stats["discards_retried"] += 1
-                    ticks = max(control.min_ticks, ticks // 2)
-                    continue
-                if failure:
-                    return n, failure, stats
-                signals_at(n + ticks)
-                error = mismatch.error(ticks * h)
-                if error > 1.0 and ticks > control.min_ticks:
-                    snapshot.restore(t)
-                    in_store[0] = n
-                    stats["steps_rejected"] += 1
-                    ticks = _next_size(ticks, error, control.min_ticks, ticks - 1)
-                    continue
-                break
-            taken(ticks, error)
-            n += ticks
-            ticks = _next_size(ticks, error, control.min_ticks, control.max_ticks)
-            if pace is not None:
-                pace(n)
-            if ticker.next >= 0 and n >= ticker.next:
-                ticker.at(n / steps, t0 + n * h)
-        if progress:
-            progress(1.0, t0 + steps * h)
-        return steps, None, stats
-    except Failure as f:
-        return n, f, stats
-    finally:
-        snapshot.free()
+    def close(self):
+        """Free the saved FMU states (before the instances are freed)."""
+        self.snapshot.free()
