@@ -269,107 +269,120 @@ class PointLoops:
         self.settle = settle
 
 
+class _LoopFailed(Exception):
+    """A call inside one evaluation of the loop failed; args[0] is its cosim.errors.Failure."""
+
+
 class IteratedGaussSeidel:
-    """Gauss-Seidel with the loops' unknowns solved by Newton's method at every step (see the module)."""
+    """Gauss-Seidel with the loops' unknowns solved by Newton's method at every step (see the module): the
+    unknowns x are the loops' source outputs at the end of the step (and, under order 3, their end derivatives);
+    one evaluation re-runs the loop's members from the step's saved FMU state with x set, F(x) = G(x) - x."""
 
     def __init__(self, plan, slaves, instances, layout):
-        spec = plan.iterate_loops
+        spec = self.spec = plan.iterate_loops
         first = [s.name for s in slaves].index(spec.members[0])
-        before = GaussSeidel(slaves[:first]).step if first else None
-        loop = GaussSeidel(slaves[first:]).step
-        store = layout.store
-        slots = np.array([layout.slot[s] for s in spec.sources], dtype=np.intp)
-        exchange = layout.derivatives   # order 3: the end derivatives are unknowns too, and begin() is ours
-        rates = exchange.rates if exchange is not None else np.zeros(0)
-        rate_slots = np.array([layout.slot[s] for s in spec.rate_sources], dtype=np.intp)
+        self.before = GaussSeidel(slaves[:first]).step if first else None   # the slaves ahead of the loop
+        self.loop = GaussSeidel(slaves[first:]).step
+        self.store = layout.store
+        self.slots = np.array([layout.slot[s] for s in spec.sources], dtype=np.intp)
+        self.exchange = layout.derivatives   # order 3: the end derivatives are unknowns too, and begin() is ours
+        self.rates = self.exchange.rates if self.exchange is not None else np.zeros(0)
+        self.rate_slots = np.array([layout.slot[s] for s in spec.rate_sources], dtype=np.intp)
+        if self.exchange is not None:
+            self.exchange.own_begin = True
+        self.h, self.n_values = plan.step, len(self.slots)
+        self.snapshot = Snapshot([instances[s.name] for s in slaves[first:]], self.store)
+        self.close = self.snapshot.free
+        self.n = len(self.slots) + len(self.rate_slots)
+        self.delta = np.sqrt(np.finfo(float).eps)
+        self.jacobian = None     # kept from step to step while Newton keeps halving the residual
+        self.value_of_rate = np.array([spec.sources.index(src) for src in spec.rate_sources], dtype=np.intp)
+        self.stats = {"method": "newton, finite-difference Jacobian", "tolerance": spec.tolerance,
+                      "unknowns": [f"{c}.{v}" for c, v in spec.sources] +
+                                  [f"d/dt {c}.{v}" for c, v in spec.rate_sources],
+                      "steps": 0, "iterations": 0,
+                      "most_iterations_in_a_step": 0, "jacobians": 0, "evaluations": 0,
+                      "worst_residual": 0.0}
+
+    def _evaluate(self, t, x, recording, restore=True):
+        """F(x) = G(x) - x from the saved state."""
+        if restore:
+            self.snapshot.restore(t)
+        store, rates = self.store, self.rates
+        store[self.slots] = x[:self.n_values]
+        rates[self.rate_slots] = x[self.n_values:]
+        failure = self.loop(t, recording)
+        self.stats["evaluations"] += 1
+        if failure:
+            raise _LoopFailed(failure)
+        return np.concatenate([store[self.slots], rates[self.rate_slots]]) - x
+
+    def _relative(self, r, x):
+        """|r| against 1 + |value|; an end derivative's by what it moves its input over the step, h |r|."""
+        values = x[:self.n_values]
+        return np.abs(r) / np.concatenate([1.0 + np.abs(values), (1.0 + np.abs(values[self.value_of_rate])) / self.h])
+
+    def _size(self, r, x):
+        return float(np.max(self._relative(r, x)))
+
+    def _jacobian(self, t, x, r, recording):
+        """The finite-difference Jacobian of F at x, one evaluation per unknown."""
+        jac = np.empty((self.n, self.n))
+        for k in range(self.n):
+            xp = x.copy()
+            xp[k] += self.delta * (1.0 + abs(x[k]))
+            jac[:, k] = (self._evaluate(t, xp, recording) - r) / (xp[k] - x[k])
+        self.stats["jacobians"] += 1
+        return jac
+
+    def _solve(self, t, x, r, recording):
+        """Newton from x (residual r) until the residual is within the tolerance; (x, r, iterations)."""
+        spec, stats = self.spec, self.stats
+        iterations = 0
+        # at a signal break the first evaluation's receivers that step before their sources used the
+        # sources' left-limit slopes (cosim.interpolation re-reads them during it): evaluate again
+        again = self.exchange is not None and self.exchange.at_break
+        while again or not self._size(r, x) <= spec.tolerance:   # a NaN residual is not converged
+            again = False
+            if iterations == spec.max_iterations:
+                worst = int(np.argmax(self._relative(r, x)))
+                raise Failure(None, FUNCTION, Status.ERROR, t, (
+                    f"the loop {'; '.join(spec.names)} did not converge in {spec.max_iterations} iterations: "
+                    f"residual {self._size(r, x):.3g} (relative, tolerance {spec.tolerance:g}) at "
+                    f"{stats['unknowns'][worst]}"))
+            if self.jacobian is None:
+                self.jacobian = self._jacobian(t, x, r, recording)
+            x_new = x - np.linalg.solve(self.jacobian, r)
+            r_new = self._evaluate(t, x_new, recording)
+            if not np.linalg.norm(r_new) <= 0.5 * np.linalg.norm(r):
+                self.jacobian = None      # no longer a good model of the loop
+            x, r = x_new, r_new
+            iterations += 1
+        return x, r, iterations
+
+    def step(self, t, recording):
+        """Advance from t; None or the Failure of the first failed call."""
+        exchange, store, rates, stats = self.exchange, self.store, self.rates, self.stats
         if exchange is not None:
-            exchange.own_begin = True
-        h, n_values = plan.step, len(slots)
-        snapshot = Snapshot([instances[s.name] for s in slaves[first:]], store)
-        self.close = snapshot.free
-        tol, most = spec.tolerance, spec.max_iterations
-        n = len(slots) + len(rate_slots)
-        delta = np.sqrt(np.finfo(float).eps)
-        jacobian = [None]
-        stats = self.stats = {"method": "newton, finite-difference Jacobian", "tolerance": tol,
-                              "unknowns": [f"{c}.{v}" for c, v in spec.sources] +
-                                          [f"d/dt {c}.{v}" for c, v in spec.rate_sources],
-                              "steps": 0, "iterations": 0,
-                              "most_iterations_in_a_step": 0, "jacobians": 0, "evaluations": 0,
-                              "worst_residual": 0.0}
-
-        class Failed(Exception):
-            pass
-
-        def evaluate(t, x, recording, restore=True):
-            """F(x) = G(x) - x from the saved state."""
-            if restore:
-                snapshot.restore(t)
-            store[slots] = x[:n_values]
-            rates[rate_slots] = x[n_values:]
-            failure = loop(t, recording)
-            stats["evaluations"] += 1
+            exchange.begin(t)
+        if self.before is not None:
+            failure = self.before(t, recording)
             if failure:
-                raise Failed(failure)
-            return np.concatenate([store[slots], rates[rate_slots]]) - x
-
-        value_of_rate = np.array([spec.sources.index(src) for src in spec.rate_sources], dtype=np.intp)
-
-        def relative(r, x):
-            """|r| against 1 + |value|; an end derivative's by what it moves its input over the step, h |r|."""
-            values = x[:n_values]
-            return np.abs(r) / np.concatenate([1.0 + np.abs(values), (1.0 + np.abs(values[value_of_rate])) / h])
-
-        def size(r, x):
-            return float(np.max(relative(r, x)))
-
-        def step(t, recording):
-            if exchange is not None:
-                exchange.begin(t)
-            if before is not None:
-                failure = before(t, recording)
-                if failure:
-                    return failure
-            snapshot.save(t)
-            x = np.concatenate([store[slots] + (h * rates[slots] if exchange is not None else 0.0),
-                                rates[rate_slots]])
-            try:
-                r = evaluate(t, x, recording, restore=False)
-                iterations = 0
-                # at a signal break the first evaluation's receivers that step before their sources used the
-                # sources' left-limit slopes (cosim.interpolation re-reads them during it): evaluate again
-                again = exchange is not None and exchange.at_break
-                while again or not size(r, x) <= tol:   # a NaN residual is not converged
-                    again = False
-                    if iterations == most:
-                        worst = int(np.argmax(relative(r, x)))
-                        raise Failure(None, FUNCTION, Status.ERROR, t, (
-                            f"the loop {'; '.join(spec.names)} did not converge in {most} iterations: "
-                            f"residual {size(r, x):.3g} (relative, tolerance {tol:g}) at "
-                            f"{stats['unknowns'][worst]}"))
-                    if jacobian[0] is None:
-                        jac = np.empty((n, n))
-                        for k in range(n):
-                            xp = x.copy()
-                            xp[k] += delta * (1.0 + abs(x[k]))
-                            jac[:, k] = (evaluate(t, xp, recording) - r) / (xp[k] - x[k])
-                        jacobian[0] = jac
-                        stats["jacobians"] += 1
-                    x_new = x - np.linalg.solve(jacobian[0], r)
-                    r_new = evaluate(t, x_new, recording)
-                    if not np.linalg.norm(r_new) <= 0.5 * np.linalg.norm(r):
-                        jacobian[0] = None      # no longer a good model of the loop
-                    x, r = x_new, r_new
-                    iterations += 1
-            except Failed as f:
-                return f.args[0]
-            except np.linalg.LinAlgError:
-                raise Failure(None, FUNCTION, Status.ERROR, t,
-                              f"the loop {'; '.join(spec.names)} has a singular Jacobian: its unknowns do not "
-                              f"determine it") from None
-            stats["steps"] += 1
-            stats["iterations"] += iterations
-            stats["most_iterations_in_a_step"] = max(stats["most_iterations_in_a_step"], iterations)
-            stats["worst_residual"] = max(stats["worst_residual"], size(r, x))
-            return None
-        self.step = step
+                return failure
+        self.snapshot.save(t)
+        x = np.concatenate([store[self.slots] + (self.h * rates[self.slots] if exchange is not None else 0.0),
+                            rates[self.rate_slots]])
+        try:
+            r = self._evaluate(t, x, recording, restore=False)
+            x, r, iterations = self._solve(t, x, r, recording)
+        except _LoopFailed as f:
+            return f.args[0]
+        except np.linalg.LinAlgError:
+            raise Failure(None, FUNCTION, Status.ERROR, t,
+                          f"the loop {'; '.join(self.spec.names)} has a singular Jacobian: its unknowns do not "
+                          f"determine it") from None
+        stats["steps"] += 1
+        stats["iterations"] += iterations
+        stats["most_iterations_in_a_step"] = max(stats["most_iterations_in_a_step"], iterations)
+        stats["worst_residual"] = max(stats["worst_residual"], self._size(r, x))
+        return None
