@@ -380,7 +380,8 @@ def _apply_bytes(data, edit):
        command=st.sampled_from(["validate", "validate", "validate", "run"]))
 def test_generated_archives_exit_0_1_or_2_without_traceback_leftovers_or_reads_outside(
         fmus, bait, tmp_path, ssd_edits, ssv_edits, raw, zips, command):
-    _check_generated(fmus, bait, tmp_path, SSD, ssd_edits, ssv_edits, raw, zips, command)
+    # a binding the importer ignores (a dropped ssv:Real leaves a parameter without a value) is a warning line
+    _check_generated(fmus, bait, tmp_path, SSD, ssd_edits, ssv_edits, raw, zips, command, warned=True)
 
 
 # the same archive with the master settings cosim's export writes (cosim.ssp_export), whose values are mutated too
