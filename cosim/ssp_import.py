@@ -432,6 +432,8 @@ def _file_name(entry):
 def _check_connector(info, connector, where, warnings):
     """A connector must name an FMU variable of its direction; a declared type or unit that differs is a warning."""
     name = connector.get("name")
+    if name is None:
+        raise ScenarioError(where, "a Connector has no name")
     key = f"{where} connector '{name}'"
     if name not in info.variables:
         raise ScenarioError(key, f"no variable '{name}' in {info.path.name}")
