@@ -475,11 +475,40 @@ def _design_values(q1, q2, r, poles, column_items):
     return tuple(gain_values(d).items())
 
 
+# The one declaration of the gains' parameter names: {field of control.EcuDesign: its shape}. A gain is the
+# parameter "K[i]" (a vector or a one-column matrix), "Le[i,j]" (a matrix) or "k_ff" (a scalar), 1-based.
+GAINS = {"K": (3,), "L": (3, 1), "Le": (5, 2), "Ld": (7, 2), "k_ff": ()}
+
+
+def gain_entries(symbol):
+    """[(parameter name, index into the gain)] of one gain of ``GAINS``, rows first."""
+    shape = GAINS[symbol]
+    if not shape:
+        return [(symbol, ())]
+    rows, columns = shape[0], shape[1] if len(shape) > 1 else 1
+    if columns == 1:
+        return [(f"{symbol}[{i + 1}]", (i,) + (0,) * (len(shape) - 1)) for i in range(rows)]
+    return [(f"{symbol}[{i + 1},{j + 1}]", (i, j)) for i in range(rows) for j in range(columns)]
+
+
+def gain_names():
+    """Every gain's parameter name, in ``GAINS`` order."""
+    return [name for symbol in GAINS for name, _ in gain_entries(symbol)]
+
+
 def gain_values(d: control.EcuDesign):
     """{FMU parameter name: value} of every gain of a design."""
-    values = {f"K[{i + 1}]": float(d.K[i]) for i in range(3)}
-    values.update({f"L[{i + 1}]": float(d.L[i, 0]) for i in range(3)})
-    values.update({f"Le[{i + 1},{j + 1}]": float(d.Le[i, j]) for i in range(5) for j in range(2)})
-    values.update({f"Ld[{i + 1},{j + 1}]": float(d.Ld[i, j]) for i in range(7) for j in range(2)})
-    values["k_ff"] = float(d.k_ff)
-    return values
+    return {name: float(np.asarray(getattr(d, symbol))[index]) for symbol in GAINS
+            for name, index in gain_entries(symbol)}
+
+
+def design_from_gains(values):
+    """The control.EcuDesign of {gain parameter name: value} (every name of ``gain_names``)."""
+    fields = {}
+    for symbol, shape in GAINS.items():
+        entries = gain_entries(symbol)
+        if not shape:
+            fields[symbol] = values[symbol]
+        else:
+            fields[symbol] = np.array([values[name] for name, _ in entries]).reshape(shape)
+    return control.EcuDesign(**fields)
