@@ -25,7 +25,7 @@ import uuid
 import zipfile
 from pathlib import Path
 
-from fmus import AUXILIARY, BLOCKS
+from fmus.blocks import AUXILIARY, BLOCKS
 from fmus.model_description import fmi2_model_description
 
 ROOT = Path(__file__).resolve().parent.parent   # the folder holding the packages models/ and fmus/
@@ -99,7 +99,7 @@ def _write(zf, arcname, data):
 
 def build_python_fmu(block, out_dir, files, digest):
     """Write build/fmus/python/<block>.fmu and return its path."""
-    module_name, class_name = BLOCKS[block] if block in BLOCKS else AUXILIARY[block]
+    module_name, class_name = (BLOCKS.get(block) or AUXILIARY[block]).slave
     cls = getattr(importlib.import_module(module_name), class_name)
     variables = [v for v in cls.VARIABLES]
     package = f"eps_{snake(block)}_{digest}"

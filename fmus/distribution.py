@@ -33,7 +33,9 @@ def fmu_dir():
 
 
 def blocks():
-    """The [tool.cosim.blocks]-style table of this distribution, with its root (cosim.registry)."""
+    """The [tool.cosim.blocks]-style table of this distribution, with its root (cosim.registry); the
+    implementations (the ECU's design hook) are the blocks' descriptors' (fmus.blocks)."""
+    from fmus.blocks import BLOCKS
     return {
         "root": str(ROOT),
         "contracts": "fmus/contracts",
@@ -49,6 +51,5 @@ def blocks():
         "build_on_first_use": True,
         "build_command": "python build.py" if in_clone() else "cosim build",
         "scenarios": "cosim/scenarios",
-        "implementations": {"EpsEcu": {"design_hook": "models.ecu:design_parameters", "design_selector": "mode",
-                                       "sampling_parameter": "sampling"}},
+        "implementations": {name: dict(block.implementation) for name, block in BLOCKS.items() if block.implementation},
     }

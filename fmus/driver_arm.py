@@ -1,5 +1,5 @@
 """DriverArm FMU: the driver's arm (models.driver), no state; its output follows its inputs directly."""
-from fmus.declarations import Var
+from fmus.variables import Var
 from fmus.runtime import BlockSlave
 from models.driver import arm_torque
 

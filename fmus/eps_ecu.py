@@ -7,7 +7,8 @@ import numpy as np
 
 from fmus.declarations import DECLARATIONS
 from fmus.runtime import BlockSlave
-from models import control, ecu
+from fmus.variables import attribute_name
+from models import ecu
 from models.column import ColumnParams
 from models.params import describe
 
@@ -19,12 +20,7 @@ class EpsEcu(BlockSlave):
 
     def setup(self, keep_state=False):
         p = ColumnParams(**{name: getattr(self, name) for name in describe(ColumnParams)})
-        design = control.EcuDesign(
-            K=np.array([self.K_1, self.K_2, self.K_3]),
-            L=np.array([[self.L_1], [self.L_2], [self.L_3]]),
-            Le=np.array([[getattr(self, f"Le_{i}_{j}") for j in (1, 2)] for i in range(1, 6)]),
-            Ld=np.array([[getattr(self, f"Ld_{i}_{j}") for j in (1, 2)] for i in range(1, 8)]),
-            k_ff=self.k_ff)
+        design = ecu.design_from_gains({name: getattr(self, attribute_name(name)) for name in ecu.gain_names()})
         self.stepper = ecu.EcuStepper(p, design, (self.noise_omega_s, self.noise_tau_torsion), self.noise_seed,
                                       ecu.SAMPLING[int(self.sampling) - 1])
         if not keep_state:

@@ -11,14 +11,14 @@ One source of truth: the variables (names, value references, causality, variabil
 including the ECU gains that models/ computes at import) come from ``fmus.declarations`` (no pythonfmu
 needed), and the ECU's mode table and state layout from ``models.ecu``. From them this module generates a
 C header per block (<Block>_vars.h) and both modelDescriptions.
-The only native additions are the Model Exchange states and derivatives declared in ``NATIVE`` below;
-their value references follow the Python ones, so every port keeps its value reference.
+The only native additions are the Model Exchange states and derivatives, in each block's descriptor
+(``NativeBlock`` in fmus.blocks, collected in ``NATIVE`` here); their value references follow the Python
+ones, so every port keeps its value reference.
 
 Needs only the system C compiler (gcc or $CC) and the FMI headers shipped with fmpy. The archives are
 deterministic: sorted entries, fixed timestamps, a GUID derived from the generated header and the sources.
 """
 import argparse
-import dataclasses
 import hashlib
 import os
 import re
@@ -37,13 +37,11 @@ ROOT = HERE.parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fmus.declarations import DECLARATIONS, Var  # noqa: E402
+from fmus.blocks import BLOCKS, NativeBlock  # noqa: E402,F401  (NativeBlock: read here by the tests)
+from fmus.declarations import DECLARATIONS  # noqa: E402
 from fmus.model_description import (fmi2_integer_enumerations, fmi2_native_model_description, fmi3_build_description,  # noqa: E402
                                     fmi3_model_description)
-from models import ecu  # noqa: E402
-from models.column import ColumnParams  # noqa: E402
 from models.params import describe  # noqa: E402
-from models.tire import TireParams  # noqa: E402
 
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.001}
 ZIP_DATE = (2020, 1, 1, 0, 0, 0)
@@ -51,101 +49,20 @@ PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-Wall", "-Wextra",
           "-Werror", "-pthread"]
 LDFLAGS = ["-shared", "-s", "-Wl,-z,defs", "-lm"]
-GLUE = ["eps_instance.c"]
-HEADERS = ["eps_model.h", "eps_instance.h"]
+GLUE = ["eps_instance.c", "eps_state.c"]
+HEADERS = ["eps_model.h", "eps_instance.h", "eps_state.h"]
 LINALG = (["eps_linalg.c"], ["eps_linalg.h"])
 FMI_HEADERS = {2: ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"],
                3: ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]}
 
 
-def _local(name, unit, description):
-    return Var(name, "local", unit, description, 0.0, variability="continuous")
-
-
-@dataclasses.dataclass
-class NativeBlock:
-    """What the C build adds to a block's Python declaration."""
-    source: str                 # the physics file in fmus/native/
-    params: type                # the models/ dataclass whose validation rules the parameters follow
-    states: list                # (state variable, derivative variable, nominal) in state-vector order
-    extra: list                 # native-only local variables (states and derivatives without a port)
-    linalg: bool = True         # needs eps_linalg (matrix exponential)
-    n_x: int = None             # internal state length (default: the continuous states)
-    rules: dict = dataclasses.field(default_factory=dict)  # rules of parameters outside ``params``
-    tables: object = None       # function -> extra C lines generated from models/ (e.g. the ECU modes)
-    derivatives: bool = False   # input derivatives of orders 1-3 (FMI 2), order-1 output derivatives (FMI 2, 3)
-
-    def __post_init__(self):
-        if self.n_x is None:
-            self.n_x = len(self.states)
-
-
-_ECU_STATES = [("x3[1]", "rad/s", "Known-input observer: estimated omega_sw"),
-               ("x3[2]", "rad/s", "Known-input observer: estimated omega_s"),
-               ("x3[3]", "rad", "Known-input observer: estimated torsion"),
-               ("xe[1]", "rad/s", "Extended observer: estimated omega_sw"),
-               ("xe[2]", "rad/s", "Extended observer: estimated omega_s"),
-               ("xe[3]", "rad", "Extended observer: estimated torsion"),
-               ("xe[4]", "N.m", "Extended observer: estimated driver torque"),
-               ("xe[5]", "N.m", "Extended observer: estimated load torque"),
-               ("xd[1]", "rad/s", "Decoupled observer: estimated omega_sw"),
-               ("xd[2]", "rad/s", "Decoupled observer: estimated omega_s"),
-               ("xd[3]", "rad", "Decoupled observer: estimated torsion"),
-               ("xd[4]", "N.m", "Decoupled observer: estimated driver torque"),
-               ("xd[5]", "N.m/s", "Decoupled observer: estimated driver-torque rate"),
-               ("xd[6]", "N.m", "Decoupled observer: estimated load torque"),
-               ("xd[7]", "N.m/s", "Decoupled observer: estimated load-torque rate")]
-_DER_UNIT = {"rad": "rad/s", "rad/s": "rad/s2", "m": "m/s", "N.m": "N.m/s", "N.m/s": "N.m/s2"}
-_TIRE_STATES = [("zbar_y", "m", "Mean lateral bristle deflection zbar_y, eq. (9)"),
-                ("zhat_y", "m", "Moment-weighted bristle deflection zhat_y, eq. (10)"),
-                ("z_z", "rad", "Sticking (standstill) bristle state z_z, eq. (19)")]
-
-NATIVE = {
-    "SteeringColumn": NativeBlock(
-        source="steering_column.c", params=ColumnParams,
-        states=[("theta_sw", "omega_sw", 1.0), ("theta_s", "omega_s", 1.0),
-                ("omega_sw", "alpha_sw", 1.0), ("omega_s", "alpha_s", 1.0)],
-        extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")],
-        n_x=5, derivatives=True),  # x[4]: tau_driver's rate at the end of the last step
-    "LuGreTire": NativeBlock(
-        source="lugre_tire.c", params=TireParams, linalg=False, n_x=6, derivatives=True,
-        states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
-        extra=[_local(n, u, d) for n, u, d in _TIRE_STATES]
-        + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _TIRE_STATES]),
-    # continuous states x3, xe, xd; held between steps: u, the sampled measurements, the previous sensors
-    "EpsEcu": NativeBlock(
-        source="eps_ecu.c", params=ColumnParams, n_x=ecu.N_INTERNAL, tables=lambda: ecu_mode_table(),
-        rules={"noise_omega_s": "nonnegative", "noise_tau_torsion": "nonnegative"},
-        states=[(n, f"der({n})", nom) for (n, _, _), nom in
-                zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1, 1, 1, 0.01, 1, 10, 1, 10))],
-        extra=[_local(n, u, d) for n, u, d in _ECU_STATES]
-        + [_local(f"der({n})", _DER_UNIT[u], f"Time derivative of {n}") for n, u, _ in _ECU_STATES],
-        derivatives=True),
-}
+NATIVE = {name: block.native for name, block in BLOCKS.items() if block.native}
+"""{block: NativeBlock}: the native build of each block's descriptor (fmus.blocks)."""
 
 
 def native_variables(block):
     """The declared variables followed by the native-only locals; vr = index."""
     return list(DECLARATIONS[block].variables) + list(NATIVE[block].extra)
-
-
-def ecu_mode_table():
-    """C lines of the ECU mode table generated from ``models.ecu.MODES`` (index = mode value)."""
-    lay = ecu.LAYOUT
-    out = ["/* ECU mode table from models/ecu.py MODES (index = mode value, 0 unused) and its state layout */"]
-    out += [f"enum {{ ECU_{name.upper()} = {first}, ECU_N_{name.upper()} = {n} }};" for name, (first, n) in lay.items()]
-    out.append("enum { " + ", ".join(f"MODE_{m.name.upper()} = {i + 1}" for i, m in enumerate(ecu.MODES)) + " };")
-    out.append(f"#define ECU_N_MODES {len(ecu.MODES)}")
-    out.append("enum { " + ", ".join(f"SAMPLING_{name.upper()} = {i + 1}" for i, name in enumerate(ecu.SAMPLING)) + " };")
-    rows = [(-1, (-1, -1), 0, 0)] + [(ecu.ESTIMATE_OFFSET[m.estimate], ecu.TORQUE_OFFSET[m.torques],
-                                      int(m.command), int(m.feedforward)) for m in ecu.MODES]
-    out.append("static const int ECU_ESTIMATE_AT[] = {" + ", ".join(str(r[0]) for r in rows) + "};")
-    out.append("static const int ECU_DRIVER_TORQUE_AT[] = {" + ", ".join(str(r[1][0]) for r in rows)
-               + "};  /* -1: the known input */")
-    out.append("static const int ECU_LOAD_TORQUE_AT[] = {" + ", ".join(str(r[1][1]) for r in rows) + "};")
-    out.append("static const int ECU_COMMAND_ON[] = {" + ", ".join(str(r[2]) for r in rows) + "};")
-    out.append("static const int ECU_FEEDFORWARD[] = {" + ", ".join(str(r[3]) for r in rows) + "};")
-    return out + [""]
 
 
 def c_name(name):
