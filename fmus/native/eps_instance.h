@@ -1,5 +1,6 @@
 /* Shared FMI glue of the EPS blocks: one instance type for FMI 2.0 and FMI 3.0, Co-Simulation and Model
- * Exchange; the state machine states; variable access that checks every argument; the full FMU state.
+ * Exchange; the state machine states; variable access that checks every argument. The full FMU state is
+ * eps_state.h.
  *
  * fmi2_glue.c and fmi3_glue.c map the FMI functions of their version onto these calls. They check the
  * call against the state machine first (eps_enter), and every EPS_ERROR return has logged a message
@@ -106,12 +107,9 @@ EpsStatus eps_get_nominals(EpsInstance *c, const char *fn, double *x, size_t nx)
 EpsStatus eps_get_event_indicators(EpsInstance *c, const char *fn, double *z, size_t nz);
 
 
-/* FMU state */
-EpsStatus eps_get_fmu_state(EpsInstance *c, const char *fn, void **state);
-EpsStatus eps_set_fmu_state(EpsInstance *c, const char *fn, void *state);
-EpsStatus eps_free_fmu_state(EpsInstance *c, const char *fn, void **state);
-EpsStatus eps_serialized_size(EpsInstance *c, const char *fn, void *state, size_t *size);
-EpsStatus eps_serialize(EpsInstance *c, const char *fn, void *state, unsigned char *buf, size_t size);
-EpsStatus eps_deserialize(EpsInstance *c, const char *fn, const unsigned char *buf, size_t size, void **state);
+/* shared with the FMU state (eps_state.c): the checks it repeats on a state before restoring it */
+int eps_enum_ok(const EpsVar *var, double value);  /* an Enumeration value 1..n_items */
+int eps_check_parameters(const double *v, char *msg, size_t len);  /* 0, or 1 and the broken rule in msg */
+void eps_clear_input_derivatives(EpsInstance *c);
 
 #endif

@@ -11,6 +11,7 @@
 
 #include "fmi3Functions.h"
 #include "eps_instance.h"
+#include "eps_state.h"
 
 #define ALL_STATES ST_ANY
 #define GETTERS (ST_INIT | ST_STEP | ST_EVENT | ST_CONT | ST_TERMINATED | ST_ERROR)
