@@ -10,16 +10,15 @@ Every consumer reads these: fmus/__init__.py (BLOCKS, AUXILIARY), fmus.declarati
 fmus.builder, fmus.make_cases (BLOCKS), fmus.native.build_native (NATIVE) and fmus.distribution. Adding a block
 is one entry here, its contract (fmus/contracts/<Block>.yaml), its physics in models/ and its adapters (the
 pythonfmu slave, the C file).
+
+Importing this module imports neither models/ nor the cases: cosim's registry reads the descriptors
+(fmus.distribution) at every run, also when the design memo spares it models/ and scipy. What needs models/ is
+in the functions that build a declaration, a native description or the cases, which import it when called.
 """
 import dataclasses
 from functools import lru_cache
 
-from fmus import cases
-from fmus.variables import BlockDeclaration, Var, contract_vars, params_vars
-from models import control, ecu
-from models.column import ColumnParams
-from models.params import describe
-from models.tire import KAPPA_NU_MODES, TireParams
+from fmus.variables import BlockDeclaration, Var, c_name, contract_vars, params_vars
 
 
 @dataclasses.dataclass
@@ -46,7 +45,7 @@ class Block:
     name: str
     slave: tuple                     # (module, class) of the pythonfmu slave
     declaration: object = None       # function -> BlockDeclaration (None: the slave declares its own)
-    native: NativeBlock = None       # the native C build (None: Python backend only)
+    native: object = None            # function -> NativeBlock, the native C build (None: Python backend only)
     cases: object = None             # function -> {file name: text} of its certification cases (fmus/cases.py)
     implementation: dict = None      # cosim's implementations entry (design hook, design selector, sampling)
 
@@ -75,23 +74,35 @@ COLUMN_INITIAL = [
 
 
 def _column():
+    from models.column import ColumnParams
+    from models.params import describe
     return BlockDeclaration(
         "EPS steering column, paper eqs. (1)-(2); exact step for inputs held over the step",
         contract_vars("SteeringColumn")
         + params_vars(describe(ColumnParams)) + COLUMN_INITIAL)
 
 
-COLUMN_NATIVE = NativeBlock(
-    source="steering_column.c", params=ColumnParams,
-    states=[("theta_sw", "omega_sw", 1.0), ("theta_s", "omega_s", 1.0),
-            ("omega_sw", "alpha_sw", 1.0), ("omega_s", "alpha_s", 1.0)],
-    extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")],
-    n_x=5, derivatives=True)  # x[4]: tau_driver's rate at the end of the last step
+@lru_cache(maxsize=None)
+def _column_native():
+    from models.column import ColumnParams
+    return NativeBlock(
+        source="steering_column.c", params=ColumnParams,
+        states=[("theta_sw", "omega_sw", 1.0), ("theta_s", "omega_s", 1.0),
+                ("omega_sw", "alpha_sw", 1.0), ("omega_s", "alpha_s", 1.0)],
+        extra=[_local("alpha_s", "rad/s2", "Column acceleration d(omega_s)/dt (state derivative)")],
+        n_x=5, derivatives=True)  # x[4]: tau_driver's rate at the end of the last step
+
+
+def _column_cases():
+    from fmus import cases
+    return cases.column_cases()
 
 
 # --- LuGreTire -----------------------------------------------------------------------------------------------
 
 def _tire():
+    from models.params import describe
+    from models.tire import KAPPA_NU_MODES, TireParams
     return BlockDeclaration(
         "Modified LuGre tire/road torque about the steering axis (self-aligning + sticking), "
         "paper eqs. (9)-(23); exact exponential step for inputs held over the step",
@@ -106,10 +117,20 @@ def _tire():
 _TIRE_STATES = [("zbar_y", "m", "Mean lateral bristle deflection zbar_y, eq. (9)"),
                 ("zhat_y", "m", "Moment-weighted bristle deflection zhat_y, eq. (10)"),
                 ("z_z", "rad", "Sticking (standstill) bristle state z_z, eq. (19)")]
-TIRE_NATIVE = NativeBlock(
-    source="lugre_tire.c", params=TireParams, linalg=False, n_x=6, derivatives=True,
-    states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
-    extra=_native_locals(_TIRE_STATES))
+
+
+@lru_cache(maxsize=None)
+def _tire_native():
+    from models.tire import TireParams
+    return NativeBlock(
+        source="lugre_tire.c", params=TireParams, linalg=False, n_x=6, derivatives=True,
+        states=[(n, f"der({n})", nom) for (n, _, _), nom in zip(_TIRE_STATES, (1e-5, 1e-5, 1e-2))],
+        extra=_native_locals(_TIRE_STATES))
+
+
+def _tire_cases():
+    from fmus import cases
+    return cases.tire_cases()
 
 
 # --- EpsEcu --------------------------------------------------------------------------------------------------
@@ -117,6 +138,8 @@ TIRE_NATIVE = NativeBlock(
 @lru_cache(maxsize=None)
 def ecu_default():
     """The paper design: the ECU's default gains (``ECU_DEFAULT``)."""
+    from models import control
+    from models.column import ColumnParams
     return control.design_ecu(ColumnParams())
 
 
@@ -146,6 +169,7 @@ ECU_PAPER_GAINS = ("K", "L", "Le")    # declared before the column parameters, t
 
 def ecu_gain_vars(symbols, d):
     """The parameters of the gains ``symbols`` (of models.ecu.GAINS), with design d's values as defaults."""
+    from models import ecu
     values = ecu.gain_values(d)
     return [Var(name, "parameter", *ECU_GAIN_META[symbol](*index), values[name])
             for symbol in symbols for name, index in ecu.gain_entries(symbol)]
@@ -158,14 +182,20 @@ ECU_NOISE = [
         "tau_torsion_meas sample the observers read (Co-Simulation; 0 = none)", 0.0, min=0.0),
     Var("noise_seed", "parameter", "1", "Seed of the sensor noise (an integer; same seed, same samples)", 1.0),
 ]
-ECU_SAMPLING = Var(
-    "sampling", "parameter", "1", "When the inputs set before a step from t to t + h were sampled (Co-Simulation): "
-    "start_of_step (at t, the FMI reading, any master: the observers run to t, the outputs are for t + h with one "
-    "sample of computational delay on the command) or end_of_step (at t + h, as a Gauss-Seidel master gives them "
-    "when the column steps first)", ecu.SAMPLING[0], enum=ecu.SAMPLING)
+
+
+def _ecu_sampling(items):
+    return Var(
+        "sampling", "parameter", "1", "When the inputs set before a step from t to t + h were sampled "
+        "(Co-Simulation): start_of_step (at t, the FMI reading, any master: the observers run to t, the outputs are "
+        "for t + h with one sample of computational delay on the command) or end_of_step (at t + h, as a "
+        "Gauss-Seidel master gives them when the column steps first)", items[0], enum=items)
 
 
 def _ecu():
+    from models import ecu
+    from models.column import ColumnParams
+    from models.params import describe
     design_gains = [s for s in ecu.GAINS if s not in ECU_PAPER_GAINS]
     return BlockDeclaration(
         "EPS controller/observer: sampled LQR oscillation damping (default gains: the paper's q1=3, q2=12, "
@@ -176,11 +206,13 @@ def _ecu():
             variability="tunable", enum=ecu.MODE_NAMES)]
         + ecu_gain_vars(ECU_PAPER_GAINS, ecu_default())
         + params_vars(describe(ColumnParams))
-        + ecu_gain_vars(design_gains, ecu_default()) + ECU_NOISE + [ECU_SAMPLING])
+        + ecu_gain_vars(design_gains, ecu_default()) + ECU_NOISE + [_ecu_sampling(ecu.SAMPLING)])
 
 
 def ecu_mode_table():
-    """C lines of the ECU mode table generated from ``models.ecu.MODES`` (index = mode value)."""
+    """C lines of the ECU mode table generated from ``models.ecu.MODES`` (index = mode value), its state layout
+    and the value references of its gains (``models.ecu.GAINS``)."""
+    from models import ecu
     lay = ecu.LAYOUT
     out = ["/* ECU mode table from models/ecu.py MODES (index = mode value, 0 unused) and its state layout */"]
     out += [f"enum {{ ECU_{name.upper()} = {first}, ECU_N_{name.upper()} = {n} }};" for name, (first, n) in lay.items()]
@@ -195,6 +227,14 @@ def ecu_mode_table():
     out.append("static const int ECU_LOAD_TORQUE_AT[] = {" + ", ".join(str(r[1][1]) for r in rows) + "};")
     out.append("static const int ECU_COMMAND_ON[] = {" + ", ".join(str(r[2]) for r in rows) + "};")
     out.append("static const int ECU_FEEDFORWARD[] = {" + ", ".join(str(r[3]) for r in rows) + "};")
+    out.append("/* the gains' value references from models/ecu.py GAINS, rows first */")
+    for symbol in ecu.GAINS:
+        vrs = [f"VR_{c_name(name)}" for name, _ in ecu.gain_entries(symbol)]
+        if ecu.GAINS[symbol]:
+            out.append(f"enum {{ ECU_N_GAIN_{symbol} = {len(vrs)} }};")
+            out.append(f"static const unsigned ECU_GAIN_{symbol}[ECU_N_GAIN_{symbol}] = {{{', '.join(vrs)}}};")
+        else:
+            out.append(f"#define ECU_GAIN_{symbol} {vrs[0]}")
     return out + [""]
 
 
@@ -213,21 +253,32 @@ _ECU_STATES = [("x3[1]", "rad/s", "Known-input observer: estimated omega_sw"),
                ("xd[5]", "N.m/s", "Decoupled observer: estimated driver-torque rate"),
                ("xd[6]", "N.m", "Decoupled observer: estimated load torque"),
                ("xd[7]", "N.m/s", "Decoupled observer: estimated load-torque rate")]
-# continuous states x3, xe, xd; held between steps: u, the sampled measurements, the previous sensors
-ECU_NATIVE = NativeBlock(
-    source="eps_ecu.c", params=ColumnParams, n_x=ecu.N_INTERNAL, tables=ecu_mode_table,
-    rules={"noise_omega_s": "nonnegative", "noise_tau_torsion": "nonnegative"},
-    states=[(n, f"der({n})", nom) for (n, _, _), nom in
-            zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1, 1, 1, 0.01, 1, 10, 1, 10))],
-    extra=_native_locals(_ECU_STATES), derivatives=True)
+
+
+@lru_cache(maxsize=None)
+def _ecu_native():
+    # continuous states x3, xe, xd; held between steps: u, the sampled measurements, the previous sensors
+    from models import ecu
+    from models.column import ColumnParams
+    return NativeBlock(
+        source="eps_ecu.c", params=ColumnParams, n_x=ecu.N_INTERNAL, tables=ecu_mode_table,
+        rules={"noise_omega_s": "nonnegative", "noise_tau_torsion": "nonnegative"},
+        states=[(n, f"der({n})", nom) for (n, _, _), nom in
+                zip(_ECU_STATES, (1, 1, 0.01, 1, 1, 0.01, 1, 1, 1, 1, 0.01, 1, 10, 1, 10))],
+        extra=_native_locals(_ECU_STATES), derivatives=True)
+
+
+def _ecu_cases():
+    from fmus import cases
+    return cases.ecu_cases()
 
 
 # --- the registry --------------------------------------------------------------------------------------------
 
 BLOCKS = {b.name: b for b in (
-    Block("SteeringColumn", ("fmus.steering_column", "SteeringColumn"), _column, COLUMN_NATIVE, cases.column_cases),
-    Block("LuGreTire", ("fmus.lugre_tire", "LuGreTire"), _tire, TIRE_NATIVE, cases.tire_cases),
-    Block("EpsEcu", ("fmus.eps_ecu", "EpsEcu"), _ecu, ECU_NATIVE, cases.ecu_cases,
+    Block("SteeringColumn", ("fmus.steering_column", "SteeringColumn"), _column, _column_native, _column_cases),
+    Block("LuGreTire", ("fmus.lugre_tire", "LuGreTire"), _tire, _tire_native, _tire_cases),
+    Block("EpsEcu", ("fmus.eps_ecu", "EpsEcu"), _ecu, _ecu_native, _ecu_cases,
           implementation={"design_hook": "models.ecu:design_parameters", "design_selector": "mode",
                           "sampling_parameter": "sampling"}),
 )}

@@ -3,6 +3,7 @@
 The mechanism only; which variables each block has is its descriptor's (fmus.blocks).
 """
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -34,6 +35,11 @@ class Var:
 def attribute_name(name):
     """The Python attribute of a variable in a slave: K[1] -> K_1, Le[1,2] -> Le_1_2."""
     return name.replace("[", "_").replace(",", "_").replace("]", "")
+
+
+def c_name(name):
+    """C identifier of a variable name (the native build's VR_<name>): K[1] -> K_1, der(x3[2]) -> der_x3_2."""
+    return re.sub(r"\W+", "_", name).strip("_")
 
 
 POSITIVE_MIN = math.ulp(0.0)  # the smallest double above 0: rule "positive" as a declared min (FMI's min is inclusive)

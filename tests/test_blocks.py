@@ -18,7 +18,7 @@ def test_every_consumer_lists_the_descriptors_blocks():
     assert list(make_cases.BLOCKS) == names and list(build_native.NATIVE) == names
     assert fmus.BLOCKS["EpsEcu"] == ("fmus.eps_ecu", "EpsEcu") == blocks.BLOCKS["EpsEcu"].slave
     assert fmus.AUXILIARY == {"DriverArm": ("fmus.driver_arm", "DriverArm")}
-    assert build_native.NATIVE["EpsEcu"] is blocks.BLOCKS["EpsEcu"].native
+    assert build_native.NATIVE["EpsEcu"] is blocks.BLOCKS["EpsEcu"].native()
     implementations = distribution.blocks()["implementations"]
     assert implementations == {"EpsEcu": {"design_hook": "models.ecu:design_parameters", "design_selector": "mode",
                                           "sampling_parameter": "sampling"}}
@@ -51,3 +51,18 @@ def test_gains_round_trip_through_their_parameter_names(q1):
         assert np.array_equal(restored, original), symbol
     with pytest.raises(KeyError, match="Ld"):
         ecu.design_from_gains({k: v for k, v in ecu.gain_values(d).items() if not k.startswith("Ld[3")})
+
+
+def test_reading_the_descriptors_imports_neither_models_nor_scipy():
+    # cosim's registry reads fmus.distribution.blocks() at every run, also on a design-memo hit
+    import subprocess
+    import sys
+    from pathlib import Path
+    code = ("import sys, fmus, fmus.blocks, fmus.distribution\n"
+            "table = fmus.distribution.blocks()\n"
+            "assert table['implementations']['EpsEcu']['design_hook'] == 'models.ecu:design_parameters'\n"
+            "assert list(fmus.BLOCKS) == ['SteeringColumn', 'LuGreTire', 'EpsEcu']\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'models', 'scipy', 'numpy'}))\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    assert out == "[]"

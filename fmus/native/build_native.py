@@ -37,10 +37,11 @@ ROOT = HERE.parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fmus.blocks import BLOCKS, NativeBlock  # noqa: E402,F401  (NativeBlock: read here by the tests)
+from fmus.blocks import BLOCKS, NativeBlock  # noqa: E402,F401  (NativeBlock: importable here as before)
 from fmus.declarations import DECLARATIONS  # noqa: E402
 from fmus.model_description import (fmi2_integer_enumerations, fmi2_native_model_description, fmi3_build_description,  # noqa: E402
                                     fmi3_model_description)
+from fmus.variables import c_name  # noqa: E402
 from models.params import describe  # noqa: E402
 
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.001}
@@ -56,18 +57,13 @@ FMI_HEADERS = {2: ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.
                3: ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]}
 
 
-NATIVE = {name: block.native for name, block in BLOCKS.items() if block.native}
+NATIVE = {name: block.native() for name, block in BLOCKS.items() if block.native}
 """{block: NativeBlock}: the native build of each block's descriptor (fmus.blocks)."""
 
 
 def native_variables(block):
     """The declared variables followed by the native-only locals; vr = index."""
     return list(DECLARATIONS[block].variables) + list(NATIVE[block].extra)
-
-
-def c_name(name):
-    """C identifier of a variable name: K[1] -> K_1, der(x3[2]) -> der_x3_2."""
-    return re.sub(r"\W+", "_", name).strip("_")
 
 
 def _c_double(x):

@@ -87,6 +87,12 @@ static void two_sensor_observer(Observer *o, int n, const double *Ax, const doub
     }
 }
 
+/* The values of the gain whose value references are vr (ECU_GAIN_*, rows first), into out. */
+static void gather(const double *v, const unsigned *vr, int n, double *out)
+{
+    for (int i = 0; i < n; i++) out[i] = v[vr[i]];
+}
+
 static void setup(const double *v, void *work)
 {
     EcuWork *w = (EcuWork *)work;
@@ -95,14 +101,12 @@ static void setup(const double *v, void *work)
     const double A[3][3] = {{-Bv / Jv, 0.0, -k / Jv}, {0.0, -pow(N2, 2) * Bm / JT, k / JT}, {1.0, -1.0, 0.0}};
     const double B[3] = {0.0, N2 / JT, 0.0};
     const double G[3][2] = {{1.0 / Jv, 0.0}, {0.0, 1.0 / (N1 * JT)}, {0.0, 0.0}};
-    const double L[3] = {v[VR_L_1], v[VR_L_2], v[VR_L_3]};
-    const double Le[10] = {v[VR_Le_1_1], v[VR_Le_1_2], v[VR_Le_2_1], v[VR_Le_2_2], v[VR_Le_3_1], v[VR_Le_3_2],
-                           v[VR_Le_4_1], v[VR_Le_4_2], v[VR_Le_5_1], v[VR_Le_5_2]};
-    const double Ld[14] = {v[VR_Ld_1_1], v[VR_Ld_1_2], v[VR_Ld_2_1], v[VR_Ld_2_2], v[VR_Ld_3_1], v[VR_Ld_3_2],
-                           v[VR_Ld_4_1], v[VR_Ld_4_2], v[VR_Ld_5_1], v[VR_Ld_5_2], v[VR_Ld_6_1], v[VR_Ld_6_2],
-                           v[VR_Ld_7_1], v[VR_Ld_7_2]};
+    double L[ECU_N_GAIN_L], Le[ECU_N_GAIN_Le], Ld[ECU_N_GAIN_Ld];
     double Ae[25] = {0.0}, Be[5] = {0.0}, Ad[49] = {0.0}, Bd[7] = {0.0};
 
+    gather(v, ECU_GAIN_L, ECU_N_GAIN_L, L);
+    gather(v, ECU_GAIN_Le, ECU_N_GAIN_Le, Le);
+    gather(v, ECU_GAIN_Ld, ECU_N_GAIN_Ld, Ld);
     memset(w, 0, sizeof *w);
     w->known.n = 3;
     w->known.m = 4;
@@ -149,8 +153,8 @@ static double command(const double *v, const double *x)
     const double *xh = x + ECU_ESTIMATE_AT[mode];
     double u;
     if (!ECU_COMMAND_ON[mode]) return 0.0;
-    u = -(v[VR_K_1] * xh[0] + v[VR_K_2] * xh[1] + v[VR_K_3] * xh[2]);
-    if (ECU_FEEDFORWARD[mode]) u -= v[VR_k_ff] * torque_at(v, x, ECU_DRIVER_TORQUE_AT[mode], VR_tau_driver_known);
+    u = -(v[ECU_GAIN_K[0]] * xh[0] + v[ECU_GAIN_K[1]] * xh[1] + v[ECU_GAIN_K[2]] * xh[2]);
+    if (ECU_FEEDFORWARD[mode]) u -= v[ECU_GAIN_k_ff] * torque_at(v, x, ECU_DRIVER_TORQUE_AT[mode], VR_tau_driver_known);
     return u;
 }
 
@@ -254,8 +258,8 @@ static void output_rates(const double *v, const EcuWork *w, const double *x, con
     r[5] = l < 0 ? known_rate[1] : rate[l];
     r[0] = 0.0;
     if (ECU_COMMAND_ON[mode] && (int)v[VR_sampling] == SAMPLING_END_OF_STEP) {   /* start_of_step holds u */
-        r[0] = -(v[VR_K_1] * xr[0] + v[VR_K_2] * xr[1] + v[VR_K_3] * xr[2]);
-        if (ECU_FEEDFORWARD[mode]) r[0] -= v[VR_k_ff] * r[4];
+        r[0] = -(v[ECU_GAIN_K[0]] * xr[0] + v[ECU_GAIN_K[1]] * xr[1] + v[ECU_GAIN_K[2]] * xr[2]);
+        if (ECU_FEEDFORWARD[mode]) r[0] -= v[ECU_GAIN_k_ff] * r[4];
     }
 }
 
@@ -311,7 +315,8 @@ static void closed_loop(const double *v, const EcuWork *w, int mode, double *A, 
 {
     static const int KNOWN_COLS[3] = {0, 1, 2}, TWO_COLS[2] = {2, 3};
     double Bu[ECU_N_OBS] = {0.0}, cx[ECU_N_OBS] = {0.0}, cw[ECU_N_POLY_IN] = {0.0};
-    const double K[3] = {v[VR_K_1], v[VR_K_2], v[VR_K_3]};
+    double K[ECU_N_GAIN_K];
+    gather(v, ECU_GAIN_K, ECU_N_GAIN_K, K);
     memset(A, 0, sizeof(double) * ECU_N_OBS * ECU_N_OBS);
     memset(B, 0, sizeof(double) * ECU_N_OBS * ECU_N_POLY_IN);
     add_observer(&w->known, ECU_X3, KNOWN_COLS, A, Bu, B);
@@ -324,8 +329,8 @@ static void closed_loop(const double *v, const EcuWork *w, int mode, double *A, 
             else cx[at + i] = -K[i];
         }
         if (ECU_FEEDFORWARD[mode]) {
-            if (d < 0) cw[0] -= v[VR_k_ff];
-            else cx[d] -= v[VR_k_ff];
+            if (d < 0) cw[0] -= v[ECU_GAIN_k_ff];
+            else cx[d] -= v[ECU_GAIN_k_ff];
         }
     }
     for (int i = 0; i < ECU_N_OBS; i++) {
