@@ -73,6 +73,9 @@ def test_a_shipped_scenario_runs_by_name_and_examples_are_copied(fmu_dir, tmp_pa
     r = run_cli("run", "closed_lqr", cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.startswith("error: scenario: no file 'closed_lqr', and no shipped scenario "
                                                      "of that name (did you mean 'closed_loop_lqr'")
+    r = run_cli("run", "xyzzy", cwd=tmp_path)      # nothing close: the list of runnable ones, not the report specs
+    listed = r.stderr.split("(shipped: ", 1)[1].rstrip().rstrip(")").split(", ")
+    assert r.returncode == 2 and "closed_loop_lqr" in listed and "report" not in listed and "accuracy" not in listed
     r = run_cli("examples", tmp_path / "ex", cwd=tmp_path)
     assert r.returncode == 0
     copied = {p.name for p in (tmp_path / "ex").iterdir()}

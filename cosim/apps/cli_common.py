@@ -1,6 +1,7 @@
 """What the command line's commands share: the progress bar, the scenario argument (a file, a shipped
 scenario's name, or an SSP archive), the --timeout and --isolate options, cleaning up an SSP import."""
 import argparse
+import re
 import sys
 import time as clock
 from pathlib import Path
@@ -70,7 +71,8 @@ def scenario_file(text):
     for folder in folders:
         if (Path(folder) / f"{text}.yaml").is_file():
             return str(Path(folder) / f"{text}.yaml")
-    names = sorted(f.stem for folder in folders for f in Path(folder).glob("*.yaml"))
+    names = sorted(f.stem for folder in folders for f in Path(folder).glob("*.yaml")
+                   if re.search(r"^components:", f.read_text(errors="replace"), re.M))   # not the report specs
     from ..errors import close_names
     raise ScenarioError("scenario", f"no file '{text}', and no shipped scenario of that name"
                         + (close_names(text, names) or f" (shipped: {', '.join(names)})" if names else ""))
