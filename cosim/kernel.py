@@ -85,11 +85,6 @@ def build(compiler, out_dir=BUILD_DIR):
     return KERNEL.build(compiler, out_dir)
 
 
-def source_hash():
-    """SHA-1 of kernel.c: the library must have been compiled from this very source."""
-    return KERNEL.source_hash()
-
-
 _LIB = None
 
 

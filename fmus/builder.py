@@ -142,18 +142,13 @@ def build(out_dir, only=None, backend="all", validate=True, say=print):
     digest = content_hash(files)
     problems = 0
     python_fmus = only or sorted(BLOCKS) + sorted(AUXILIARY)
+    from fmus.native import build_native
     for block in python_fmus if backend in ("python", "all") else ():
         t0 = time.perf_counter()
         path = build_python_fmu(block, out / "python", files, digest)
-        line = f"{path.relative_to(out.parent) if out.parent in path.parents else path}  ({time.perf_counter() - t0:.2f} s)"
-        if validate:
-            from fmpy.validation import validate_fmu
-            found = validate_fmu(str(path))
-            problems += len(found)
-            line += "  fmpy validate: " + ("no problems" if not found else "; ".join(found))
-        say(line)
+        problems += build_native.report([(block, 2, path, time.perf_counter() - t0)], validate=validate,
+                                        base=out.parent, say=say)   # one line as each is built
     if backend in ("native", "all"):
-        from fmus.native import build_native
         results = build_native.build_all(out / "native", only, integer_variants=True)
         problems += build_native.report(results, validate=validate, base=out.parent, say=say)
     return problems

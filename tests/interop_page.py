@@ -6,7 +6,6 @@ tests/test_interop_ecos.py, tests/test_ssp.py and tests/test_ssp_roundtrip.py, w
 
 --quick shortens the round trip of the shipped scenarios to 2 s (tests/test_pages.py); the rows stay the same.
 """
-import argparse
 import subprocess
 import sys
 import tempfile
@@ -318,13 +317,7 @@ def page(argv, quick):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", help="the Markdown file to write (default: print it)")
-    p.add_argument("--quick", action="store_true", help="the round trip over 2 s runs (for the tests)")
-    args = p.parse_args(argv)
-    page_kit.write(page(argv, args.quick), args.out)
-    return 0
+    return page_kit.main(__doc__, page, "the round trip over 2 s runs (for the tests)", argv)
 
 
 if __name__ == "__main__":

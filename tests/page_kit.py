@@ -92,3 +92,16 @@ def write(text, out):
         print(f"-> {out}", file=sys.stderr)
     else:
         print(text, end="")
+
+
+def main(doc, page, quick_help, argv=None):
+    """The command line of a page generator: page(argv, quick) -> Markdown, written to --out or printed."""
+    import argparse
+    import sys
+    argv = sys.argv[1:] if argv is None else argv
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--out", help="the Markdown file to write (default: print it)")
+    p.add_argument("--quick", action="store_true", help=quick_help)
+    args = p.parse_args(argv)
+    write(page(argv, args.quick), args.out)
+    return 0

@@ -6,7 +6,6 @@ compiled kernel, the Python loop and the C floor side by side in one call per ro
 
 --quick times fewer steps and runs, and leaves out the sweep (tests/test_pages.py).
 """
-import argparse
 import os
 import statistics
 import subprocess
@@ -229,13 +228,7 @@ def page(argv, quick):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", help="the Markdown file to write (default: print it)")
-    p.add_argument("--quick", action="store_true", help="fewer steps and runs, no sweep (for the tests)")
-    args = p.parse_args(argv)
-    page_kit.write(page(argv, args.quick), args.out)
-    return 0
+    return page_kit.main(__doc__, page, "fewer steps and runs, no sweep (for the tests)", argv)
 
 
 if __name__ == "__main__":
