@@ -2,15 +2,16 @@
 
 The kernel calls each FMU's own SetReal/DoStep/GetReal (FMI 2) or SetFloat64/DoStep/GetFloat64 (FMI 3)
 through the function pointers of the binaries fmpy loaded, with the exchange's tables (value references,
-store slots, unit scale and offset) and the recorder's buffer. Python keeps everything that is not a plain
-step: it applies timed events, evaluates signal chunks and reports progress between segments, so results,
-events, progress, run.abort_above and partial results on failure are those of the Python loop
-(cosim.master.loop), bit for bit.
+store slots, unit scale and offset) and the recorder's buffer. It is the fast path of the one
+stepping loop (cosim.execution.loop): the loop applies timed events, looks at the stop request and reports
+progress between the kernel's calls, and CompiledLoop runs the ticks between them in C (input signals from chunks
+that Python evaluates, recording, the abort check and the steps), so results, events, progress, run.abort_above
+and partial results on failure are those of cosim.execution.python_ticks, bit for bit.
 
 Order-1 input derivatives (cosim.interpolation) run in C from the DerivativeExchange's tables and state; the
 input signals' slopes are evaluated by Python per chunk of ticks, as their values are.
 
-path(plan) says which loop a plan takes and why; compiled_loop(...) is the master's hook. The library is
+path(plan) says which ticks a plan takes and why; compiled_loop(...) is the master's hook. The library is
 cosim.compiled's: beside this module when a clone's build step compiled it, else compiled into the user's cache
 on first use (or the file named by $COSIM_KERNEL); without it the Python loop runs, and `run` and `validate`
 say why.
@@ -26,9 +27,9 @@ from .compiled import BUILD_DIR, Library
 from .errors import Failure
 from .instance import TERMINATED, access
 from .model_exchange import PARTITION
-from .manipulators import SIGNAL_CHUNK, TimedEvents, fill_signals
-from .observers import FINITE, AboveLimit, Progress
-from .stopping import Stopped
+from .execution import FINISHED
+from .manipulators import SIGNAL_CHUNK, fill_signals
+from .observers import FINITE, AboveLimit
 
 SOURCE = Path(__file__).resolve().parent / "kernel.c"
 LIBRARY_NAME = "libcosim_kernel.so"
@@ -173,7 +174,8 @@ def _address(fn):
 
 
 class CompiledLoop:
-    """The kernel's tables for one instantiated plan; calling it runs the loop like cosim.master.loop."""
+    """The kernel's tables for one instantiated plan; calling it runs ticks in C (the ticks of
+    cosim.execution.loop, as cosim.execution.python_ticks runs them from Python)."""
 
     def __init__(self, plan, instances, layout, recorder, partition=None):
         self.plan, self.instances, self.layout, self.recorder = plan, instances, layout, recorder
@@ -213,6 +215,7 @@ class CompiledLoop:
         p.slopes, p.n_slopes = self.slopes.ctypes.data, len(self.slope_signals)
         if plan.schedule is not None:
             self._schedule(plan.schedule, split)
+        self.lib, self.reached, self.chunk_end = library(), c_int64(0), 0
 
     def _inputs(self, name, part):
         """The exchange's Inputs of one part ('start' or 'end') of a component's inputs (cosim.rates groups)."""
@@ -360,52 +363,33 @@ class CompiledLoop:
             function = names[0] if call == "set" else names[1]
         return Failure(inst.name, function, int(p.fail_status), t)
 
-    def __call__(self, progress=None, stop=None):
-        """Run the loop; returns (steps done, None or how it ended) as cosim.master.loop.
-        stop: a cosim.stopping.StopRequest, looked at between kernel calls (at most SEGMENT ticks apart)."""
-        plan, layout, p, lib = self.plan, self.layout, self.p, library()
-        t0, h, steps = plan.start, plan.step, plan.steps
-        events = TimedEvents(plan, self.instances, layout)
-        ticker = Progress(progress, steps)
-        signals = bool(layout.signals)
-        reached = c_int64(0)
-        n, chunk_end = 0, 0
-        try:
-            while True:
-                if n == events.next:
-                    failure = events.apply(n)
-                    if failure:
-                        return n, failure
-                if signals and n >= chunk_end:
-                    fill_signals(layout, plan, n, self.chunk)
-                    if self.slope_signals:
-                        self._fill_slopes(n, self.slopes, plan.steps)
-                    p.chunk_first, chunk_end = n, n + SIGNAL_CHUNK
-                end = steps + 1
-                if signals:
-                    end = min(end, chunk_end)
-                if events.next > n:
-                    end = min(end, events.next)
-                if ticker.next >= n:
-                    end = min(end, ticker.next + 1)
-                end = min(end, n + SEGMENT)
-                outcome = lib.kernel_run(byref(p), n, end, byref(reached))
-                n = reached.value
-                if outcome == RUN_DONE:
-                    break
-                if outcome == FMI_FAILED:
-                    return n, self._failure(n)
-                if outcome == ABORTED:
-                    return n, AboveLimit(int(p.fail_column))
-                if n - 1 == ticker.next:
-                    ticker.at((n - 1) / steps, t0 + (n - 1) * h)
-                if stop is not None and stop.reason is not None:
-                    return n, Stopped(stop.reason)
-        finally:
-            self.recorder.row = p.row
-        if progress:
-            progress(1.0, plan.stop_time)
-        return steps, None
+    def __call__(self, n, next_event, next_report):
+        """Run the ticks from n in C up to the next event tick, the tick after the next progress tick, the end of
+        the signal chunk or SEGMENT ticks, whichever comes first: (tick reached, outcome) as the ticks of
+        cosim.execution.loop. A stop request (Ctrl-C, timeout) is seen between calls."""
+        plan, layout, p = self.plan, self.layout, self.p
+        if layout.signals and n >= self.chunk_end:
+            fill_signals(layout, plan, n, self.chunk)
+            if self.slope_signals:
+                self._fill_slopes(n, self.slopes, plan.steps)
+            p.chunk_first, self.chunk_end = n, n + SIGNAL_CHUNK
+        end = min(plan.steps + 1, n + SEGMENT)
+        if layout.signals:
+            end = min(end, self.chunk_end)
+        if next_event > n:
+            end = min(end, next_event)
+        if next_report >= n:
+            end = min(end, next_report + 1)
+        outcome = self.lib.kernel_run(byref(p), n, end, byref(self.reached))
+        self.recorder.row = p.row
+        n = self.reached.value
+        if outcome == RUN_DONE:
+            return n, FINISHED
+        if outcome == FMI_FAILED:
+            return n, self._failure(n)
+        if outcome == ABORTED:
+            return n, AboveLimit(int(p.fail_column))
+        return n, None
 
     def floor(self, first, count):
         """Seconds per macro step of the C floor (kernel.c kernel_floor): `count` steps from tick `first` of the

@@ -4,7 +4,8 @@ The parts, one job each: cosim.instance (an FMU instance and its raw FMI calls),
 setters and getters), cosim.algorithms (how slaves advance one step: Jacobi, Gauss-Seidel), cosim.observers
 (recorder, abort check, progress, metrics) and cosim.manipulators (timed events, input signals).
 simulate instantiates every FMU, sets parameters and start values, initializes them (propagating connected
-outputs to inputs until they settle), then steps them with the plan's algorithm. Time is t = t0 + n h for tick n.
+outputs to inputs until they settle), then runs the one stepping loop (cosim.execution.loop) with the plan's
+ticks: cosim.execution.python_ticks around the plan's algorithm, or the compiled kernel's (cosim.kernel).
 """
 import time as clock
 
@@ -16,9 +17,10 @@ from .exchange import Layout
 from .instance import FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
 from .interpolation import with_derivatives
-from .manipulators import Signals, TimedEvents, signals_into_store
+from .execution import loop, python_ticks
+from .manipulators import signals_into_store
 from .model_exchange import PARTITION, Partition
-from .observers import AbortCheck, AboveLimit, Progress, Recorder, Values, after_step, metrics
+from .observers import AbortCheck, AboveLimit, Recorder, Values, after_step, metrics
 from .clocks import make_scheduler
 from .pacing import make_pacer
 from .results import Result
@@ -115,19 +117,21 @@ def _simulate(plan, progress, stop):
         for observer in plan.observers:
             observer.started(Values(layout), plan)
         loop0 = clock.perf_counter()
-        if plan.step_control:
-            controlled = step_control.StepControlled(plan, algorithm, size, by_name, layout)
-            try:
-                steps_done, failure = loop(plan, algorithm, by_name, layout, recorder, progress, after, stop=stop,
-                                           advance=controlled, signals_at=controlled.signals_at)
-            finally:
+        controlled = step_control.StepControlled(plan, algorithm, size, by_name, layout) if plan.step_control else None
+        try:
+            if controlled is not None:
+                ticks = python_ticks(plan, algorithm, layout, recorder, advance=controlled,
+                                    signals_at=controlled.signals_at)
+            elif compiled is not None:
+                ticks = compiled
+            else:
+                ticks = python_ticks(plan, algorithm, layout, recorder, clocks,
+                                    point.settle if point is not None else None)
+            steps_done, failure = loop(plan, ticks, by_name, layout, progress, after, stop)
+        finally:
+            if controlled is not None:
                 controlled.close()
-            step_stats = controlled.stats
-        elif compiled is not None:
-            steps_done, failure = compiled(progress, stop)
-        else:
-            steps_done, failure = loop(plan, algorithm, by_name, layout, recorder, progress, after, clocks, stop,
-                                       point.settle if point is not None else None)
+                step_stats = controlled.stats
         loop_time = clock.perf_counter() - loop0
         for observer in plan.observers:
             observer.ended(steps_done)
@@ -268,81 +272,3 @@ def _initialize(plan, instances, layout):
             return None
     return (f"initialization did not settle in {plan.init_iterations} iterations "
             f"(largest change {float(np.max(change)):.3g})")
-
-
-def loop(plan, algorithm, instances, layout, recorder, progress, pace=None, clocks=None, stop=None, settle=None,
-         advance=None, signals_at=None):
-    """The stepping loop, which owns the ticks: at each tick n the manipulators (timed events, input signals, FMI 3
-    clocks, loops settled at the communication point), then the observers (the recorder at recorded ticks and the
-    abort check on its row), then a macro step, then pacing, the plan's observers and progress. Returns (ticks
-    done, None or how it ended: a cosim.errors.Failure, Stopped or AboveLimit).
-
-    advance: callable(n, t, next recorded tick, next event tick) -> (ticks advanced, None or a failure); default
-    one tick of `algorithm` (its step(t, recording)); cosim.step_control.StepControlled takes several.
-    signals_at: callable(n) putting the input signals at tick n into the store (default cosim.manipulators.Signals).
-    pace: optional callable(ticks done) after every macro step (real-time pacing, cosim.pacing, and the plan's
-    observers: cosim.observers.after_step).
-    clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded.
-    stop: a cosim.stopping.StopRequest, looked at before every step.
-    settle: optional callable(n, t) solving loops at the communication point t_n before row n is recorded
-    (cosim.iteration.PointLoops); it raises cosim.errors.Failure.
-    The compiled kernel (cosim.kernel.CompiledLoop) is this loop's fast path: the same hooks, run in C."""
-    stop = stop if stop is not None else StopRequest()
-    t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
-    events = TimedEvents(plan, instances, layout)
-    if signals_at is None and layout.signals:
-        signals_at = Signals(plan, layout).at
-    abort = AbortCheck(plan.abort_above)
-    ticker = Progress(progress, steps)
-    record, rows = recorder.record, recorder.rows
-    if advance is None:
-        step = algorithm.step
-
-        def advance(n, t, next_row, next_event):
-            return 1, step(t, n + 1 == next_row)
-    next_row, next_event, next_tick = 0, events.next, ticker.next
-    next_clock = clocks.next if clocks is not None else -1
-    n = 0
-    while True:
-        if n == next_event:
-            failure = events.apply(n)
-            if failure:
-                return n, failure
-            next_event = events.next
-        t = t0 + n * h if n != steps else t_stop
-        if signals_at:
-            signals_at(n)
-        if n == next_clock:
-            failure = clocks.tick(n, t)
-            if failure:
-                return n, failure
-            next_clock = clocks.next
-        if settle is not None:
-            try:
-                settle(n, t)
-            except Failure as f:
-                return n, f
-        if n == next_row:
-            next_row = record(n, t)
-            failure = abort.check(rows[recorder.row - 1])
-            if failure:
-                return n, failure
-        if n == steps:
-            break
-        if stop.reason is not None:
-            return n, Stopped(stop.reason)
-        try:
-            ticks, failure = advance(n, t, next_row, next_event)
-        except Failure as f:       # raised inside the Model Exchange partition, or by a state save or restore
-            failure = f
-        if failure:
-            return n, failure
-        if pace is not None:
-            pace(n + ticks)
-        if 0 <= next_tick <= n:
-            ticker.at(n / steps, t)
-            next_tick = ticker.next
-        n += ticks
-    if progress:
-        progress(1.0, t_stop)
-    return steps, None

@@ -128,7 +128,7 @@ def _next_size(ticks, error, lo, hi):
 
 
 class StepControlled:
-    """How the stepping loop (cosim.master.loop) advances under run.step_control: from tick n, a macro step of as
+    """How the stepping loop (cosim.execution.loop) advances under run.step_control: from tick n, a macro step of as
     many ticks as the error estimate allows, bounded by the next recorded and event tick, retried smaller from a
     snapshot of every FMU state when the estimate rejects it or an FMU discards it. stats: what it did.
 
