@@ -243,18 +243,25 @@ static EpsBlob *new_blob(EpsInstance *c)
     return b;
 }
 
+/* The blob a get or deserialize writes into: *state's own when it is one of this instance's, a new one for NULL. */
+static EpsStatus target(EpsInstance *c, const char *fn, void *state, EpsBlob **b)
+{
+    if (state) {
+        *b = owned(c, state);
+        if (!*b) return eps_fail(c, "%s: *FMUstate = %p is not an FMU state of this instance (to get a new one, "
+                                 "pass a pointer to NULL)", fn, state);
+    } else {
+        *b = new_blob(c);
+        if (!*b) return eps_fail(c, "%s: out of memory", fn);
+    }
+    return EPS_OK;
+}
+
 EpsStatus eps_get_fmu_state(EpsInstance *c, const char *fn, void **state)
 {
     EpsBlob *b;
     if (!state) return eps_fail(c, "%s: FMUstate is NULL", fn);
-    if (*state) {
-        b = owned(c, *state);
-        if (!b) return eps_fail(c, "%s: *FMUstate = %p is not an FMU state of this instance (to get a new one, "
-                                "pass a pointer to NULL)", fn, *state);
-    } else {
-        b = new_blob(c);
-        if (!b) return eps_fail(c, "%s: out of memory", fn);
-    }
+    if (target(c, fn, *state, &b) != EPS_OK) return EPS_ERROR;
     write_state(c, b->data);
     *state = b;
     return EPS_OK;
@@ -320,14 +327,7 @@ EpsStatus eps_deserialize(EpsInstance *c, const char *fn, const unsigned char *b
     if (!buf) return eps_fail(c, "%s: serializedState is NULL", fn);
     if (!state) return eps_fail(c, "%s: FMUstate is NULL", fn);
     if (!parse_state(c, buf, size, &s, msg, sizeof msg)) return eps_fail(c, "%s: %s", fn, msg);
-    if (*state) {
-        b = owned(c, *state);
-        if (!b) return eps_fail(c, "%s: *FMUstate = %p is not an FMU state of this instance (to get a new one, "
-                                "pass a pointer to NULL)", fn, *state);
-    } else {
-        b = new_blob(c);
-        if (!b) return eps_fail(c, "%s: out of memory", fn);
-    }
+    if (target(c, fn, *state, &b) != EPS_OK) return EPS_ERROR;
     memcpy(b->data, buf, size);
     *state = b;
     return EPS_OK;
