@@ -1,11 +1,12 @@
 """The master's own compiled libraries (the stepping kernel, the Model Exchange partition): where each one is,
 and its compilation on first use.
 
-A library is compiled from one C source, which it carries the hash of (a function returning it), so a library
-built from another version of the source is never used. It is the file an environment variable names, else the
-one beside the master's code (cosim/build/, where a clone's build step puts it) when it carries this source's
-hash, else the copy in the user's cache folder (cosim.memo.cache_dir()/<name>/<source hash>/), compiled there on
-first use with $CC, cc or gcc, under a lock so that concurrent processes (sweep workers) compile it once.
+A library is compiled from one C source, one translation unit with the headers beside it that it includes, and
+carries the hash of those files (a function returning it), so a library built from another version of any of them
+is never used. It is the file an environment variable names, else the one beside the master's code (cosim/build/,
+where a clone's build step puts it) when it carries the hash of these sources, else the copy in the user's cache
+folder (cosim.memo.cache_dir()/<name>/<source hash>/), compiled there on first use with $CC, cc or gcc, under a
+lock so that concurrent processes (sweep workers) compile it once.
 Without a compiler, or when the compilation fails, `load()` gives None and `unavailable` says why.
 """
 import ctypes
@@ -27,16 +28,22 @@ def compiler():
 
 class Library:
     """One compiled library of the master: source, file name, the macro its hash is compiled in as, the function
-    that returns it, and the environment variable that names another file (or None)."""
+    that returns it, the environment variable that names another file (or None), and the file names of the headers
+    beside the source that it includes (`#include "name.h"`)."""
 
-    def __init__(self, source, name, macro, function, env=None, what="library"):
+    def __init__(self, source, name, macro, function, env=None, what="library", includes=()):
         self.source, self.name, self.macro, self.function, self.env, self.what = \
             Path(source), name, macro, function, env, what
+        self.includes = [self.source.parent / header for header in includes]
         self.unavailable = None   # why it could not be compiled here (once per process)
 
     def source_hash(self):
-        """SHA-1 of the source: the library must have been compiled from this very source."""
-        return hashlib.sha1(self.source.read_bytes()).hexdigest()
+        """SHA-1 of the source and its headers (each after its name): the library must have been compiled from
+        these very files. Without headers, the SHA-1 of the source alone."""
+        digest = hashlib.sha1(self.source.read_bytes())
+        for header in self.includes:
+            digest.update(b"\0" + header.name.encode() + b"\0" + header.read_bytes())
+        return digest.hexdigest()
 
     def stamp(self, path):
         """The source hash the library at `path` carries, or None (no such file, or not this library)."""
@@ -105,5 +112,6 @@ class Library:
     def why_not(self):
         """Why load() gives None, as a clause."""
         where = self.path()
-        why = self.unavailable or ("not built" if not where.exists() else f"built from another {self.source.name}")
+        names = " or ".join(path.name for path in [self.source, *self.includes])
+        why = self.unavailable or ("not built" if not where.exists() else f"built from another {names}")
         return f"{where}: {why}"
