@@ -5,66 +5,30 @@
    exchange (cosim/exchange.py): per instance its own FMI functions (from the binary fmpy loaded), its continuous
    inputs (value reference, store slot, scale, offset) and its read outputs (value references, first store slot).
    The SUNDIALS functions are those of the libraries fmpy ships and loads (fmpy.sundials), passed by address, so
-   this file needs no SUNDIALS header: it declares the few types it uses (SUNDIALS 7: sunrealtype double,
-   sunindextype int64, SUNComm int).
+   no SUNDIALS header is needed: me_sundials.h declares the few types and functions used.
 
    me_step integrates one communication step exactly as cosim.model_exchange.Partition.step does in Python, with
    the same FMI calls on the same values in the same order, the same solver settings and the same stops; events
    (state, time and step events) call back into Python, which runs the event iteration. me_step has the
    signature of a partition slave of the stepping kernel (cosim/kernel.c), which calls it in plan order.
-   Input signals that drive ME inputs are evaluated here at the solver's time, with the operations of
+   Input signals that drive ME inputs are evaluated at the solver's time (me_signals.h), with the operations of
    cosim/signals.py in the same order (glibc's libm, as numpy's float64 loops on this platform; built with
-   -ffp-contract=off). */
+   -ffp-contract=off). The headers are part of this one translation unit: cosim.compiled.Library hashes them
+   with this file. */
 #include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 
-#define PI 3.141592653589793   /* math.pi */
+#include "me_signals.h"
+#include "me_sundials.h"
 
 #ifdef _WIN32
 #define EXPORT __declspec(dllexport)
 #else
 #define EXPORT __attribute__((visibility("default")))
 #endif
-
-/* --- SUNDIALS 7, as far as used ------------------------------------------------------------------------------ */
-typedef void *N_Vector;
-typedef int (*rhs_fn)(double t, N_Vector y, N_Vector ydot, void *data);
-typedef int (*root_fn)(double t, N_Vector y, double *gout, void *data);
-typedef void (*err_fn)(int line, const char *func, const char *file, const char *msg, int code, void *data,
-                       void *context);
-enum { CV_BDF = 2, CV_NORMAL = 1, CV_TSTOP_RETURN = 1, CV_ROOT_RETURN = 2 };
-
-typedef struct {   /* addresses of fmpy's loaded SUNDIALS functions (cosim/me_kernel.py SUNDIALS_FUNCTIONS) */
-    int (*context_create)(int comm, void **context);
-    int (*context_free)(void **context);
-    int (*clear_err_handlers)(void *context);
-    int (*push_err_handler)(void *context, err_fn handler, void *data);
-    N_Vector (*vector_new)(int64_t length, void *context);
-    double *(*vector_data)(N_Vector v);
-    void (*vector_destroy)(N_Vector v);
-    void *(*dense_matrix)(int64_t rows, int64_t columns, void *context);
-    void (*matrix_destroy)(void *matrix);
-    void *(*dense_solver)(N_Vector y, void *matrix, void *context);
-    int (*solver_free)(void *solver);
-    void *(*create)(int lmm, void *context);
-    int (*init)(void *mem, rhs_fn f, double t0, N_Vector y0);
-    int (*sv_tolerances)(void *mem, double rtol, N_Vector atol);
-    int (*root_init)(void *mem, int count, root_fn g);
-    int (*set_linear_solver)(void *mem, void *solver, void *matrix);
-    int (*set_max_step)(void *mem, double h);
-    int (*set_max_num_steps)(void *mem, long count);
-    int (*set_no_inactive_root_warn)(void *mem);
-    int (*set_user_data)(void *mem, void *data);
-    int (*set_stop_time)(void *mem, double t);
-    int (*cvode)(void *mem, double tout, N_Vector yout, double *tret, int task);
-    int (*reinit)(void *mem, double t0, N_Vector y0);
-    void (*free)(void **mem);
-    int (*num_rhs_evals)(void *mem, long *count);
-    int (*num_steps)(void *mem, long *count);
-} Sundials;
 
 /* --- FMI ------------------------------------------------------------------------------------------------------ */
 typedef int (*set_time_t)(void *, double);
@@ -83,20 +47,6 @@ enum { FAILED_CALLBACK = -1, FAILED_LOOP = -2, FAILED_SOLVER = -3 };
 enum { STEP_OK = 0, STEP_FAILED = 3 };
 #define TERMINATED 100   /* cosim.instance.TERMINATED */
 #define LOOP_TOLERANCE 1e-12
-
-/* input signal kinds (cosim/me_kernel.py SIGNAL_KINDS; the functions of cosim/signals.py) */
-enum { SIG_CONSTANT = 0, SIG_STEP, SIG_RAMP, SIG_SINE, SIG_CHIRP, SIG_DRIVER_PROFILE, SIG_TABLE_LINEAR,
-       SIG_TABLE_HOLD };
-
-typedef struct {
-    int64_t kind;
-    double a[6];                 /* the parameters, in the order of the signal function's signature */
-    int64_t n;                   /* table: points */
-    const double *times, *values;
-    int convert;                 /* a unit conversion wraps the signal: scale * s(t) + offset */
-    double scale, offset;
-    int64_t slot;                /* store slot */
-} Signal;
 
 typedef struct {
     int version;                 /* 2 or 3 */
@@ -191,82 +141,6 @@ static int get_outputs(Model *m, double *store, int64_t n) {
     double *out = store + m->out_first;
     if (m->version == 2) return ((fmi2_get_t)m->get)(m->handle, m->out_vr, (size_t)n, out);
     return ((fmi3_get_t)m->get)(m->handle, m->out_vr, (size_t)n, out, (size_t)n);
-}
-
-/* --- input signals (cosim/signals.py) ------------------------------------------------------------------------- */
-static double clip01(double x) { return x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x); }
-
-static double table(const Signal *s, double t) {
-    const double *xs = s->times, *ys = s->values;
-    int64_t n = s->n;
-    if (s->kind == SIG_TABLE_HOLD) {   /* clip(searchsorted(times, t, side='right') - 1, 0, n - 1) */
-        int64_t lo = 0, hi = n;
-        while (lo < hi) {
-            int64_t mid = lo + (hi - lo) / 2;
-            if (xs[mid] <= t) lo = mid + 1; else hi = mid;
-        }
-        int64_t i = lo - 1;
-        return ys[i < 0 ? 0 : (i > n - 1 ? n - 1 : i)];
-    }
-    /* numpy.interp: end values held outside, exact at the points */
-    if (isnan(t)) return t;
-    if (t < xs[0]) return ys[0];
-    if (t > xs[n - 1]) return ys[n - 1];
-    if (t == xs[n - 1]) return ys[n - 1];
-    int64_t lo = 0, hi = n - 1;   /* xs[lo] <= t < xs[hi] */
-    while (hi - lo > 1) {
-        int64_t mid = lo + (hi - lo) / 2;
-        if (xs[mid] <= t) lo = mid; else hi = mid;
-    }
-    if (t == xs[lo]) return ys[lo];
-    double slope = (ys[lo + 1] - ys[lo]) / (xs[lo + 1] - xs[lo]);
-    double y = slope * (t - xs[lo]) + ys[lo];
-    if (isnan(y)) {
-        y = slope * (t - xs[lo + 1]) + ys[lo + 1];
-        if (isnan(y) && ys[lo] == ys[lo + 1]) y = ys[lo];
-    }
-    return y;
-}
-
-static double signal_at(const Signal *s, double t) {
-    const double *a = s->a;
-    double y;
-    switch (s->kind) {
-    case SIG_CONSTANT:   /* value */
-        y = a[0];
-        break;
-    case SIG_STEP:       /* height, start_time, offset */
-        y = a[2] + (t >= a[1] ? a[0] : 0.0);
-        break;
-    case SIG_RAMP: {     /* height, duration, start_time, offset */
-        if (a[1] <= 0.0) { y = a[3] + (t >= a[2] ? a[0] : 0.0); break; }
-        y = a[3] + a[0] * clip01((t - a[2]) / a[1]);
-        break;
-    }
-    case SIG_SINE: {     /* amplitude, freq, phase, start_time, offset */
-        double tau = t - a[3];
-        y = a[4] + (tau >= 0.0 ? a[0] * sin(2.0 * PI * a[1] * tau + a[2]) : 0.0);
-        break;
-    }
-    case SIG_CHIRP: {    /* amplitude, f0, f1, duration, start_time, offset */
-        double tau = t - a[4];
-        double phase = 2.0 * PI * (a[1] * tau + (a[2] - a[1]) * tau * tau / (2.0 * a[3]));
-        y = a[5] + ((tau >= 0.0 && tau <= a[3]) ? a[0] * sin(phase) : 0.0);
-        break;
-    }
-    case SIG_DRIVER_PROFILE: {   /* amplitude, t_release */
-        double v = a[0] * (1.0 - exp(-t / 0.3)) * (cos(2.0 * PI * 0.25 * t) + 0.3 * sin(2.0 * PI * 0.75 * t));
-        y = t < a[1] ? v : 0.0;
-        break;
-    }
-    default:
-        y = table(s, t);
-    }
-    if (s->convert) {
-        y = s->scale * y;
-        y = y + s->offset;
-    }
-    return y;
 }
 
 /* --- evaluation ----------------------------------------------------------------------------------------------- */
@@ -565,5 +439,6 @@ EXPORT void me_counts(Partition *p, long *steps, long *rhs_evals) {
 #define ME_SOURCE_HASH "unknown"
 #endif
 
-/* The hash of the me_kernel.c this library was compiled from: Python refuses a library built from another one. */
+/* The hash of the sources this library was compiled from (this file and its headers): Python refuses a library
+   built from other ones. */
 EXPORT const char *me_source_hash(void) { return ME_SOURCE_HASH; }

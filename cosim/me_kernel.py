@@ -25,6 +25,7 @@ from .compiled import BUILD_DIR, Library
 from .errors import Failure, Status
 
 SOURCE = Path(__file__).resolve().parent / "me_kernel.c"
+INCLUDES = ("me_signals.h", "me_sundials.h")   # beside it: the input signals, the SUNDIALS declarations
 LIBRARY_NAME = "libcosim_me.so"
 STAMP = "ME_SOURCE_HASH"
 PARTITION = "model_exchange"     # the partition's name as a slave in plan.order and in messages
@@ -36,7 +37,7 @@ SIGNAL_KINDS = {"constant": 0, "step": 1, "ramp": 2, "sine": 3, "chirp": 4, "dri
 TABLE_LINEAR, TABLE_HOLD = 6, 7
 MAX_NUM_STEPS = 1_000_000        # as cosim.model_exchange.CVode
 
-# the Sundials struct of me_kernel.c, in its order: (library of fmpy.sundials.libraries, function)
+# the Sundials struct of me_sundials.h, in its order: (library of fmpy.sundials.libraries, function)
 SUNDIALS_FUNCTIONS = [
     ("core", "SUNContext_Create"), ("core", "SUNContext_Free"), ("core", "SUNContext_ClearErrHandlers"),
     ("core", "SUNContext_PushErrHandler"), ("nvecserial", "N_VNew_Serial"), ("core", "N_VGetArrayPointer"),
@@ -87,7 +88,8 @@ class _Partition(Structure):
                 ("resets", c_int64), ("events", c_int64)]
 
 
-ME = Library(SOURCE, LIBRARY_NAME, STAMP, "me_source_hash", what="co-simulation Model Exchange partition")
+ME = Library(SOURCE, LIBRARY_NAME, STAMP, "me_source_hash", what="co-simulation Model Exchange partition",
+             includes=INCLUDES)
 
 
 def library_path():
@@ -96,7 +98,7 @@ def library_path():
 
 
 def build(compiler, out_dir=BUILD_DIR):
-    """Compile me_kernel.c into out_dir/libcosim_me.so with `compiler`; returns the path."""
+    """Compile me_kernel.c (with its headers) into out_dir/libcosim_me.so with `compiler`; returns the path."""
     return ME.build(compiler, out_dir)
 
 
@@ -105,7 +107,7 @@ _SUNDIALS = None
 
 
 def library():
-    """The loaded library, or None when it is not built or was built from another me_kernel.c."""
+    """The loaded library, or None when it is not built or was built from other versions of its sources."""
     global _LIB
     if _LIB is None:
         lib = ME.load()

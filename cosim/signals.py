@@ -133,7 +133,7 @@ def make_signal(spec, key, base_dir="."):
         raise ScenarioError(f"{key}.duration", f"must be > 0, got {params['duration']}")
     signal = SIGNALS[kind]
     function = lambda t: np.asarray(signal(t, **params), dtype=float)  # noqa: E731
-    # what the function computes, for the compiled Model Exchange partition (cosim/me_kernel.c evaluates it)
+    # what the function computes, for the compiled Model Exchange partition (cosim/me_signals.h evaluates it)
     function.kind = kind
     function.arguments = {name: parameter(spec, name) for name in list(inspect.signature(signal).parameters)[1:]}
     return function
