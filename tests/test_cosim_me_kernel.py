@@ -2,6 +2,8 @@
 CVodeSolver with the right-hand side in Python) on every shipped scenario and fixture that uses it: the same
 records to far below the solver tolerance (measured: bit for bit), events landing on the closed form, failures
 named as in Python, the C signals equal to cosim/signals.py; and the accuracy-cost table's front."""
+import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -13,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
 from cosim_testkit import ball_fixture, types_fixture  # noqa: E402
 
 import cosim  # noqa: E402
-from cosim import kernel, me_kernel  # noqa: E402
+from cosim import compiled, kernel, me_kernel  # noqa: E402
 from cosim.apps import accuracy  # noqa: E402
 from cosim.signals import make_signal  # noqa: E402
 
@@ -136,6 +138,38 @@ def test_c_tables_equal_the_numpy_ones(tmp_path, interpolation):
     f = make_signal({"type": "table", "file": "t.csv", "interpolation": interpolation}, "inputs[0]", tmp_path)
     t = np.concatenate([np.linspace(-0.5, 1.5, 401), [0.0, 0.5, 1.0]])
     np.testing.assert_allclose(me_kernel.signal_values(f, t), f(t), rtol=1e-15, atol=1e-14)
+
+
+def test_the_library_hashes_every_header_it_is_compiled_with():
+    """The headers me_kernel.c includes (and they in turn) are the ones ME hashes with it."""
+    quoted = set()
+    for path in (me_kernel.ME.source, *me_kernel.ME.includes):
+        quoted |= set(re.findall(r'^#include "([^"]+)"', path.read_text(), re.M))
+    assert quoted == set(me_kernel.INCLUDES) and all(h.is_file() for h in me_kernel.ME.includes)
+
+
+def test_a_library_built_from_another_me_signals_h_is_not_loaded(tmp_path, monkeypatch):
+    """A library compiled with an older me_signals.h (and today's me_kernel.c) carries another hash: it is not
+    taken from where a clone's build step puts it, nor loaded from the cache, and the reason names the sources."""
+    from cosim.compiled import Library, compiler
+    old = tmp_path / "old"
+    old.mkdir()
+    for path in (me_kernel.ME.source, *me_kernel.ME.includes):
+        shutil.copy(path, old)
+    (old / "me_signals.h").write_text((old / "me_signals.h").read_text() + "\n/* an older version */\n")
+    built_from_old = Library(old / "me_kernel.c", me_kernel.LIBRARY_NAME, me_kernel.ME.macro, me_kernel.ME.function,
+                             includes=me_kernel.INCLUDES)
+    stale = built_from_old.build(compiler(), old / "build")
+    assert me_kernel.ME.stamp(stale) == built_from_old.source_hash() != me_kernel.ME.source_hash()
+    monkeypatch.setattr(compiled, "BUILD_DIR", old / "build")
+    monkeypatch.setenv("COSIM_CACHE_DIR", str(tmp_path / "cache"))
+    cached = me_kernel.ME.path()
+    assert cached.parent == tmp_path / "cache" / "libcosim_me" / me_kernel.ME.source_hash()[:16]
+    cached.parent.mkdir(parents=True)
+    shutil.copy(stale, cached)
+    monkeypatch.setattr(me_kernel, "_LIB", None)
+    assert me_kernel.library() is None
+    assert me_kernel.ME.why_not() == f"{cached}: built from another me_kernel.c or me_signals.h or me_sundials.h"
 
 
 def test_the_front_names_what_beats_each_option():

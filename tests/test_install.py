@@ -150,3 +150,4 @@ def test_cosim_build_rebuilds_into_the_cache(installed):
     done = _in(installed, "build")
     assert done.returncode == 0, done.stderr
     assert "cosim stepping kernel" in done.stdout and "native/fmi3/EpsEcu.fmu" in done.stdout
+    assert "cosim Model Exchange partition" in done.stdout   # its headers came with the wheel
