@@ -31,10 +31,10 @@ def main(argv=None):
     if args.backend in ("native", "all"):
         from fmus.native import build_native
         from cosim import kernel, me_kernel
-        for module, what in ((kernel, "cosim stepping kernel"), (me_kernel, "cosim Model Exchange partition")):
+        for library in (kernel.KERNEL, me_kernel.ME):
             t0 = time.perf_counter()
             try:
-                print(f"{module.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  {what}")
+                print(f"{library.build(build_native.compiler())}  ({time.perf_counter() - t0:.2f} s)  {library.what}")
             except RuntimeError as e:
                 problems += 1
                 print(f"error: {e}", file=sys.stderr)

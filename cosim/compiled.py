@@ -31,11 +31,13 @@ class Library:
     that returns it, the environment variable that names another file (or None), and the file names of the headers
     beside the source that it includes (`#include "name.h"`)."""
 
-    def __init__(self, source, name, macro, function, env=None, what="library", includes=()):
+    def __init__(self, source, name, macro, function, env=None, what="library", includes=(), signatures=None):
         self.source, self.name, self.macro, self.function, self.env, self.what = \
             Path(source), name, macro, function, env, what
         self.includes = [self.source.parent / header for header in includes]
+        self.signatures = signatures or {}   # function name -> (argtypes, restype)
         self.unavailable = None   # why it could not be compiled here (once per process)
+        self._loaded = None
 
     def source_hash(self):
         """SHA-1 of the source and its headers (each after its name): the library must have been compiled from
@@ -90,6 +92,23 @@ class Library:
         if self.stamp(path) != self.source_hash():
             return None
         return ctypes.CDLL(str(path))
+
+    def loaded(self):
+        """The library of load() with its functions' signatures set, kept for the process; None when it cannot
+        be had (why_not says why)."""
+        if self._loaded is None:
+            lib = self.load()
+            if lib is None:
+                return None
+            for function, (argtypes, restype) in self.signatures.items():
+                getattr(lib, function).argtypes = argtypes
+                getattr(lib, function).restype = restype
+            self._loaded = lib
+        return self._loaded
+
+    def forget(self):
+        """Drop the kept library: the next loaded() looks for the file again."""
+        self._loaded = None
 
     def _first_use(self, path):
         import fcntl

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .compiled import BUILD_DIR, Library
+from .compiled import Library
 from .errors import Failure
 from .instance import TERMINATED, access
 from .model_exchange import PARTITION
@@ -73,37 +73,15 @@ class _Schedule(Structure):
 
 
 KERNEL = Library(SOURCE, LIBRARY_NAME, "KERNEL_SOURCE_HASH", "kernel_source_hash", env="COSIM_KERNEL",
-                 what="co-simulation kernel")
-
-
-def library_path():
-    """The kernel library this process uses (it may not exist yet)."""
-    return KERNEL.path()
-
-
-def build(compiler, out_dir=BUILD_DIR):
-    """Compile kernel.c into out_dir/libcosim_kernel.so with `compiler`; returns the path."""
-    return KERNEL.build(compiler, out_dir)
-
-
-_LIB = None
+                 what="cosim stepping kernel", signatures={
+                     "kernel_run": ([POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)], c_int),
+                     "kernel_floor": ([POINTER(_Plan), c_int64, c_int64], c_double),
+                     "kernel_dosteps": ([c_int, c_void_p, c_void_p, c_double, c_double, c_int64], c_double)})
 
 
 def library():
     """The loaded kernel library, or None when it is not built or was built from another kernel.c."""
-    global _LIB
-    if _LIB is None:
-        lib = KERNEL.load()
-        if lib is None:
-            return None
-        lib.kernel_run.argtypes = [POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)]
-        lib.kernel_run.restype = c_int
-        lib.kernel_floor.argtypes = [POINTER(_Plan), c_int64, c_int64]
-        lib.kernel_floor.restype = c_double
-        lib.kernel_dosteps.argtypes = [c_int, c_void_p, c_void_p, c_double, c_double, c_int64]
-        lib.kernel_dosteps.restype = c_double
-        _LIB = lib
-    return _LIB
+    return KERNEL.loaded()
 
 
 def _exchanged(plan):

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .compiled import BUILD_DIR, Library
+from .compiled import Library
 from .errors import Failure, Status
 
 SOURCE = Path(__file__).resolve().parent / "me_kernel.c"
@@ -88,44 +88,22 @@ class _Partition(Structure):
                 ("resets", c_int64), ("events", c_int64)]
 
 
-ME = Library(SOURCE, LIBRARY_NAME, STAMP, "me_source_hash", what="co-simulation Model Exchange partition",
-             includes=INCLUDES)
-
-
-def library_path():
-    """The partition's library this process uses (cosim.compiled; it may not exist yet)."""
-    return ME.path()
-
-
-def build(compiler, out_dir=BUILD_DIR):
-    """Compile me_kernel.c (with its headers) into out_dir/libcosim_me.so with `compiler`; returns the path."""
-    return ME.build(compiler, out_dir)
-
-
-_LIB = None
+ME = Library(SOURCE, LIBRARY_NAME, STAMP, "me_source_hash", what="cosim Model Exchange partition",
+             includes=INCLUDES, signatures={
+                 "me_init": ([POINTER(_Partition), c_double, c_void_p], c_int),
+                 "me_reset": ([POINTER(_Partition), c_double], c_int),
+                 "me_step": ([POINTER(_Partition), c_double, c_double, c_int], c_int),
+                 "me_record": ([POINTER(_Partition), c_double], c_int),
+                 "me_derivatives": ([POINTER(_Partition), c_double, c_void_p, c_void_p], c_int),
+                 "me_free": ([POINTER(_Partition)], None),
+                 "me_signal_at": ([POINTER(_Signal), c_double], c_double),
+                 "me_counts": ([POINTER(_Partition), POINTER(c_long), POINTER(c_long)], None)})
 _SUNDIALS = None
 
 
 def library():
     """The loaded library, or None when it is not built or was built from other versions of its sources."""
-    global _LIB
-    if _LIB is None:
-        lib = ME.load()
-        if lib is None:
-            return None
-        lib.me_init.argtypes = [POINTER(_Partition), c_double, c_void_p]
-        lib.me_reset.argtypes = [POINTER(_Partition), c_double]
-        lib.me_step.argtypes = [POINTER(_Partition), c_double, c_double, c_int]
-        lib.me_record.argtypes = [POINTER(_Partition), c_double]
-        lib.me_derivatives.argtypes = [POINTER(_Partition), c_double, c_void_p, c_void_p]
-        lib.me_free.argtypes = [POINTER(_Partition)]
-        lib.me_free.restype = None
-        lib.me_signal_at.argtypes = [POINTER(_Signal), c_double]
-        lib.me_signal_at.restype = c_double
-        lib.me_counts.argtypes = [POINTER(_Partition), POINTER(c_long), POINTER(c_long)]
-        lib.me_counts.restype = None
-        _LIB = lib
-    return _LIB
+    return ME.loaded()
 
 
 def sundials():

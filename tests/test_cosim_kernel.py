@@ -23,11 +23,11 @@ ALGORITHMS = ("gauss_seidel", "jacobi")
 @pytest.fixture(scope="module", autouse=True)
 def kernel_built(fmu_dir):
     """The kernel library, rebuilt when it is missing or older than kernel.c."""
-    lib = kernel.library_path()
+    lib = kernel.KERNEL.path()
     if not lib.exists() or lib.stat().st_mtime < kernel.SOURCE.stat().st_mtime:
         from fmus.native.build_native import compiler
-        kernel.build(compiler())
-        kernel._LIB = None
+        kernel.KERNEL.build(compiler())
+        kernel.KERNEL.forget()
     assert kernel.library() is not None
 
 
@@ -199,7 +199,7 @@ def test_plans_left_to_python_say_why(fmu_dir, monkeypatch):
     assert kernel.path(cosim.validate(me)) == ("python", "the Model Exchange partition (column, ecu, tire) steps "
                                                          "from Python: solver bdf is scipy's, called from Python")
     monkeypatch.setenv("COSIM_KERNEL", str(ROOT / "build" / "no-such-kernel.so"))
-    monkeypatch.setattr(kernel, "_LIB", None)
+    monkeypatch.setattr(kernel.KERNEL, "_loaded", None)
     loop, text = reason("torque_estimation")
     assert loop == "python" and text.startswith("the compiled kernel is not available") and "no-such-kernel" in text
     assert "no-such-kernel.so: not built)" in text
@@ -244,7 +244,7 @@ def test_a_library_built_from_another_kernel_c_is_not_loaded(fmu_dir, tmp_path, 
     other.write_text(kernel.SOURCE.read_text() + "\n/* another version */\n")
     built = Library(other, kernel.LIBRARY_NAME, kernel.KERNEL.macro, kernel.KERNEL.function).build(compiler(), tmp_path)
     monkeypatch.setenv("COSIM_KERNEL", str(built))
-    monkeypatch.setattr(kernel, "_LIB", None)
+    monkeypatch.setattr(kernel.KERNEL, "_loaded", None)
     assert kernel.library() is None
     loop, text = kernel.path(cosim.validate(cosim.from_dict(scenario_data("torque_estimation"), base_dir=SCENARIOS)))
     assert loop == "python" and "built from another kernel.c" in text

@@ -167,7 +167,7 @@ def test_a_library_built_from_another_me_signals_h_is_not_loaded(tmp_path, monke
     assert cached.parent == tmp_path / "cache" / "libcosim_me" / me_kernel.ME.source_hash()[:16]
     cached.parent.mkdir(parents=True)
     shutil.copy(stale, cached)
-    monkeypatch.setattr(me_kernel, "_LIB", None)
+    monkeypatch.setattr(me_kernel.ME, "_loaded", None)
     assert me_kernel.library() is None
     assert me_kernel.ME.why_not() == f"{cached}: built from another me_kernel.c or me_signals.h or me_sundials.h"
 

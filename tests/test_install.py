@@ -121,7 +121,7 @@ def test_the_wheel_alone_runs_from_an_empty_folder(installed):
     first = _in(installed, "run", "closed_loop_lqr", "--no-plots")
     assert first.returncode == 0, first.stderr
     assert "note: building the FMUs of entry point cosim.blocks:eps" in first.stderr   # on first use, into the cache
-    assert "note: compiling the co-simulation kernel" in first.stderr
+    assert "note: compiling the cosim stepping kernel" in first.stderr
     check = _in(installed, "validate", "closed_loop_lqr")
     assert "stepping loop: kernel (fixed-step loop with held inputs in C)" in check.stdout, check.stdout
     assert str(Path(env["COSIM_CACHE_DIR"]) / "blocks") in check.stdout

@@ -77,8 +77,8 @@ def _build(args):
     if compiler is None:
         raise ScenarioError("build", "no C compiler: set $CC or install cc/gcc")
     from .. import me_kernel
-    for module, what in ((kernel, "cosim stepping kernel"), (me_kernel, "cosim Model Exchange partition")):
-        print(f"{module.build(compiler, module.library_path().parent)}  {what}")
+    for library in (kernel.KERNEL, me_kernel.ME):
+        print(f"{library.build(compiler, library.path().parent)}  {library.what}")
     if args.kernel_only:
         return 0
     found = registries.registry()
