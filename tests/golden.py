@@ -1,6 +1,7 @@
-"""Golden results of the paper scenarios: small decimated CSVs that the tests compare against.
+"""Golden results of every shipped scenario: small decimated CSVs that the tests compare against.
 
-Regenerate them on purpose only, after a change that is meant to move the numbers:
+Regenerate them on purpose only, after a change that is meant to move the numbers (a newly shipped scenario
+needs its own file first):
 
     python tests/golden.py --write            # all scenarios
     python tests/golden.py --write torque_estimation
@@ -16,9 +17,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
 GOLDEN = Path(__file__).with_name("golden")
-EVERY = 0.1  # s between kept rows
-NAMES = ("open_loop_release", "closed_loop_lqr", "closed_loop_observer", "torque_estimation",
-         "tire_speed_sweep", "frequency_response")
+EVERY = 0.1  # s between kept rows: the recorded rows at whole multiples of it
+# every shipped scenario: report.yaml and accuracy.yaml are specs of `cosim report` and `bench --accuracy`
+NAMES = tuple(sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem not in ("report", "accuracy")))
 # Tolerance: the runs are deterministic; allow for other BLAS/scipy builds and for the native backend.
 RTOL, ATOL_OF_MAX = 1e-6, 1e-7
 
@@ -39,8 +40,11 @@ def run_decimated(name, overrides=None, backend=None):
     r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS, overrides=overrides))
     if not r.ok:
         raise RuntimeError(f"{name}: {r.error}")
-    stride = int(round(EVERY / (r.time[1] - r.time[0])))
-    return ["time"] + r.columns, np.column_stack([r.time, r.data])[::stride]
+    # by time, not by stride: a step-controlled run need not record at uniform times
+    keep = np.abs(r.time - EVERY * np.round(r.time / EVERY)) <= 1e-9
+    if np.count_nonzero(keep) < 2:
+        raise RuntimeError(f"{name}: fewer than two recorded rows at multiples of {EVERY} s")
+    return ["time"] + r.columns, np.column_stack([r.time, r.data])[keep]
 
 
 def path(name):
