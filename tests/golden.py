@@ -20,7 +20,15 @@ GOLDEN = Path(__file__).with_name("golden")
 EVERY = 0.1  # s between kept rows: the recorded rows at whole multiples of it
 # every shipped scenario: report.yaml and accuracy.yaml are specs of `cosim report` and `bench --accuracy`
 NAMES = tuple(sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem not in ("report", "accuracy")))
-# Tolerance: the runs are deterministic; allow for other BLAS/scipy builds and for the native backend.
+# Tolerance, per column: RTOL of the value plus ATOL_OF_MAX of the column's largest |value|. The runs are
+# deterministic; what moves them, in units of this tolerance (measured): the pythonfmu FMUs (numpy) against the
+# native C ones, up to 4.4e-4 (dc_gain), and 0.25 under step control, whose step choices amplify
+# (closed_loop_lqr_step_control); the last-digit drift of the code since a file was written, up to 3.1e-4 (the
+# six oldest files, from ee3a2b7); numpy 2.1.3 / scipy 1.13.0 (pyproject's lowest) instead of the newest leave
+# the native results bit for bit the same and move the pythonfmu ones by 7e-14 of a column's largest value.
+# Another BLAS/LAPACK moves the designed gains in their last digits (1e-16 relative), 11 orders below the q1
+# change below. What it must catch is far above it: Jacobi for Gauss-Seidel 1.4e4, the step-control tolerance
+# 8e-7 -> 7.9e-7 7.9e3, the LQR's q1 3 -> 3.0001 65, CVode rtol 1e-8 -> 1e-7 11.
 RTOL, ATOL_OF_MAX = 1e-6, 1e-7
 
 
