@@ -1,6 +1,7 @@
-"""Golden results of the paper scenarios: small decimated CSVs that the tests compare against.
+"""Golden results of every shipped scenario: small decimated CSVs that the tests compare against.
 
-Regenerate them on purpose only, after a change that is meant to move the numbers:
+Regenerate them on purpose only, after a change that is meant to move the numbers (a newly shipped scenario
+needs its own file first):
 
     python tests/golden.py --write            # all scenarios
     python tests/golden.py --write torque_estimation
@@ -16,10 +17,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
 GOLDEN = Path(__file__).with_name("golden")
-EVERY = 0.1  # s between kept rows
-NAMES = ("open_loop_release", "closed_loop_lqr", "closed_loop_observer", "torque_estimation",
-         "tire_speed_sweep", "frequency_response")
-# Tolerance: the runs are deterministic; allow for other BLAS/scipy builds and for the native backend.
+EVERY = 0.1  # s between kept rows: the recorded rows at whole multiples of it
+# every shipped scenario: report.yaml and accuracy.yaml are specs of `cosim report` and `bench --accuracy`
+NAMES = tuple(sorted(p.stem for p in SCENARIOS.glob("*.yaml") if p.stem not in ("report", "accuracy")))
+# Tolerance, per column: RTOL of the value plus ATOL_OF_MAX of the column's largest |value|. The runs are
+# deterministic; what moves them, in units of this tolerance (measured): the pythonfmu FMUs (numpy) against the
+# native C ones, up to 4.4e-4 (dc_gain), and 0.25 under step control, whose step choices amplify
+# (closed_loop_lqr_step_control); the last-digit drift of the code since a file was written, up to 3.1e-4 (the
+# six oldest files, from ee3a2b7); numpy 2.1.3 / scipy 1.13.0 (pyproject's lowest) instead of the newest leave
+# the native results bit for bit the same and move the pythonfmu ones by 7e-14 of a column's largest value.
+# Another BLAS/LAPACK moves the designed gains in their last digits (1e-16 relative), 11 orders below the q1
+# change below. What it must catch is far above it: Jacobi for Gauss-Seidel 1.4e4, the step-control tolerance
+# 8e-7 -> 7.9e-7 7.9e3, the LQR's q1 3 -> 3.0001 65, CVode rtol 1e-8 -> 1e-7 11.
 RTOL, ATOL_OF_MAX = 1e-6, 1e-7
 
 
@@ -39,8 +48,11 @@ def run_decimated(name, overrides=None, backend=None):
     r = cosim.run(cosim.from_dict(data, base_dir=SCENARIOS, overrides=overrides))
     if not r.ok:
         raise RuntimeError(f"{name}: {r.error}")
-    stride = int(round(EVERY / (r.time[1] - r.time[0])))
-    return ["time"] + r.columns, np.column_stack([r.time, r.data])[::stride]
+    # by time, not by stride: a step-controlled run need not record at uniform times
+    keep = np.abs(r.time - EVERY * np.round(r.time / EVERY)) <= 1e-9
+    if np.count_nonzero(keep) < 2:
+        raise RuntimeError(f"{name}: fewer than two recorded rows at multiples of {EVERY} s")
+    return ["time"] + r.columns, np.column_stack([r.time, r.data])[keep]
 
 
 def path(name):
