@@ -305,8 +305,9 @@ static int record(Plan *p, int64_t n, double t) {
 /* The hash of the kernel.c this library was compiled from: Python refuses a library built from another one. */
 EXPORT const char *kernel_source_hash(void) { return KERNEL_SOURCE_HASH; }
 
-/* Run ticks first .. end - 1; *reached is the tick where it stopped (end, the last tick, or the failed one). */
-EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
+/* Run ticks first .. end - 1; the run ends after the row of tick `last` (the last tick, or the one a stop request
+   was seen at). *reached is the tick where it stopped (end, last, or the failed one). */
+EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t last, int64_t *reached) {
     for (int64_t n = first; n < end; n++) {
         double t = n == p->steps ? p->t_stop : p->t0 + (double)n * p->h;
         *reached = n;
@@ -318,7 +319,7 @@ EXPORT int kernel_run(Plan *p, int64_t first, int64_t end, int64_t *reached) {
             int outcome = record(p, n, t);
             if (outcome != SEGMENT_DONE) return outcome;
         }
-        if (n == p->steps) return RUN_DONE;
+        if (n == last) return RUN_DONE;
         int outcome = p->schedule ? step_scheduled(p, n, t) : step_all(p, n, t, n + 1 == p->next_row);
         if (outcome != SEGMENT_DONE) return outcome;
     }

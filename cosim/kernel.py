@@ -74,7 +74,7 @@ class _Schedule(Structure):
 
 KERNEL = Library(SOURCE, LIBRARY_NAME, "KERNEL_SOURCE_HASH", "kernel_source_hash", env="COSIM_KERNEL",
                  what="cosim stepping kernel", signatures={
-                     "kernel_run": ([POINTER(_Plan), c_int64, c_int64, POINTER(c_int64)], c_int),
+                     "kernel_run": ([POINTER(_Plan), c_int64, c_int64, c_int64, POINTER(c_int64)], c_int),
                      "kernel_floor": ([POINTER(_Plan), c_int64, c_int64], c_double),
                      "kernel_dosteps": ([c_int, c_void_p, c_void_p, c_double, c_double, c_int64], c_double)})
 
@@ -341,24 +341,25 @@ class CompiledLoop:
             function = names[0] if call == "set" else names[1]
         return Failure(inst.name, function, int(p.fail_status), t)
 
-    def __call__(self, n, next_event, next_report):
-        """Run the ticks from n in C up to the next event tick, the tick after the next progress tick, the end of
-        the signal chunk or SEGMENT ticks, whichever comes first: (tick reached, outcome) as the ticks of
-        cosim.execution.loop. A stop request (Ctrl-C, timeout) is seen between calls."""
+    def __call__(self, n, next_event, next_report, last):
+        """Run the ticks from n in C up to the next event tick, the next progress tick, the end of the signal
+        chunk or SEGMENT ticks, whichever comes first, ending the run after the row of tick `last`:
+        (tick reached, outcome) as the ticks of cosim.execution.loop. A stop request (Ctrl-C, timeout) is seen
+        between calls."""
         plan, layout, p = self.plan, self.layout, self.p
         if layout.signals and n >= self.chunk_end:
             fill_signals(layout, plan, n, self.chunk)
             if self.slope_signals:
                 self._fill_slopes(n, self.slopes, plan.steps)
             p.chunk_first, self.chunk_end = n, n + SIGNAL_CHUNK
-        end = min(plan.steps + 1, n + SEGMENT)
+        end = min(last + 1, n + SEGMENT)
         if layout.signals:
             end = min(end, self.chunk_end)
         if next_event > n:
             end = min(end, next_event)
-        if next_report >= n:
-            end = min(end, next_report + 1)
-        outcome = self.lib.kernel_run(byref(p), n, end, byref(self.reached))
+        if next_report > n:
+            end = min(end, next_report)
+        outcome = self.lib.kernel_run(byref(p), n, end, last, byref(self.reached))
         self.recorder.row = p.row
         n = self.reached.value
         if outcome == RUN_DONE:
@@ -385,7 +386,7 @@ class CompiledLoop:
         saved = p.chunk, p.slopes, p.chunk_first
         p.chunk, p.slopes, p.chunk_first = table.ctypes.data, slopes.ctypes.data, first
         try:
-            return library().kernel_floor(byref(p), first, count) / count
+            return self.lib.kernel_floor(byref(p), first, count) / count
         finally:
             p.chunk, p.slopes, p.chunk_first = saved
 

@@ -144,7 +144,7 @@ class Values:
 
 
 def after_step(plan, pace=None):
-    """One callable(n) the loops call after each step that reaches tick n: real-time pacing (cosim.pacing), then
+    """One callable(n) the loop (cosim.execution.loop) calls after each advance that reaches tick n: real-time pacing (cosim.pacing), then
     the plan's observers' stepped(n, t); None when there is neither."""
     hooks = [o.stepped for o in plan.observers]
     if not hooks:

@@ -1,9 +1,10 @@
 """Stopping a run early, at a step boundary: Ctrl-C (SIGINT) and the run's timeout (run.timeout, --timeout).
 
-A StopRequest is what the stepping loops look at between two steps. While a run is watched (StopRequest.watching)
-a first Ctrl-C only asks the run to stop: the loop ends at its next step boundary, the rows recorded so far are
-kept and the Result's status is 'interrupted'; a second Ctrl-C raises KeyboardInterrupt as usual. The timeout is
-a timer thread that asks the same way ('timeout'); the loop itself never reads the clock.
+A StopRequest is what the stepping loop (cosim.execution.loop) looks at between two calls of its ticks. While a
+run is watched (StopRequest.watching) a first Ctrl-C only asks the run to stop: the loop ends at its next step
+boundary after that tick's row, the rows recorded so far are kept and the Result's status is 'interrupted'; a
+second Ctrl-C raises KeyboardInterrupt as usual. The timeout is a timer thread that asks the same way
+('timeout'); the loop itself never reads the clock.
 
 A loop that does not come back to a step boundary (an FMU call that never returns) cannot be stopped in the
 process: FMUs run components out of process for that (cosim.isolation, which kills a hung component at the

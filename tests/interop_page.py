@@ -6,6 +6,7 @@ tests/test_interop_ecos.py, tests/test_ssp.py and tests/test_ssp_roundtrip.py, w
 
 --quick shortens the round trip of the shipped scenarios to 2 s (tests/test_pages.py); the rows stay the same.
 """
+import os
 import subprocess
 import sys
 import tempfile
@@ -321,4 +322,10 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    # The page is written: end without the interpreter's teardown, where libcosim's and Ecos's objects are freed in
+    # no fixed order; that once aborted a CI run after the page was written (glibc "corrupted double-linked
+    # list", not reproduced in 40 runs since).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code or 0)

@@ -13,6 +13,7 @@ import cosim  # noqa: E402
 from cosim import kernel  # noqa: E402
 from cosim.master import simulate  # noqa: E402
 from cosim.results import write_csv  # noqa: E402
+from cosim.stopping import StopRequest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
@@ -124,8 +125,50 @@ def test_events_and_progress_are_those_of_the_python_loop(fmu_dir, derivatives):
     assert a.status == "ok"
     assert_identical(a, b)
     assert a.calls == b.calls and len(a.calls) == 200   # every 10 steps from 10 to 1990, and the end
+    assert a.calls[:2] == [(0.005, 0.01), (0.01, 0.02)] and a.calls[-1] == (1.0, 2.0)
     v = a.values("tire.v")
     assert v[a.time < 1.2345].min() > 2.7 and v[a.time >= 1.24].max() == 0.0   # the override took effect
+
+
+class Observer(cosim.observers.Observer):
+    """Asks the run to stop after the step that reaches tick `at`."""
+
+    def __init__(self, stop, at):
+        self.stop, self.at = stop, at
+
+    def stepped(self, n, t):
+        if n == self.at:
+            self.stop.request("interrupted")
+
+
+@pytest.mark.parametrize("name, use_kernel", [("closed_loop_lqr", True), ("closed_loop_lqr", False),
+                                              ("closed_loop_lqr_step_control", False),
+                                              ("torque_estimation_me", True)])
+def test_a_stop_keeps_the_row_of_the_tick_it_is_seen_at(fmu_dir, name, use_kernel):
+    """A stop request (Ctrl-C, timeout) seen between two calls of the loop's ticks ends the run after the row of
+    that tick, a communication point, on every path; here it is asked at the second progress report."""
+    plan = cosim.validate(cosim.from_dict(scenario_data(name, stop=2.0, kernel=use_kernel), base_dir=SCENARIOS))
+    assert kernel.path(plan)[0] == ("kernel" if use_kernel else "python")
+    stop, calls = StopRequest(), []
+
+    def progress(fraction, t):
+        calls.append(t)
+        if len(calls) == 2:
+            stop.request("interrupted")
+    r = simulate(plan, progress=progress, stop=stop)
+    t_stop = calls[1]
+    assert r.status == "interrupted" and r.error.startswith(f"interrupted (Ctrl-C) at t = {t_stop:.6g};")
+    assert len(calls) == 2 and r.time[-1] == t_stop > 0      # the row at the stop is kept, none after it
+    every = plan.every
+    assert len(r.time) == round(t_stop / plan.step) // every + 1
+
+
+def test_a_stop_seen_at_the_last_tick_ends_the_run_as_finished(fmu_dir):
+    plan = cosim.validate(cosim.from_dict(scenario_data("closed_loop_lqr", stop=0.05), base_dir=SCENARIOS))
+    stop = StopRequest()
+    plan.observers.append(Observer(stop, plan.steps))
+    r = simulate(plan, stop=stop)
+    assert r.status == "ok" and r.time[-1] == 0.05 and len(r.time) == plan.steps + 1
 
 
 def fail_data(how):

@@ -264,7 +264,7 @@ def test_ctrl_c_in_a_sweep_writes_the_table_of_the_finished_cases(fmu_dir, tmp_p
     import time
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     p = subprocess.Popen([sys.executable, "-m", "cosim", "sweep", str(TIRE), "--grid",
-                          "inputs[2].value=" + ",".join(str(v) for v in range(1, 9)), "--set", "run.stop=1",
+                          "inputs[2].value=" + ",".join(str(v) for v in range(1, 9)), "--set", "run.stop=3",
                           "--set", "run.real_time=1", "--workers", "2", "--out", str(tmp_path / "out")],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
@@ -273,7 +273,7 @@ def test_ctrl_c_in_a_sweep_writes_the_table_of_the_finished_cases(fmu_dir, tmp_p
         if done:
             break
         time.sleep(0.2)
-    time.sleep(0.5)
+    time.sleep(0.5)           # the other cases take 3 s of wall time each, 2 at a time: 9 s at least
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
