@@ -325,7 +325,7 @@ if __name__ == "__main__":
     code = main()
     # The page is written: end without the interpreter's teardown, where libcosim's and Ecos's objects are freed in
     # no fixed order; that once aborted a CI run after the page was written (glibc "corrupted double-linked
-    # list", not reproduced in 40 runs since).
+    # list", not reproduced in 46 runs since).
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code or 0)
