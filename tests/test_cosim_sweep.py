@@ -264,16 +264,18 @@ def test_ctrl_c_in_a_sweep_writes_the_table_of_the_finished_cases(fmu_dir, tmp_p
     import time
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     p = subprocess.Popen([sys.executable, "-m", "cosim", "sweep", str(TIRE), "--grid",
-                          "inputs[2].value=" + ",".join(str(v) for v in range(1, 9)), "--set", "run.stop=3",
+                          "inputs[2].value=" + ",".join(str(v) for v in range(1, 9)), "--set", "run.stop=1",
                           "--set", "run.real_time=1", "--workers", "2", "--out", str(tmp_path / "out")],
-                         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         # Ctrl-C as in a terminal, also when the tests run in the background (SIGINT ignored there)
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:      # wait until at least one case is done (the tmp folder holds it)
         done = list(tmp_path.glob(".out.tmp-*/case_*"))
         if done:
             break
         time.sleep(0.2)
-    time.sleep(0.5)           # the other cases take 3 s of wall time each, 2 at a time: 9 s at least
+    time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
