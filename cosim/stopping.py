@@ -43,7 +43,6 @@ class StopRequest:
         self.reason = None
         self.deadline = None
         self.partial = None
-        self.at = None                   # the time of the step boundary where the loop stopped
         self._done = threading.Event()   # the loop came back (stopped or finished)
         self._timer = None
 
