@@ -20,6 +20,11 @@ def test_no_source_file_of_the_master_is_over_500_lines():
     assert len(sources()) > 40   # the glob found the package
 
 
+def _called(call):
+    """The name a call calls: f(...) and module.f(...) alike."""
+    return call.func.id if isinstance(call.func, ast.Name) else getattr(call.func, "attr", None)
+
+
 def test_only_the_execution_drives_the_ticks():
     """A second loop driver would make its own timed events, progress or Stopped: none outside execution.py (the
     applications in cosim/apps/ are not the core; the command line has a progress printer of its own)."""
@@ -28,9 +33,9 @@ def test_only_the_execution_drives_the_ticks():
         if "apps" in path.parts or path.name == "execution.py":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in LOOP_PARTS:
-                makers.setdefault(node.func.id, []).append(f"{path.relative_to(COSIM.parent)}:{node.lineno}")
+            if isinstance(node, ast.Call) and _called(node) in LOOP_PARTS:
+                makers.setdefault(_called(node), []).append(f"{path.relative_to(COSIM.parent)}:{node.lineno}")
     assert not makers, f"loop parts made outside cosim/execution.py: {makers}"
     execution = ast.parse((COSIM / "execution.py").read_text())
-    made = {n.func.id for n in ast.walk(execution) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    made = {_called(n) for n in ast.walk(execution) if isinstance(n, ast.Call)}
     assert LOOP_PARTS <= made
