@@ -27,12 +27,13 @@ def validate(scenario):
     return build_plan(scenario)
 
 
-def run(scenario, overrides=None, progress=None, observers=()):
+def run(scenario, overrides=None, progress=None, observers=(), manipulators=()):
     """Check and run `scenario` (a Scenario, a path, or a dict relative to the cwd); returns a Result.
 
     overrides apply only when `scenario` is a path or a dict. FMU failures do not raise: the Result has
     status 'failed', an `error` text and the rows up to the failure. progress: callable(fraction, t).
     observers: cosim.observers.Observer instances the loop calls (they make the run take the Python loop).
+    manipulators: cosim.manipulators.Manipulator instances, which set inputs before the steps (the same).
     """
     from .master import simulate
     if isinstance(scenario, dict):
@@ -42,6 +43,7 @@ def run(scenario, overrides=None, progress=None, observers=()):
     from .units import recorded_units
     plan = build_plan(scenario)
     plan.observers.extend(observers)
+    plan.manipulators.extend(manipulators)
     result = simulate(plan, progress=progress)
     result.units = recorded_units(plan)
     return result

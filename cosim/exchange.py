@@ -15,6 +15,7 @@ import numpy as np
 from .channels import Inputs, chain, make_getter, make_setter
 from .instance import access
 from .values import store_of
+from .manipulators import manipulated
 
 
 class Layout:
@@ -117,12 +118,15 @@ class Layout:
             if self.kind(plan, c, v) == "Clock" and (c, v) not in self.clock_slot:
                 self.clock_slot[(c, v)] = counts["float"]
                 counts["float"] += 1
-        wanted = [(e.component, e.variable) for e in plan.events if e.kind == "input"]
+        # inputs that may be overridden during the run: by an input event, or by a user's manipulator
+        self.overridable = list(dict.fromkeys([(e.component, e.variable) for e in plan.events if e.kind == "input"]
+                                              + manipulated(plan)))
+        wanted = list(self.overridable)
         wanted += [(c, v) for _, c, v in plan.outputs if comps[c].info.variables[v].causality == "input"
                    and (c, v) not in self.links_to and (c, v) not in self.clock_slot]
         # an array input is set whole: its elements nothing drives keep their start values in constant slots
         self.fillers = set()
-        for c, v in list(self.links_to) + [(e.component, e.variable) for e in plan.events if e.kind == "input"]:
+        for c, v in list(self.links_to) + self.overridable:
             base, i = comps[c].flat_index(v)
             if i is not None:
                 self.fillers |= {(c, e) for e in comps[c].elements(base) if (c, e) not in self.links_to}
@@ -190,8 +194,7 @@ class Layout:
                 # values that need rounding or a range check: signals and declared conversions
                 checked[key] = checked.get(key, False) or l.signal is not None or bool(getattr(l, "convert", False))
         for (c, v), s in self.constant.items():
-            if c == name and (c, v) not in self.links_to and ((c, v) in self.fillers or any(
-                    e.variable == v and e.component == c for e in plan.events)):
+            if c == name and (c, v) not in self.links_to and ((c, v) in self.fillers or (c, v) in self.overridable):
                 entries.setdefault(key_of(v), []).append((v, self.constant_where[(c, v)], s, 1.0, 0.0))
         comp = plan.components[name]
         position = {}

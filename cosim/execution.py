@@ -66,7 +66,8 @@ def loop(plan, ticks, instances, layout, progress=None, pace=None, stop=None):
     return steps, None
 
 
-def python_ticks(plan, algorithm, layout, recorder, clocks=None, settle=None, advance=None, signals_at=None):
+def python_ticks(plan, algorithm, layout, recorder, clocks=None, settle=None, advance=None, signals_at=None,
+                 before=None):
     """The per-tick work run from Python, one call of `advance` per call: the `ticks` of loop (see the module).
 
     advance: callable(n, t, next recorded tick, next event tick) -> (ticks advanced, None or a failure); default
@@ -74,7 +75,9 @@ def python_ticks(plan, algorithm, layout, recorder, clocks=None, settle=None, ad
     signals_at: callable(n) putting the input signals at tick n into the store (default cosim.manipulators.Signals).
     clocks: the FMI 3 clock scheduler (cosim.clocks), whose ticks at t_n run before row n is recorded.
     settle: optional callable(n, t) solving loops at the communication point t_n before row n is recorded
-    (cosim.iteration.PointLoops); it raises cosim.errors.Failure."""
+    (cosim.iteration.PointLoops); it raises cosim.errors.Failure.
+    before: optional callable(n, t) after the input signals of tick n, at every tick stepped from (the plan's
+    manipulators, cosim.manipulators.before_step)."""
     t0, h, steps, t_stop = plan.start, plan.step, plan.steps, plan.stop_time
     record, rows = recorder.record, recorder.rows
     check = AbortCheck(plan.abort_above).check
@@ -92,6 +95,8 @@ def python_ticks(plan, algorithm, layout, recorder, clocks=None, settle=None, ad
         t = t0 + n * h if n != steps else t_stop
         if signals_at:
             signals_at(n)
+        if before is not None and n != last:
+            before(n, t)
         if n == next_clock:
             failure = clocks.tick(n, t)
             if failure:

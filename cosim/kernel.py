@@ -106,6 +106,9 @@ def path(plan):
     if plan.observers:
         names = ", ".join(dict.fromkeys(type(o).__name__ for o in plan.observers))
         return "python", f"observers ({names}) are called between steps from Python"
+    if plan.manipulators:
+        names = ", ".join(dict.fromkeys(type(m).__name__ for m in plan.manipulators))
+        return "python", f"manipulators ({names}) change inputs between steps from Python"
     algorithm = plan.algorithm_class
     if algorithm.kernel_code is None:
         return "python", (f"the kernel does not implement run.algorithm {plan.algorithm} ({algorithm.__qualname__}); "

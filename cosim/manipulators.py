@@ -1,4 +1,5 @@
-"""Manipulators: what changes inputs and parameters during a run (timed events, input signals)."""
+"""Manipulators: what changes inputs and parameters during a run: the plan's timed events and input signals, and a
+user's Manipulator (registered on the plan, called before each step)."""
 import numpy as np
 
 from .errors import Failure
@@ -67,3 +68,82 @@ class TimedEvents:
             self.index += 1
             self.next = self.events[self.index].tick if self.index < len(self.events) else -1
         return None
+
+
+class Manipulator:
+    """The base of a user's manipulator: what changes inputs during a run. Subclass it, list the inputs it may set
+    in `inputs` ("component.variable"), override the hooks you need, and add an instance to the plan's
+    manipulators before the run (plan.manipulators.append(m); cosim.run(..., manipulators=[m]) does it for you).
+
+    The loop calls, in this order:
+      started(inputs, plan): once, after initialization and before the first step; inputs is an Inputs;
+      before_step(n, t): at every tick n the run steps from (t its time), after the tick's timed events and input
+        signals and before its row is recorded (under run.step_control, before every accepted step);
+      ended(n): once, when the loop ends, n the ticks done.
+    A value set holds from then on, as an input event's does, in the FMU's unit and type. Each declared input is
+    checked before the run: an input of a Co-Simulation component (a Model Exchange partition does not see a jump
+    set between its steps: use an input event there). A plan with manipulators runs in the Python loop. An
+    exception raised in a hook ends the run with it, like any bug in the caller's code.
+    """
+    inputs = ()
+
+    def started(self, inputs, plan):
+        pass
+
+    def before_step(self, n, t):
+        pass
+
+    def ended(self, n):
+        pass
+
+
+class Inputs:
+    """What a manipulator sets during a run: set(component, variable, value) overrides one of its declared inputs
+    from now on; value(component, variable) reads the store as cosim.observers.Values does."""
+
+    def __init__(self, layout, allowed, values):
+        self._layout, self._allowed, self.value = layout, set(allowed), values.value
+
+    def set(self, component, variable, value):
+        if (component, variable) not in self._allowed:
+            raise KeyError(f"{component}.{variable} is not among the manipulator's declared inputs "
+                           f"({', '.join(f'{c}.{v}' for c, v in sorted(self._allowed)) or 'none'})")
+        if isinstance(value, float) and not np.isfinite(value):
+            raise ValueError(f"{component}.{variable}: {value} is not a finite number")
+        self._layout.override_input(component, variable, value)
+
+
+def manipulated(plan):
+    """The (component, variable) of every input the plan's manipulators declare, checked; raises
+    cosim.errors.ScenarioError naming the manipulator and the input that is not one it may set."""
+    from .errors import ScenarioError
+    found = []
+    for i, m in enumerate(plan.manipulators):
+        key = f"manipulators[{i}] ({type(m).__name__}).inputs"
+        for target in m.inputs:
+            component, _, variable = str(target).partition(".")
+            comp = plan.components.get(component)
+            if comp is None:
+                raise ScenarioError(key, f"{target!r}: no component {component!r} (components: "
+                                         f"{', '.join(plan.components)})")
+            v = comp.info.variables.get(variable)
+            if v is None or v.causality != "input":
+                what = "no such variable" if v is None else f"its causality is {v.causality}, not input"
+                raise ScenarioError(key, f"{target!r}: {what}")
+            if component in plan.me_order:
+                raise ScenarioError(key, f"{target!r}: {component} is a Model Exchange component; its partition "
+                                         f"does not see a jump set between steps (use an input event)")
+            found.append((component, variable))
+    return found
+
+
+def before_step(plan):
+    """One callable(n, t) calling the plan's manipulators' before_step, or None when there are none."""
+    hooks = [m.before_step for m in plan.manipulators]
+    if not hooks:
+        return None
+
+    def before(n, t):
+        for hook in hooks:
+            hook(n, t)
+    return before

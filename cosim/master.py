@@ -18,7 +18,7 @@ from .instance import FmiFailure, Instance, failure_text
 from .kernel import compiled_loop
 from .interpolation import with_derivatives
 from .execution import loop, python_ticks
-from .manipulators import signals_into_store
+from .manipulators import Inputs, before_step, manipulated, signals_into_store
 from .model_exchange import PARTITION, Partition
 from .observers import AbortCheck, AboveLimit, Recorder, Values, after_step, metrics
 from .clocks import make_scheduler
@@ -86,6 +86,7 @@ def _simulate(plan, progress, stop):
             out.pacing = pacer.summary()
         return out
     stop.partial = result
+    manipulated(plan)   # a manipulator's declared inputs, checked before any FMU is loaded (ScenarioError)
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name], stop))
@@ -116,17 +117,20 @@ def _simulate(plan, progress, stop):
         after = after_step(plan, pacer)   # pacing and the plan's observers
         for observer in plan.observers:
             observer.started(Values(layout), plan)
+        for manipulator in plan.manipulators:
+            manipulator.started(Inputs(layout, manipulated(plan), Values(layout)), plan)
+        before = before_step(plan)
         loop0 = clock.perf_counter()
         controlled = step_control.StepControlled(plan, algorithm, size, by_name, layout) if plan.step_control else None
         try:
             if controlled is not None:
                 ticks = python_ticks(plan, algorithm, layout, recorder, advance=controlled,
-                                    signals_at=controlled.signals_at)
+                                     signals_at=controlled.signals_at, before=before)
             elif compiled is not None:
                 ticks = compiled
             else:
                 ticks = python_ticks(plan, algorithm, layout, recorder, clocks,
-                                    point.settle if point is not None else None)
+                                     point.settle if point is not None else None, before=before)
             steps_done, failure = loop(plan, ticks, by_name, layout, progress, after, stop)
         finally:
             if controlled is not None:
@@ -135,6 +139,8 @@ def _simulate(plan, progress, stop):
         loop_time = clock.perf_counter() - loop0
         for observer in plan.observers:
             observer.ended(steps_done)
+        for manipulator in plan.manipulators:
+            manipulator.ended(steps_done)
         t_now = plan.start + steps_done * plan.step
         ended = _ended(failure, plan, by_name, partition, t_now, size)
         if ended is not None:   # an FMU ended the simulation: a normal end, with the row at that time

@@ -55,6 +55,7 @@ class Plan:
     algorithm_class: object = None   # the class registered as `algorithm`: what the master asks of the algorithm
     kernel: bool = True         # run.kernel: False keeps the stepping loop in Python (cosim.kernel.path)
     observers: list = field(default_factory=list)   # a user's cosim.observers.Observer instances, called by the loop
+    manipulators: list = field(default_factory=list)   # a user's cosim.manipulators.Manipulator instances
 
     def __post_init__(self):
         if self.algorithm_class is None:

@@ -1,6 +1,6 @@
-"""Extending the master from outside cosim/: an algorithm and an observer defined in this file, added through the
-public hooks only (cosim.algorithms.register; Plan.observers, or cosim.run(..., observers=)), run on a shipped
-scenario. Nothing in cosim/ names them."""
+"""Extending the master from outside cosim/: an algorithm, an observer and a manipulator defined in this file, added
+through the public hooks only (cosim.algorithms.register; Plan.observers and Plan.manipulators, or
+cosim.run(..., observers=, manipulators=)), run on a shipped scenario. Nothing in cosim/ names them."""
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +10,7 @@ import cosim
 from cosim import algorithms, kernel
 from cosim.apps import cli
 from cosim.algorithms import FixedSequence
+from cosim.manipulators import Manipulator
 from cosim.observers import Observer
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,3 +145,60 @@ def test_an_observer_sees_the_steps_step_control_takes(fmu_dir):
     assert log.ticks[-1] == log.ended_at == log.plan.steps
     assert all(b > a for a, b in zip(log.ticks, log.ticks[1:]))
     np.testing.assert_allclose(log.times, log.plan.start + np.array(log.ticks) * log.plan.step, rtol=0, atol=1e-12)
+
+
+# --- a manipulator ----------------------------------------------------------------------------------------------
+
+LQR = ROOT / "cosim" / "scenarios" / "closed_loop_lqr.yaml"
+
+
+class LetGo(Manipulator):
+    """The driver lets go of the wheel at tick `at`: column.tau_driver is 0 from then on (it was a signal)."""
+    inputs = ("column.tau_driver",)
+
+    def __init__(self, at):
+        self.at, self.seen = at, []
+
+    def started(self, inputs, plan):
+        self.inputs_ = inputs
+
+    def before_step(self, n, t):
+        self.seen.append(n)
+        if n == self.at:
+            self.inputs_.set("column", "tau_driver", 0.0)
+
+
+def test_a_manipulator_from_outside_cosim_equals_the_input_event_it_stands_for(fmu_dir):
+    let_go = LetGo(at=1500)
+    manipulated = cosim.run(LQR, overrides={"run.stop": 3.0}, manipulators=[let_go])
+    with_event = cosim.run(LQR, overrides={"run.stop": 3.0, "run.kernel": False,
+                                           "events": [{"time": 1.5, "set": "column.tau_driver", "value": 0.0}]})
+    assert manipulated.ok and with_event.ok
+    assert manipulated.data.tobytes() == with_event.data.tobytes()      # the same mechanism: bit for bit
+    tau = manipulated.values("column.tau_driver")
+    assert tau[manipulated.time < 1.5].max() > 0.5 and not tau[manipulated.time >= 1.5].any()
+    assert let_go.seen == list(range(3000))            # every tick stepped from, not the last one
+    plan = cosim.validate(cosim.load_scenario(LQR))
+    plan.manipulators.append(LetGo(at=0))
+    assert kernel.path(plan) == ("python", "manipulators (LetGo) change inputs between steps from Python")
+
+
+@pytest.mark.parametrize("target, message", [
+    ("column.omega_sw", "'column.omega_sw': its causality is output, not input"),
+    ("column.no_such", "'column.no_such': no such variable"),
+    ("wheel.tau_driver", "'wheel.tau_driver': no component 'wheel'")])
+def test_a_manipulator_declaring_what_it_cannot_set_is_refused_before_the_run(fmu_dir, target, message):
+    bad = LetGo(at=0)
+    bad.inputs = (target,)
+    with pytest.raises(cosim.ScenarioError) as e:
+        cosim.run(LQR, overrides={"run.stop": 0.1}, manipulators=[bad])
+    assert str(e.value).startswith(f"manipulators[0] (LetGo).inputs: {message}")
+
+
+def test_a_manipulator_setting_an_undeclared_input_ends_the_run_with_the_reason(fmu_dir):
+    class Stray(LetGo):
+        def before_step(self, n, t):
+            self.inputs_.set("ecu", "omega_sw_meas", 1.0)
+    with pytest.raises(KeyError, match="ecu.omega_sw_meas is not among the manipulator's declared inputs "
+                                       r"\(column.tau_driver\)"):
+        cosim.run(LQR, overrides={"run.stop": 0.1}, manipulators=[Stray(at=0)])
