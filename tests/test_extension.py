@@ -202,3 +202,10 @@ def test_a_manipulator_setting_an_undeclared_input_ends_the_run_with_the_reason(
     with pytest.raises(KeyError, match="ecu.omega_sw_meas is not among the manipulator's declared inputs "
                                        r"\(column.tau_driver\)"):
         cosim.run(LQR, overrides={"run.stop": 0.1}, manipulators=[Stray(at=0)])
+
+
+def test_a_manipulator_of_a_model_exchange_input_is_refused_with_the_reason(fmu_dir):
+    me = ROOT / "cosim" / "scenarios" / "torque_estimation_me.yaml"
+    with pytest.raises(cosim.ScenarioError, match=r"^manipulators\[0\] \(LetGo\).inputs: 'column.tau_driver': column "
+                                                  r"is a Model Exchange component; its partition does not see a jump"):
+        cosim.run(me, overrides={"run.stop": 0.1}, manipulators=[LetGo(at=0)])
