@@ -83,11 +83,7 @@ def python_ticks(plan, algorithm, layout, recorder, clocks=None, settle=None, ad
     check = AbortCheck(plan.abort_above).check
     if signals_at is None and layout.signals:
         signals_at = Signals(plan, layout).at
-    if advance is None:
-        step = algorithm.step
-
-        def advance(n, t, next_row, next_event):
-            return 1, step(t, n + 1 == next_row)
+    step = algorithm.step if advance is None else None   # the default advance, called directly (every step)
     next_row, next_clock = 0, clocks.next if clocks is not None else -1
 
     def ticks(n, next_event, next_report, last):
@@ -115,7 +111,10 @@ def python_ticks(plan, algorithm, layout, recorder, clocks=None, settle=None, ad
         if n == last:
             return n, FINISHED
         try:
-            advanced, failure = advance(n, t, next_row, next_event)
+            if step is not None:
+                failure, advanced = step(t, n + 1 == next_row), 1
+            else:
+                advanced, failure = advance(n, t, next_row, next_event)
         except Failure as f:       # raised inside the Model Exchange partition, or by a state save or restore
             return n, f
         return (n, failure) if failure else (n + advanced, None)
