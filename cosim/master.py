@@ -86,7 +86,7 @@ def _simulate(plan, progress, stop):
             out.pacing = pacer.summary()
         return out
     stop.partial = result
-    manipulated(plan)   # a manipulator's declared inputs, checked before any FMU is loaded (ScenarioError)
+    targets = manipulated(plan)   # the manipulators' declared inputs, checked before any FMU is loaded (ScenarioError)
     try:
         for name in plan.components:
             instances.append(Instance(plan.components[name], stop))
@@ -118,7 +118,7 @@ def _simulate(plan, progress, stop):
         for observer in plan.observers:
             observer.started(Values(layout), plan)
         for manipulator in plan.manipulators:
-            manipulator.started(Inputs(layout, manipulated(plan), Values(layout)), plan)
+            manipulator.started(Inputs(layout, targets, Values(layout)), plan)
         before = before_step(plan)
         loop0 = clock.perf_counter()
         controlled = step_control.StepControlled(plan, algorithm, size, by_name, layout) if plan.step_control else None
